@@ -1,0 +1,3 @@
+from stratapose.cli import main
+
+raise SystemExit(main())

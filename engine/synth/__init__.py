@@ -1,0 +1,1 @@
+"""The synthetic studio: motions, BVH retargeting, camera ring, renderer, scene writer."""

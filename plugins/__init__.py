@@ -1,0 +1,1 @@
+"""Built-in plugins of stratapose (cues, dynamics, body models), registered explicitly."""

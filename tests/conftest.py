@@ -1,0 +1,27 @@
+"""Shared test fixtures.
+
+Real data lives in ``../shared/data`` beside the checkout (override with
+``STRATAPOSE_SHARED_DATA``). Tests that need it skip with a reason when the
+folder is absent, and fail when it is present but an expected file is missing.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED_DATA = Path(os.environ.get("STRATAPOSE_SHARED_DATA", REPO.parent / "shared" / "data"))
+
+
+def shared_path(*parts: str) -> Path:
+    """Path of a file under ``../shared/data``: skip when the folder is absent,
+    fail (not skip) when the folder is present but this file is not."""
+    if not SHARED_DATA.is_dir():
+        pytest.skip(f"real data folder {SHARED_DATA} is absent (a user's clone has no ../shared)")
+    path = SHARED_DATA.joinpath(*parts)
+    if not path.exists():
+        pytest.fail(f"{SHARED_DATA} is present but {path} is missing: the shared data is incomplete")
+    return path
