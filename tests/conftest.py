@@ -25,3 +25,9 @@ def shared_path(*parts: str) -> Path:
     if not path.exists():
         pytest.fail(f"{SHARED_DATA} is present but {path} is missing: the shared data is incomplete")
     return path
+
+
+@pytest.fixture
+def shared():
+    """Fixture: ``shared("real", "surrey-bluescreen", "cam0.png") -> Path`` (see :func:`shared_path`)."""
+    return shared_path
