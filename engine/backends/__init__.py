@@ -1,0 +1,1 @@
+"""Cue evaluation backends: OpenCL kernels (PoCL) and the NumPy reference."""
