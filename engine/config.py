@@ -1,0 +1,179 @@
+"""The tracker configuration (``tracker.toml``): schema, defaults, presets.
+
+Every key is optional; unknown keys are errors naming the file and the key.
+The whole schema with its defaults is :data:`DEFAULTS` (also documented in the
+README)::
+
+    [tracker]
+    particles = 500               # per person
+    cues = ["overlap", "edge-dt", "colour"]
+    dynamics = "paper"
+    body_model = "paper-22"
+    resampler = "systematic"      # systematic | multinomial | residual
+    compromise = "max"            # max | product | mean (method notes, step 5)
+    lost_fitness = 0.1            # a part whose best fitness is below this is lost
+    occlusion = true              # occluder depth maps from the other people
+    occlusion_margin = 0.03       # metres
+    strict_plugins = false        # a broken third-party plugin is fatal
+
+    [weights]                     # lambda per cue (edge and edge-dt share "edge"; a
+                                  # third-party cue's weight is under its name, default 1)
+    overlap = 1.0
+    edge = 1.0
+    colour = 0.5
+
+    [beta]                        # per part, in the fitness exp(-(beta C)^2)
+    torso = 4.0
+    ...
+
+    [cue.<name>]                  # settings passed to that cue's factory
+
+    [dynamics.<name>]             # settings passed to that dynamics model
+"""
+
+from __future__ import annotations
+
+import copy
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from stratapose.errors import InputError
+
+PARTS = ("torso", "l_arm", "r_arm", "l_leg", "r_leg")
+
+DEFAULTS: dict[str, Any] = {
+    "tracker": {
+        "particles": 500,
+        "cues": ["overlap", "edge-dt", "colour"],
+        "dynamics": "paper",
+        "body_model": "paper-22",
+        "resampler": "systematic",
+        "compromise": "max",
+        "lost_fitness": 0.1,
+        "occlusion": True,
+        "occlusion_margin": 0.03,
+        "strict_plugins": False,
+    },
+    "weights": {"overlap": 1.0, "edge": 1.0, "colour": 0.5},
+    "beta": {"torso": 4.0, "l_arm": 4.0, "r_arm": 4.0, "l_leg": 4.0, "r_leg": 4.0},
+    "cue": {},
+    "dynamics": {},
+}
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "default": {},
+    "paper": {"tracker": {"cues": ["overlap", "edge", "colour"], "occlusion": False}},
+}
+
+_CHOICES = {
+    "resampler": ("systematic", "multinomial", "residual"),
+    "compromise": ("max", "product", "mean"),
+}
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = copy.deepcopy(base)
+    for k, v in over.items():
+        if isinstance(v, dict) and isinstance(out.get(k), dict):
+            out[k] = _merge(out[k], v)
+        else:
+            out[k] = copy.deepcopy(v)
+    return out
+
+
+def _type_ok(value: Any, default: Any) -> bool:
+    if isinstance(default, bool):
+        return isinstance(value, bool)
+    if isinstance(default, (int, float)):
+        return isinstance(value, (int, float)) and not isinstance(value, bool)
+    if isinstance(default, list):
+        return isinstance(value, list) and all(isinstance(x, str) for x in value)
+    return isinstance(value, type(default))
+
+
+def validate(cfg: dict[str, Any], source: str = "config") -> dict[str, Any]:
+    """Check a user config against the schema; return it merged over the defaults.
+
+    Raises
+    ------
+    InputError
+        Listing every unknown key, wrong type or bad value, each with ``source``.
+    """
+    problems: list[str] = []
+    for section, value in cfg.items():
+        if section not in DEFAULTS:
+            problems.append(f"{source}: unknown section [{section}] (expected one of {sorted(DEFAULTS)})")
+            continue
+        if not isinstance(value, dict):
+            problems.append(f"{source}: [{section}] must be a table")
+            continue
+        if section in ("cue", "dynamics"):
+            for name, sub in value.items():
+                if not isinstance(sub, dict):
+                    problems.append(f"{source}: [{section}.{name}] must be a table")
+            continue
+        for key, v in value.items():
+            if section == "weights" and key not in DEFAULTS[section]:
+                # third-party cues get a weight under their own name
+                if not _type_ok(v, 1.0):
+                    problems.append(f"{source}: weights.{key} must be a number, got {v!r}")
+                continue
+            if key not in DEFAULTS[section]:
+                problems.append(f"{source}: unknown key {section}.{key} (expected one of {sorted(DEFAULTS[section])})")
+            elif not _type_ok(v, DEFAULTS[section][key]):
+                problems.append(
+                    f"{source}: {section}.{key} must be {type(DEFAULTS[section][key]).__name__}, got {v!r}"
+                )
+    merged = _merge(DEFAULTS, cfg) if not problems else {}
+    if merged:
+        t = merged["tracker"]
+        for key, choices in _CHOICES.items():
+            if t[key] not in choices:
+                problems.append(f"{source}: tracker.{key} must be one of {list(choices)}, got {t[key]!r}")
+        if not (isinstance(t["particles"], int) and t["particles"] >= 2):
+            problems.append(f"{source}: tracker.particles must be an integer >= 2, got {t['particles']!r}")
+        if not t["cues"]:
+            problems.append(f"{source}: tracker.cues must name at least one cue")
+        if not 0.0 <= t["lost_fitness"] <= 1.0:
+            problems.append(f"{source}: tracker.lost_fitness must be in [0, 1], got {t['lost_fitness']}")
+        if t["occlusion_margin"] < 0:
+            problems.append(f"{source}: tracker.occlusion_margin must be >= 0")
+        for part, b in merged["beta"].items():
+            if b <= 0:
+                problems.append(f"{source}: beta.{part} must be > 0, got {b}")
+        for cue, lam in merged["weights"].items():
+            if lam < 0:
+                problems.append(f"{source}: weights.{cue} must be >= 0, got {lam}")
+    if problems:
+        raise InputError("\n".join(problems))
+    return merged
+
+
+def load_config(path: str | Path | None = None, preset: str = "default") -> dict[str, Any]:
+    """The effective config: defaults, then the preset, then the file.
+
+    Parameters
+    ----------
+    path
+        A ``tracker.toml``; None for defaults only.
+    preset
+        ``"default"`` or ``"paper"`` (the paper's cues, occlusion off).
+    """
+    if preset not in PRESETS:
+        raise InputError(f"unknown preset {preset!r}: expected one of {sorted(PRESETS)}")
+    cfg = copy.deepcopy(PRESETS[preset])
+    source = "preset " + preset
+    if path is not None:
+        path = Path(path)
+        try:
+            with open(path, "rb") as fh:
+                user = tomllib.load(fh)
+        except FileNotFoundError:
+            raise InputError(f"{path}: config file not found") from None
+        except tomllib.TOMLDecodeError as exc:
+            raise InputError(f"{path}: not valid TOML: {exc}") from None
+        validate(user, str(path))
+        cfg = _merge(cfg, user)
+        source = str(path)
+    return validate(cfg, source)
