@@ -110,8 +110,11 @@ class Bvh:
 
     @property
     def fps(self) -> float:
-        """Frames per second, ``1 / frame_time``."""
-        return 1.0 / self.frame_time
+        """Frames per second, ``1 / frame_time``, snapped to the nearest integer
+        when within 0.01 % of it (files write 1/120 s as ``.0083333``)."""
+        fps = 1.0 / self.frame_time
+        r = round(fps)
+        return float(r) if r > 0 and abs(fps - r) <= 1e-4 * r else fps
 
     @property
     def num_frames(self) -> int:
@@ -293,8 +296,8 @@ def parse_bvh(text: str, path: str = "<string>") -> Bvh:
         raise BvhError(f"{path}, line {no_t}: Frame Time must be positive, got {frame_time}")
     data = rest[2:]
     if len(data) != frames:
-        line = data[-1][0] if data else no_t
-        raise BvhError(f"{path}, line {line}: 'Frames: {frames}' but {len(data)} lines of motion follow")
+        last = f" (to line {data[-1][0]})" if data else ""
+        raise BvhError(f"{path}, line {no_f}: 'Frames: {frames}' but {len(data)} lines of motion follow{last}")
     width = out["count"]
     for no, ln in data:
         n = len(ln.split())
