@@ -1,15 +1,119 @@
-"""`stratapose show` (not yet implemented)."""
+"""`stratapose show SCENE --frame K -o sheet.png [--poses OUT/poses.jsonl]`: a contact sheet."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
+from pathlib import Path
 
-from stratapose.errors import StrataposeError
+import cv2
+
+from stratapose.errors import InputError
+from stratapose.layout import NUM_PARAMS, PARTS
 
 
 def register(sub) -> argparse.ArgumentParser:
-    return sub.add_parser("show", help="(not yet implemented)")
+    p = sub.add_parser(
+        "show",
+        help="write a contact sheet of all views at one frame",
+        description=(
+            "Write a contact sheet: every camera's view at one frame, with the ground-truth "
+            "skeleton (groundtruth.jsonl, or init.json at its frame) and, with --poses, the "
+            "tracked model's outlines (lost parts in red)."
+        ),
+    )
+    p.add_argument("scene", metavar="SCENE", help="scene folder")
+    p.add_argument("--frame", type=int, default=None, metavar="K",
+                   help="scene frame number (default: init.json's frame)")
+    p.add_argument("-o", "--output", required=True, metavar="SHEET.png", help="image file to write")
+    p.add_argument("--poses", default=None, metavar="POSES.jsonl", help="tracker output to overlay")
+    p.add_argument("--max-width", type=int, default=2000, metavar="PX", help="sheet width limit (default 2000)")
+    return p
+
+
+def find_frame_object(path: Path, frame: int) -> tuple[dict | None, int]:
+    """The frame object for ``frame`` in a jsonl file and its line number (``None, 0`` if absent)."""
+    try:
+        with open(path, encoding="utf-8") as fh:
+            for lineno, line in enumerate(fh, 1):
+                if not line.strip():
+                    continue
+                try:
+                    obj = json.loads(line)
+                except json.JSONDecodeError as exc:
+                    if line.endswith("\n"):
+                        raise InputError(f"{path}:{lineno}: not valid JSON: {exc}") from None
+                    break  # a trailing incomplete line (a run in progress)
+                if isinstance(obj, dict) and obj.get("frame") == frame:
+                    return obj, lineno
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc}") from None
+    return None, 0
+
+
+def check_poses(obj: dict, where: str, people: dict) -> None:
+    """Each person of a poses line needs a known id, 22 finite ``params`` and valid ``lost`` names."""
+    entries = obj.get("people")
+    if not isinstance(entries, dict):
+        raise InputError(f"{where}: expected a \"people\" object, got {type(entries).__name__}")
+    for pid, entry in entries.items():
+        if pid not in people:
+            raise InputError(f"{where}: person {pid!r} is not in the scene (people: {', '.join(people)})")
+        params = entry.get("params") if isinstance(entry, dict) else None
+        if (
+            not isinstance(params, list)
+            or len(params) != NUM_PARAMS
+            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in params)
+        ):
+            raise InputError(f"{where}: person {pid!r}: \"params\" must be {NUM_PARAMS} finite numbers, got {params!r}")
+        lost = entry.get("lost", [])
+        if not isinstance(lost, list) or any(p not in PARTS for p in lost):
+            raise InputError(f"{where}: person {pid!r}: \"lost\" must be a list of part names {list(PARTS)}, got {lost!r}")
 
 
 def run(args: argparse.Namespace) -> int:
-    raise StrataposeError("'show' is not implemented yet")
+    from stratapose.frames import FrameReader
+    from stratapose.scene import load_scene
+    from stratapose.sheet import contact_sheet
+
+    scene = load_scene(args.scene)
+    frame = scene.init_frame if args.frame is None else args.frame
+    if frame not in scene.frames:
+        raise InputError(
+            f"--frame {frame}: not a frame of the scene {scene.folder} (frames {scene.frames.start}.."
+            f"{scene.frames.stop - 1})"
+        )
+    if args.max_width < 64:
+        raise InputError(f"--max-width must be at least 64 pixels, got {args.max_width}")
+    out = Path(args.output)
+    if out.suffix.lower() not in (".png", ".jpg", ".jpeg"):
+        raise InputError(f"-o {out}: the sheet is written as .png or .jpg, got {out.suffix or 'no suffix'!r}")
+
+    truth = None
+    if scene.groundtruth_path is not None:
+        truth, _ = find_frame_object(scene.groundtruth_path, frame)
+    if truth is None and scene.init_frame == frame:
+        truth = scene.init
+    poses = None
+    persons = {p.id: p.person for p in scene.people}
+    if args.poses is not None:
+        path = Path(args.poses)
+        if not path.is_file():
+            raise InputError(f"--poses {path}: file not found")
+        poses, lineno = find_frame_object(path, frame)
+        if poses is None:
+            raise InputError(f"{path}: no line for frame {frame}")
+        check_poses(poses, f"{path}:{lineno}", persons)
+
+    with FrameReader(scene) as reader:
+        images = reader.read(frame)
+    sheet = contact_sheet(
+        images, list(scene.rig), truth=truth, poses=poses, persons=persons,
+        title=f"{scene.name} frame {frame}", max_width=args.max_width,
+    )
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(out), sheet):
+        raise InputError(f"-o {out}: could not write the image")
+    print(f"wrote {out} ({sheet.shape[1]}x{sheet.shape[0]}, {len(images)} views, frame {frame})")
+    return 0

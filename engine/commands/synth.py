@@ -1,15 +1,115 @@
-"""`stratapose synth` (not yet implemented)."""
+"""`stratapose synth OUT`: render a synthetic studio take and write it as a scene folder."""
 
 from __future__ import annotations
 
 import argparse
+import sys
+import time
+from pathlib import Path
 
-from stratapose.errors import StrataposeError
+import numpy as np
+
+from stratapose.errors import InputError
+
+MOTIONS = ("walk", "wave", "bump")
 
 
 def register(sub) -> argparse.ArgumentParser:
-    return sub.add_parser("synth", help="(not yet implemented)")
+    p = sub.add_parser(
+        "synth",
+        help="render a synthetic multi-camera studio take with exact ground truth",
+        description=(
+            "Render one or two moving people seen by a ring of calibrated cameras in front of a "
+            "blue screen, and write a scene folder (JPEG frames, PNG masks, calibration, person "
+            "files, init.json, groundtruth.jsonl)."
+        ),
+    )
+    p.add_argument("out", metavar="OUT", help="scene folder to write (new or empty, unless --force)")
+    p.add_argument("--people", type=int, default=1, choices=(1, 2), help="number of people (default 1)")
+    p.add_argument("--cameras", type=int, default=5, metavar="N", help="number of cameras on the ring (default 5)")
+    p.add_argument("--num-frames", type=int, default=50, metavar="F", help="number of frames (default 50)")
+    p.add_argument("--fps", type=float, default=25.0, metavar="R", help="frame rate (default 25)")
+    p.add_argument(
+        "--motion", default="walk", metavar="walk|wave|bump|FILE.bvh",
+        help="walk (a circle), wave (arms), bump (two people pass close; needs --people 2), or a BVH file",
+    )
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")
+    p.add_argument("--force", action="store_true", help="overwrite a scene already in OUT")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"640x480"`` -> ``(640, 480)``; anything else is an InputError."""
+    parts = text.lower().split("x")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        w, h = int(parts[0]), int(parts[1])
+    except ValueError:
+        raise InputError(f"--size must be WxH in pixels, e.g. 640x480, got {text!r}") from None
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise InputError(f"--size must be between 16x16 and 8192x8192 pixels, got {text!r}")
+    return w, h
+
+
+def check_args(args: argparse.Namespace) -> tuple[int, int]:
+    """Validate the flags; returns the image size. Bad values raise InputError."""
+    if args.cameras < 1:
+        raise InputError(f"--cameras must be at least 1, got {args.cameras}")
+    if args.num_frames < 1:
+        raise InputError(f"--num-frames must be at least 1, got {args.num_frames}")
+    if not (np.isfinite(args.fps) and 0 < args.fps <= 1000):
+        raise InputError(f"--fps must be a positive number of frames per second (at most 1000), got {args.fps}")
+    if args.seed < 0:
+        raise InputError(f"--seed must be a non-negative integer, got {args.seed}")
+    if args.motion not in MOTIONS:
+        path = Path(args.motion)
+        if path.suffix.lower() != ".bvh":
+            raise InputError(f"--motion must be one of {', '.join(MOTIONS)} or a .bvh file, got {args.motion!r}")
+        if not path.is_file():
+            raise InputError(f"--motion {args.motion}: BVH file not found")
+    if args.motion == "bump" and args.people != 2:
+        raise InputError(f"--motion bump needs two people (--people 2), got --people {args.people}")
+    return parse_size(args.size)
 
 
 def run(args: argparse.Namespace) -> int:
-    raise StrataposeError("'synth' is not implemented yet")
+    from stratapose.synth.motion import make_motion
+    from stratapose.synth.studio import camera_ring
+    from stratapose.synth.writer import PERSON_IDS, prepare_folder, write_scene
+
+    size = check_args(args)
+    out = Path(args.out)
+    prepare_folder(out, args.force)  # refuse early, before any work
+    start = time.perf_counter()
+    rng = np.random.default_rng(args.seed)
+    rig = camera_ring(args.cameras, size=size, rng=rng)
+    motion = make_motion(args.motion, args.people, args.num_frames, args.fps, rng, up="+z")
+    persons = [p if p.id == pid else _renamed(p, pid) for p, pid in zip(motion.persons, PERSON_IDS)]
+    name = args.motion if args.motion in MOTIONS else Path(args.motion).stem
+
+    progress = None
+    if not args.no_progress and sys.stdout.isatty():
+        from tqdm import tqdm
+
+        def progress(frames):
+            return tqdm(frames, desc="rendering", unit="frame", file=sys.stdout)
+
+    summary = write_scene(
+        out, rig, motion.joints, persons, float(motion.fps), rng, name=name, force=True, progress=progress
+    )
+    elapsed = time.perf_counter() - start
+    print(
+        f"wrote scene {summary.folder} ({summary.num_frames} frames, {len(summary.cameras)} cameras "
+        f"{size[0]}x{size[1]}, people {', '.join(summary.people)}, motion {name}) in {elapsed:.1f} s"
+    )
+    return 0
+
+
+def _renamed(person, pid: str):
+    """The same body model under the scene's person id."""
+    from stratapose.person import Person
+
+    return Person(id=pid, height=person.height, lengths=dict(person.lengths), radii=dict(person.radii))

@@ -137,7 +137,8 @@ class Body:
         ``shapes.segment_shapes(person)``: per segment, primitives in segment
         coordinates with ``ray_intersect`` and a bounding box.
     R : (13, 3, 3)
-        Segment-to-world rotations (``p_world = R p + t``).
+        Segment-to-world linear maps (``p_world = R p + t``): rotations, or
+        rotations whose z column is scaled (bones stretched to measured joints).
     t : (13, 3)
         Segment origins in the world.
     clothing : Clothing
@@ -299,8 +300,11 @@ class Renderer:
 
     def _draw_segment(self, body, seg, prims, R, t, window, zbuf, labels, colour) -> None:
         """Intersect one segment's primitives inside ``window`` and update the buffers in place."""
-        d_s = self.rays[window] @ R  # R^T d for every ray: (hh, ww, 3)
-        o_s = np.broadcast_to((self.origin - t) @ R, d_s.shape)
+        # R may scale a bone along its z axis (stretched to measured joints): use the true inverse.
+        # A ray o + s d in the world is o_s + s d_s in the segment, with the same parameter s.
+        Rinv = np.linalg.inv(R)
+        d_s = self.rays[window] @ Rinv.T  # (hh, ww, 3), unit only when R is a rotation
+        o_s = np.broadcast_to(Rinv @ (self.origin - t), d_s.shape)
         best = np.full(d_s.shape[:2], np.inf)
         which = np.full(d_s.shape[:2], -1, np.int16)
         for k, prim in enumerate(prims):
@@ -324,10 +328,12 @@ class Renderer:
         for k in np.unique(kk):
             sel = kk == k
             normals[sel] = primitive_normal(prims[k], p_s[sel])
-        # Face the camera (a ray can graze an inner cap of a union).
+        # Face the camera (a ray can graze an inner cap of a union); the sign of n.d is the same
+        # in both frames because normals map with the inverse transpose.
         flip = np.einsum("ij,ij->i", normals, d_hit) > 0
         normals[flip] = -normals[flip]
-        n_world = normals @ R.T
+        n_world = normals @ Rinv
+        n_world /= np.maximum(np.linalg.norm(n_world, axis=1, keepdims=True), 1e-12)
         lambert = np.clip(n_world @ self.light, 0.0, None)
         shade = AMBIENT + DIFFUSE * lambert
         base = albedo(body, seg, p_s, kk, prims)
