@@ -84,13 +84,14 @@ def _undistort_normalised(xd: np.ndarray, yd: np.ndarray, dist: np.ndarray) -> t
         return xd.copy(), yd.copy()
     k1, k2, p1, p2, k3 = (float(v) for v in dist)
     x, y = xd.copy(), yd.copy()
-    ok = np.zeros(x.shape, dtype=bool)
+    # iterate until the residual is at rounding level (Newton converges quadratically)
+    tight = 1e-15 * (1.0 + np.abs(xd) + np.abs(yd))
     with np.errstate(all="ignore"):
         for _ in range(UNDISTORT_MAX_ITER):
             fx_, fy_ = _distort(x, y, dist)
             ex, ey = fx_ - xd, fy_ - yd
-            ok = np.abs(ex) + np.abs(ey) <= UNDISTORT_TOL
-            if ok.all():
+            done = ~(np.abs(ex) + np.abs(ey) > tight)  # NaN counts as done (it stays NaN)
+            if done.all():
                 break
             r2 = x * x + y * y
             radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
@@ -99,10 +100,8 @@ def _undistort_normalised(xd: np.ndarray, yd: np.ndarray, dist: np.ndarray) -> t
             b = 2.0 * x * y * g + 2.0 * p1 * x + 2.0 * p2 * y  # d xd/dy == d yd/dx
             d = radial + 2.0 * y * y * g + 6.0 * p1 * y + 2.0 * p2 * x
             det = a * d - b * b
-            step_x = (d * ex - b * ey) / det
-            step_y = (a * ey - b * ex) / det
-            x = np.where(ok, x, x - step_x)
-            y = np.where(ok, y, y - step_y)
+            x = np.where(done, x, x - (d * ex - b * ey) / det)
+            y = np.where(done, y, y - (a * ey - b * ex) / det)
         fx_, fy_ = _distort(x, y, dist)
         ok = np.abs(fx_ - xd) + np.abs(fy_ - yd) <= UNDISTORT_TOL
     return np.where(ok, x, np.nan), np.where(ok, y, np.nan)
@@ -277,8 +276,8 @@ class Camera:
     def undistort(self, uv: np.ndarray) -> np.ndarray:
         """Undistorted normalised coordinates ``(..., 2)`` of pixels ``uv (..., 2)``.
 
-        Newton iteration to a residual of 1e-12 (normalised units); NaN where it
-        does not converge.
+        Newton iteration down to rounding level; NaN where the residual stays above
+        :data:`UNDISTORT_TOL` (1e-12 in normalised units, about 1e-9 px).
         """
         uv = np.asarray(uv, dtype=np.float64)
         K = self.K
@@ -418,10 +417,8 @@ class CameraRig:
         X = np.asarray(X, dtype=np.float64)
         if X.shape[-1:] != (3,):
             raise ValueError(f"points must have shape (..., 3), got {X.shape}")
-        s = self._stack()
-        flat = X.reshape(-1, 3)
-        xc = np.einsum("cij,nj->cni", s["R"], flat) + s["t"][:, None, :]
-        return xc.reshape((len(self),) + X.shape)
+        # one matrix product per camera (not per point): identical to Camera.to_camera bit for bit
+        return np.stack([cam.to_camera(X) for cam in self._cameras])
 
     def depth(self, X: np.ndarray) -> np.ndarray:
         """Camera z ``(C, ...)`` of world points ``X (..., 3)`` in every camera."""
