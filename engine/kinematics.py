@@ -299,8 +299,9 @@ def _foot_axes(knee: np.ndarray, ankle: np.ndarray, torso_y: np.ndarray, torso_z
     return _frame(np.cross(y, e0), y, e0)
 
 
-def _limb_frames(root, mid, end, axis, u, torso_y, torso_z):
-    """Rotations (..., 3, 3) of upper bone, lower bone, hand/foot (hand; foot separately)."""
+def _limb_frames(root, mid, end, axis, u):
+    """Rotations (..., 3, 3) of the upper and lower bone; hinge y = u x axis (u: unit elbow/knee
+    direction normal to the axis), z along the bone, x = y x z. The hand uses the lower's."""
     y = np.cross(u, axis)
     z_up, _ = _unit(mid - root, axis)
     z_lo, _ = _unit(end - mid, axis)
@@ -331,7 +332,7 @@ def segment_transforms(params: np.ndarray, person: Person) -> tuple[np.ndarray, 
     ty = np.broadcast_to(np.array([0.0, 1.0, 0.0]), lead + (3,))
     tz = np.broadcast_to(np.array([0.0, 0.0, 1.0]), lead + (3,))
     for limb, (root, mid, end, axis, u) in zip(LIMBS, chains):
-        r_up, r_lo = _limb_frames(root, mid, end, axis, u, ty, tz)
+        r_up, r_lo = _limb_frames(root, mid, end, axis, u)
         Rl[..., limb.upper, :, :] = r_up
         Rl[..., limb.lower, :, :] = r_lo
         Rl[..., limb.extremity, :, :] = _foot_axes(mid, end, ty, tz) if limb.is_leg else r_lo
@@ -344,23 +345,20 @@ def segment_transforms(params: np.ndarray, person: Person) -> tuple[np.ndarray, 
     return R, t
 
 
-def segment_transforms_from_joints(
-    joints: np.ndarray, person: Person, stretch: bool = True
-) -> tuple[np.ndarray, np.ndarray]:
+def segment_transforms_from_joints(joints: np.ndarray, person: Person) -> tuple[np.ndarray, np.ndarray]:
     """Segment frames from measured joints (the renderer's path for BVH motion).
 
-    The torso frame is :func:`fit_torso`; bones start at the measured proximal joint and point
-    at the measured distal joint; the hinge axis is the normal of the measured
-    root-mid-end plane, or for a straight limb the swivel-0 reference. With ``stretch`` the
-    z column of each bone's R is scaled by (measured length / person's length), so the
-    person's cones run from joint to joint: R is then not orthonormal for the 8 bones, and
-    the inverse is ``diag(1, 1, 1/s) R_rot^T`` (see :func:`invert_transforms`). For joints
-    from :func:`forward` the scale is 1 and the result equals :func:`segment_transforms`.
+    The torso frame is :func:`fit_torso`; each bone's origin is the measured proximal joint and
+    its +z points at the measured distal joint; the hinge axis is the normal of the measured
+    root-mid-end plane, or for a straight limb the swivel-0 reference. R is always a rotation
+    (rigid frames), so a cone of the person's length ends at the measured distal joint when
+    the person's lengths are the measured ones (e.g. ``retarget.person_from_joints``); hand
+    and foot sit at the measured wrist and ankle in any case. For joints from
+    :func:`forward` the result equals :func:`segment_transforms` (to round-off).
 
     Parameters
     ----------
     joints : (N, 15, 3) world joints (any leading shape works).
-    stretch : scale bones to the measured lengths.
 
     Returns
     -------
@@ -389,17 +387,9 @@ def segment_transforms_from_joints(
         n = np.linalg.norm(perp, axis=-1)
         straight = n < 1e-9 * np.maximum(np.linalg.norm(w, axis=-1), 1e-3)
         u = np.where(straight[..., None], e0, perp / np.where(straight, 1.0, n)[..., None])
-        r_up, r_lo = _limb_frames(root, mid, end, axis, u, ty, tz)
-        if stretch:
-            l1, l2 = person.limb_lengths(limb.index)
-            s1 = np.linalg.norm(mid - root, axis=-1) / l1
-            s2 = np.linalg.norm(end - mid, axis=-1) / l2
-            r_up = r_up * np.stack([np.ones_like(s1), np.ones_like(s1), s1], axis=-1)[..., None, :]
-            r_lo_s = r_lo * np.stack([np.ones_like(s2), np.ones_like(s2), s2], axis=-1)[..., None, :]
-        else:
-            r_lo_s = r_lo
+        r_up, r_lo = _limb_frames(root, mid, end, axis, u)
         R[..., limb.upper, :, :] = r_up
-        R[..., limb.lower, :, :] = r_lo_s
+        R[..., limb.lower, :, :] = r_lo
         R[..., limb.extremity, :, :] = _foot_axes(mid, end, ty, tz) if limb.is_leg else r_lo
         t[..., limb.upper, :] = root
         t[..., limb.lower, :] = mid
@@ -421,7 +411,7 @@ def packed_transforms(R: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def invert_transforms(R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """World -> segment maps: ``p = Rinv @ X + tinv``; general inverse (stretched R too).
+    """World -> segment maps: ``p = Rinv @ X + tinv`` (``Rinv = R^T`` for these rigid frames).
 
     Parameters
     ----------
@@ -431,6 +421,6 @@ def invert_transforms(R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndar
     -------
     Rinv : (..., 3, 3), tinv : (..., 3).
     """
-    Rinv = np.linalg.inv(np.asarray(R, dtype=float))
+    Rinv = np.swapaxes(np.asarray(R, dtype=float), -1, -2)
     tinv = -np.einsum("...ij,...j->...i", Rinv, np.asarray(t, dtype=float))
     return Rinv, tinv
