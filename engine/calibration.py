@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import tomllib
 from collections.abc import Sequence
 from pathlib import Path
@@ -219,6 +220,12 @@ def write_anipose(rig: CameraRig, path: PathLike) -> None:
 # ---------------------------------------------------------------------------------------------
 # EasyMocap intri.yml + extri.yml
 # ---------------------------------------------------------------------------------------------
+def _cv_message(exc: BaseException) -> str:
+    """OpenCV's error text without its source-file prefix."""
+    text = str(exc).strip()
+    return re.sub(r"^OpenCV\([^)]*\) \S+: error: ", "", text)
+
+
 def _open_storage(path: Path) -> cv2.FileStorage:
     if not path.is_file():
         raise CalibrationError(f"{path}: calibration file not found")
@@ -226,7 +233,7 @@ def _open_storage(path: Path) -> cv2.FileStorage:
         fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
     except Exception as exc:  # cv2.error, or SystemError wrapping it
         cause = exc.__cause__ or exc
-        raise CalibrationError(f"{path}: not a readable OpenCV FileStorage file: {str(cause).strip()}") from None
+        raise CalibrationError(f"{path}: not a readable OpenCV FileStorage file: {_cv_message(cause)}") from None
     if not fs.isOpened():
         raise CalibrationError(f"{path}: not a readable OpenCV FileStorage (YAML) file")
     return fs
@@ -241,7 +248,9 @@ def _storage_array(fs: cv2.FileStorage, key: str, where: str) -> np.ndarray | No
         try:
             mat = node.mat()
         except Exception as exc:
-            raise CalibrationError(f"{where}: {key} is not a valid !!opencv-matrix: {str(exc).strip()}") from None
+            raise CalibrationError(
+                f"{where}: {key} is not a valid !!opencv-matrix (are all its data numbers?): {_cv_message(exc)}"
+            ) from None
         if mat is None:
             raise CalibrationError(f"{where}: {key} is not a matrix")
         return np.asarray(mat, dtype=np.float64)

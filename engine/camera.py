@@ -174,7 +174,7 @@ class Camera:
 
         K = arrays["K"]
         if K[0, 0] <= 0 or K[1, 1] <= 0:
-            raise CalibrationError(f"{where}: focal lengths must be positive, got fx={K[0, 0]!r}, fy={K[1, 1]!r}")
+            raise CalibrationError(f"{where}: focal lengths must be positive, got fx={float(K[0, 0])!r}, fy={float(K[1, 1])!r}")
         if K[0, 1] != 0 or K[1, 0] != 0 or K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] != 1:
             raise CalibrationError(
                 f"{where}: K must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (OpenCV's model has no skew), "
