@@ -180,10 +180,16 @@ class ChromaThresholds:
     screen_fraction: float = 1.0
 
     def background(self, hsv: np.ndarray) -> np.ndarray:
-        """(h, w) bool from HSV float (h, w, 3)."""
-        span = (self.hue_hi - self.hue_lo) % 360.0
-        in_hue = ((hsv[..., 0] - np.float32(self.hue_lo)) % np.float32(360.0)) <= np.float32(span)
-        return in_hue & (hsv[..., 1] >= np.float32(self.s_min)) & (hsv[..., 2] >= np.float32(self.v_min))
+        """(h, w) bool from HSV float32 (h, w, 3) (bounds inclusive)."""
+        hsv = np.asarray(hsv, dtype=np.float32)
+        lo, hi = float(self.hue_lo) % 360.0, float(self.hue_hi) % 360.0
+        s_min, v_min = float(self.s_min), float(self.v_min)
+        if lo <= hi:
+            m = cv2.inRange(hsv, (lo, s_min, v_min), (hi, 2.0, 2.0))
+        else:  # the window wraps through 0 degrees
+            m = cv2.inRange(hsv, (lo, s_min, v_min), (360.0, 2.0, 2.0))
+            m |= cv2.inRange(hsv, (0.0, s_min, v_min), (hi, 2.0, 2.0))
+        return m.astype(bool)
 
     def describe(self) -> str:
         return (f"hue {self.hue_lo:.0f}-{self.hue_hi:.0f} deg, s >= {self.s_min:.2f}, "
