@@ -174,7 +174,9 @@ class Camera:
 
         K = arrays["K"]
         if K[0, 0] <= 0 or K[1, 1] <= 0:
-            raise CalibrationError(f"{where}: focal lengths must be positive, got fx={float(K[0, 0])!r}, fy={float(K[1, 1])!r}")
+            raise CalibrationError(
+                f"{where}: focal lengths must be positive, got fx={float(K[0, 0])!r}, fy={float(K[1, 1])!r}"
+            )
         if K[0, 1] != 0 or K[1, 0] != 0 or K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] != 1:
             raise CalibrationError(
                 f"{where}: K must be [[fx, 0, cx], [0, fy, cy], [0, 0, 1]] (OpenCV's model has no skew), "
@@ -254,9 +256,11 @@ class Camera:
         return X @ self.R.T + self.t
 
     def depth(self, X: np.ndarray) -> np.ndarray:
-        """Camera z of world points ``X (..., 3)``, shape ``(...)``; > 0 in front."""
-        X = np.asarray(X, dtype=np.float64)
-        return X @ self.R[2] + self.t[2]
+        """Camera z of world points ``X (..., 3)``, shape ``(...)``; > 0 in front.
+
+        The same numbers as ``to_camera(X)[..., 2]`` (the z that :meth:`project` divides by).
+        """
+        return self.to_camera(X)[..., 2]
 
     def project(self, X: np.ndarray) -> np.ndarray:
         """Pixels ``(..., 2)`` of world points ``X (..., 3)``, with distortion.
@@ -328,7 +332,7 @@ class CameraRig:
         In file order; at least one.
     """
 
-    __slots__ = ("_cameras", "_index", "_packed", "_stacked")
+    __slots__ = ("_cameras", "_index", "_stacked")
 
     def __init__(self, cameras: Sequence[Camera]):
         cams = tuple(cameras)
@@ -344,7 +348,6 @@ class CameraRig:
             index[c.name] = i
         self._cameras = cams
         self._index = index
-        self._packed: dict[str, np.ndarray] | None = None
         self._stacked: dict[str, np.ndarray] | None = None
 
     # -- container ----------------------------------------------------------------------------
@@ -445,18 +448,14 @@ class CameraRig:
         )
 
     def packed_float32(self) -> dict[str, np.ndarray]:
-        """Camera parameters for the OpenCL kernels, C-contiguous, read-only.
+        """Camera parameters for the OpenCL kernels: new C-contiguous arrays on every call.
 
         Returns
         -------
         dict with ``K (C, 3, 3)``, ``dist (C, 5)``, ``R (C, 3, 3)``, ``t (C, 3)``
-        float32 and ``size (C, 2)`` int32 (w, h).
+        float32 (each the float64 value rounded to float32) and ``size (C, 2)``
+        int32 (w, h).
         """
-        if self._packed is None:
-            s = self._stack()
-            packed = {k: np.ascontiguousarray(v, dtype=np.float32) for k, v in s.items()}
-            packed["size"] = np.ascontiguousarray([c.size for c in self._cameras], dtype=np.int32)
-            for v in packed.values():
-                v.setflags(write=False)
-            self._packed = packed
-        return dict(self._packed)
+        packed = {k: np.array(v, dtype=np.float32, order="C") for k, v in self._stack().items()}
+        packed["size"] = np.array([c.size for c in self._cameras], dtype=np.int32, order="C")
+        return packed

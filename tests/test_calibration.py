@@ -116,12 +116,20 @@ def _mutate(text: str, old: str, new: str) -> str:
 SIDE_MATRIX = "matrix = [ [ 1500.0, 0.0, 960.0], [ 0.0, 1490.0, 540.0], [ 0.0, 0.0, 1.0]]\n"
 BAD_ANIPOSE = {  # case: (old text, new text, expected in the message)
     "missing key": (SIDE_MATRIX, "", "missing key(s) ['matrix']"),
-    "wrong shape": (SIDE_MATRIX, "matrix = [ [ 1500.0, 0.0, 960.0], [ 0.0, 1490.0, 540.0]]\n", "matrix must have shape (3, 3)"),
+    "wrong shape": (
+        SIDE_MATRIX,
+        "matrix = [ [ 1500.0, 0.0, 960.0], [ 0.0, 1490.0, 540.0]]\n",
+        "matrix must have shape (3, 3)",
+    ),
     "NaN": ("translation = [ -0.79, 0.32, 4.35]", "translation = [ nan, 0.32, 4.35]", "translation has non-finite"),
     "focal zero": ("[ 1500.0, 0.0, 960.0]", "[ 0.0, 0.0, 960.0]", "focal lengths must be positive"),
     "focal negative": ("[ 0.0, 1490.0, 540.0]", "[ 0.0, -1490.0, 540.0]", "fy=-1490.0"),
     "fisheye": ("fisheye = false\n\n[metadata]", "fisheye = true\n\n[metadata]", "fisheye"),
-    "not a number": ("rotation = [ 0.8, -2.2, 1.3]", 'rotation = [ "0.8", -2.2, 1.3]', "rotation: '0.8' is not a number"),
+    "not a number": (
+        "rotation = [ 0.8, -2.2, 1.3]",
+        'rotation = [ "0.8", -2.2, 1.3]',
+        "rotation: '0.8' is not a number",
+    ),
     "boolean": ("rotation = [ 0.8, -2.2, 1.3]", "rotation = [ true, -2.2, 1.3]", "True is not a number"),
     "distortion count": ("[ -0.2, 0.1, 0.001, -0.002, 0.01]", "[ -0.2, 0.1, 0.001]", "distortions must have shape"),
     "size not integral": ("size = [ 1920, 1080]", "size = [ 1920.5, 1080]", "size must be two positive integers"),

@@ -16,11 +16,10 @@ def random_camera(rng: np.random.Generator, name: str = "cam", distortion: bool 
     """A plausible camera: focal 400-2000 px, moderate OpenCV distortion, random pose."""
     w, h = int(rng.integers(320, 2000)), int(rng.integers(240, 2000))
     fx = rng.uniform(400, 2000)
-    K = np.array([[fx, 0, w / 2 + rng.uniform(-40, 40)], [0, fx * rng.uniform(0.98, 1.02), h / 2 + rng.uniform(-40, 40)], [0, 0, 1]])
+    cx, cy = w / 2 + rng.uniform(-40, 40), h / 2 + rng.uniform(-40, 40)
+    K = np.array([[fx, 0, cx], [0, fx * rng.uniform(0.98, 1.02), cy], [0, 0, 1]])
     if distortion:
-        dist = np.array(
-            [rng.uniform(-0.3, 0.3), rng.uniform(-0.1, 0.1), rng.uniform(-2e-3, 2e-3), rng.uniform(-2e-3, 2e-3), rng.uniform(-0.02, 0.02)]
-        )
+        dist = rng.uniform(-1, 1, size=5) * [0.3, 0.1, 2e-3, 2e-3, 0.02]  # k1 k2 p1 p2 k3
     else:
         dist = np.zeros(5)
     return Camera.from_rvec(name, (w, h), K, dist, rng.normal(size=3), rng.normal(size=3) * 2)
@@ -125,7 +124,8 @@ def test_undistort_matches_opencv_iterated():
 
 def test_undistort_outside_invertible_region_is_nan():
     # xd = x (1 - 0.5 r^2) never exceeds 0.544 in radius: a pixel further out has no pre-image
-    cam = Camera("c", (1000, 1000), [[500, 0, 500], [0, 500, 500]] + [[0, 0, 1]], [-0.5, 0, 0, 0, 0], np.eye(3), [0, 0, 0])
+    K = [[500, 0, 500], [0, 500, 500], [0, 0, 1]]
+    cam = Camera("c", (1000, 1000), K, [-0.5, 0, 0, 0, 0], np.eye(3), [0, 0, 0])
     xy = cam.undistort(np.array([[500 + 0.8 * 500, 500.0], [500 + 0.3 * 500, 500.0]]))
     assert np.isnan(xy[0]).all() and np.isfinite(xy[1]).all()
 
@@ -137,7 +137,14 @@ def test_in_image_follows_pixel_centre_rule():
 
 
 # -- validation -----------------------------------------------------------------------------------
-GOOD = dict(name="left", size=(640, 480), K=np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]]), dist=np.zeros(5), R=np.eye(3), t=np.zeros(3))
+GOOD = dict(
+    name="left",
+    size=(640, 480),
+    K=np.array([[500.0, 0, 320], [0, 500, 240], [0, 0, 1]]),
+    dist=np.zeros(5),
+    R=np.eye(3),
+    t=np.zeros(3),
+)
 BAD = {
     "K shape": dict(K=np.eye(2)),
     "K NaN": dict(K=np.array([[500.0, 0, np.nan], [0, 500, 240], [0, 0, 1]])),
@@ -203,6 +210,7 @@ def test_rig_project_shapes_and_per_camera_values():
         assert ok.sum() >= 6
         np.testing.assert_allclose(uvp[c][ok], ref[ok], rtol=0, atol=1e-6)
         np.testing.assert_array_equal(uvp[c], cam.project(Xp))
+        np.testing.assert_array_equal(rig.depth(Xp)[c], cam.depth(Xp))
         np.testing.assert_allclose(rig.depth(Xp)[c], (Xp @ np.asarray(cam.R).T + cam.t)[..., 2], atol=1e-12)
 
 
