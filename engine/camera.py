@@ -22,7 +22,7 @@ from .errors import CalibrationError
 
 __all__ = ["Camera", "CameraRig", "ROTATION_TOL"]
 
-#: Largest accepted ``max |R^T R - I|`` for a camera rotation, and ``|det R - 1|``.
+#: Largest accepted ``max |R^T R - I|`` for a camera rotation (whose det must also be +1).
 ROTATION_TOL = 1e-6
 #: Undistortion stops when the residual in normalised coordinates is below this
 #: (about 1e-9 px for a 1000 px focal length).
@@ -185,7 +185,7 @@ class Camera:
         R = arrays["R"]
         err = float(np.abs(R.T @ R - np.eye(3)).max())
         det = float(np.linalg.det(R))
-        if err > ROTATION_TOL or abs(det - 1.0) > ROTATION_TOL:
+        if err > ROTATION_TOL or det < 0:  # near-orthonormal: det is +-1 and only its sign is in question
             raise CalibrationError(
                 f"{where}: rotation is not orthonormal with det +1 (tolerance {ROTATION_TOL:g}): "
                 f"max |R^T R - I| = {err:.3g}, det = {det:.9g}"
