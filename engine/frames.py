@@ -16,7 +16,6 @@ either policy.
 
 from __future__ import annotations
 
-import logging
 import re
 import struct
 from collections.abc import Iterable, Iterator, Mapping
@@ -32,8 +31,6 @@ from stratapose.errors import InputError
 
 if TYPE_CHECKING:
     from stratapose.scene import Scene
-
-log = logging.getLogger(__name__)
 
 IMAGE_NAME = re.compile(r"^(\d{6,})\.(png|jpg)$", re.IGNORECASE)
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")

@@ -37,11 +37,14 @@ from typing import Any
 
 import numpy as np
 
+from stratapose.calibration import load_calibration
+from stratapose.camera import CameraRig
 from stratapose.errors import CalibrationError, PersonFileError, SceneError
 from stratapose.frames import (
     SIZE_POLICIES, CameraSource, discover_source, frame_ranges, image_info, size_problem,
 )
 from stratapose.layout import JOINTS
+from stratapose.person import Person, load_person
 from stratapose.segmentation import SegmentationSettings, parse_segmentation
 
 log = logging.getLogger(__name__)
@@ -60,7 +63,7 @@ class ScenePerson:
 
     id: str
     model_path: Path
-    person: Any
+    person: Person
 
 
 @dataclass(frozen=True)
@@ -87,7 +90,7 @@ class Scene:
     name: str
     fps: float
     up: str
-    rig: Any
+    rig: CameraRig
     people: tuple[ScenePerson, ...]
     frames: range
     sources: Mapping[str, CameraSource]
@@ -109,7 +112,7 @@ class Scene:
     def init_frame(self) -> int:
         return int(self.init["frame"])
 
-    def person(self, person_id: str) -> Any:
+    def person(self, person_id: str) -> Person:
         """The ``Person`` of ``person_id``."""
         for p in self.people:
             if p.id == person_id:
@@ -258,11 +261,9 @@ def read_frame_objects(path: str | Path, people: Sequence[str] | None = None) ->
 # --------------------------------------------------------------------------------------------
 # scene.toml
 # --------------------------------------------------------------------------------------------
-def _load_person(path: Path, person_id: str, where: str, problems: list[str]) -> Any:
-    from stratapose import person as person_module
-
+def _load_person(path: Path, person_id: str, where: str, problems: list[str]) -> Person | None:
     try:
-        person = person_module.load_person(path)
+        person = load_person(path)
     except PersonFileError as exc:
         problems.append(str(exc))
         return None
@@ -310,9 +311,7 @@ def _people(cfg: dict, folder: Path, where: str, problems: list[str]) -> list[Sc
     return out
 
 
-def _rig(cfg: dict, folder: Path, where: str, problems: list[str]) -> Any:
-    from stratapose.calibration import load_calibration
-
+def _rig(cfg: dict, folder: Path, where: str, problems: list[str]) -> CameraRig | None:
     calib = cfg.get("calibration")
     if isinstance(calib, str):
         paths = [folder / calib]
@@ -393,7 +392,7 @@ def _frames(cfg: dict, sources: dict[str, CameraSource], where: str, problems: l
     return frames
 
 
-def _check_masks(folder: Path, rig: Any, frames: range, policy: str, problems: list[str]) -> None:
+def _check_masks(folder: Path, rig: CameraRig, frames: range, policy: str, problems: list[str]) -> None:
     for cam in rig:
         mdir = folder / "masks" / cam.name
         if not mdir.is_dir():
@@ -451,6 +450,37 @@ def _top_level(cfg: dict, folder: Path, where: str, problems: list[str]) -> dict
     return out
 
 
+def _sources(cfg: dict, folder: Path, rig: CameraRig | None, top: dict[str, Any], where: str,
+             problems: list[str]) -> tuple[dict[str, CameraSource], list[str]]:
+    """The frame source of every camera (rig order) and the cameras to pad; checks first-frame sizes."""
+    sources: dict[str, CameraSource] = {}
+    padded: list[str] = []
+    if rig is None:
+        # no usable calibration: still look for the frames of the cameras the scene names
+        names = cfg.get("cameras") if isinstance(cfg.get("cameras"), list) else []
+        for name in names:
+            if isinstance(name, str):
+                problems.extend(discover_source(folder, name, top["files"].get(name), where)[1])
+        return sources, padded
+    for name in top["files"]:
+        if name not in rig.names:
+            problems.append(f"{where}: files.{name}: {name!r} is not a camera of the scene "
+                            f"({', '.join(rig.names)})")
+    for cam in rig:
+        src, found = discover_source(folder, cam.name, top["files"].get(cam.name), where)
+        problems.extend(found)
+        if src is None:
+            continue
+        sources[cam.name] = src
+        if src.size is not None:
+            p = size_problem(src.size, cam.size, top["size_policy"], src.describe(src.frames[0]))
+            if p:
+                problems.append(p)
+            elif src.size != cam.size:
+                padded.append(cam.name)
+    return sources, padded
+
+
 def load_scene(folder: str | Path) -> Scene:
     """Read and validate a scene folder.
 
@@ -478,43 +508,24 @@ def load_scene(folder: str | Path) -> Scene:
     seg, found = parse_segmentation(cfg.get("segmentation"), f"{where}: segmentation", default_method)
     problems += found
 
-    sources: dict[str, CameraSource] = {}
-    padded: list[str] = []
-    frames = None
-    if rig is not None:
-        for name in top["files"]:
-            if name not in rig.names:
-                problems.append(f"{where}: files.{name}: {name!r} is not a camera of the scene "
-                                f"({', '.join(rig.names)})")
+    sources, padded = _sources(cfg, folder, rig, top, where, problems)
+    complete = rig is not None and len(sources) == len(rig)
+    frames = _frames(cfg, sources if complete else {}, where, problems)
+    if rig is not None and frames is not None and seg.method == "masks":
+        _check_masks(folder, rig, frames, top["size_policy"], problems)
+    if rig is not None and seg.method == "background":
         for cam in rig:
-            src, found = discover_source(folder, cam.name, top["files"].get(cam.name), where)
-            problems += found
-            if src is None:
-                continue
-            sources[cam.name] = src
-            if src.size is not None:
-                p = size_problem(src.size, cam.size, top["size_policy"], src.describe(src.frames[0]))
-                if p:
-                    problems.append(p)
-                elif src.size != cam.size:
-                    padded.append(cam.name)
-        if len(sources) == len(rig):
-            frames = _frames(cfg, sources, where, problems)
-        else:
-            _frames(cfg, {}, where, problems)  # still check the key itself
-        if frames is not None and seg.method == "masks":
-            _check_masks(folder, rig, frames, top["size_policy"], problems)
-        if seg.method == "background":
-            for cam in rig:
-                plate = folder / "backgrounds" / f"{cam.name}.png"
-                if not plate.is_file():
-                    problems.append(f"{plate}: missing: segmentation method 'background' needs a clean "
-                                    f"plate per camera")
+            plate = folder / "backgrounds" / f"{cam.name}.png"
+            if not plate.is_file():
+                problems.append(f"{plate}: missing: segmentation method 'background' needs a clean "
+                                f"plate per camera")
 
     init = None
     init_path = folder / "init.json"
+    # cross-check the people of init.json / groundtruth.jsonl only when every [[people]] id is valid
     entries = cfg.get("people") if isinstance(cfg.get("people"), list) else []
-    ids = [e["id"] for e in entries if isinstance(e, dict) and isinstance(e.get("id"), str)] or None
+    ids = [e.get("id") if isinstance(e, dict) else None for e in entries]
+    ids = ids if ids and all(isinstance(i, str) and PERSON_ID.match(i) for i in ids) else None
     if not init_path.is_file():
         problems.append(f"{init_path}: missing: tracking starts from init.json (all 15 joints of "
                         f"every person at the first tracked frame)")

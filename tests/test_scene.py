@@ -175,8 +175,8 @@ def test_background_method_needs_plates(tmp_path):
 def test_bad_person_id(tmp_path, bad_id):
     folder = build_scene(tmp_path / "s")
     set_toml(folder, 'id = "alice"', f'id = "{bad_id}"')
-    ps = problems_of(folder)
-    assert any(p.startswith(f"{folder / 'scene.toml'}: people[0].id") for p in ps)
+    (p,) = problems_of(folder)
+    assert p.startswith(f"{folder / 'scene.toml'}: people[0].id")
 
 
 def test_missing_model_file(tmp_path):
@@ -191,6 +191,24 @@ def test_bad_person_file_is_reported(tmp_path):
     (folder / "people" / "alice.toml").write_text('format_version = 1\nid = "alice"\nheight = 1.7\nwings = 2\n')
     ps = problems_of(folder)
     assert any(str(folder / "people" / "alice.toml") in p and "wings" in p for p in ps)
+
+
+def test_person_file_id_must_match(tmp_path):
+    folder = build_scene(tmp_path / "s")
+    (folder / "people" / "alice.toml").write_text('format_version = 1\nid = "bob"\nheight = 1.7\n')
+    (p,) = problems_of(folder)
+    assert p.startswith(f"{folder / 'people' / 'alice.toml'}: id") and "alice" in p and "bob" in p
+
+
+def test_frames_checked_without_calibration(tmp_path):
+    folder = build_scene(tmp_path / "s")
+    (folder / "calibration.toml").unlink()
+    (folder / "images" / "cam1" / "000001.png").rename(folder / "images" / "cam1" / "1.png")
+    set_toml(folder, "fps = 25.0", 'fps = 25.0\ncameras = ["cam0", "cam1"]')
+    ps = problems_of(folder)
+    assert len(ps) == 2
+    assert str(folder / "calibration.toml") in ps[0]
+    assert str(folder / "images" / "cam1" / "1.png") in ps[1]
 
 
 def test_no_people_is_an_error(tmp_path):

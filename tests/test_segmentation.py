@@ -273,3 +273,27 @@ def test_silhouettes_background_not_implemented(tmp_path):
     scene = load_scene(root)
     with pytest.raises(InputError, match="'background'.*not implemented"):
         Silhouettes(scene)
+
+
+def test_keying_a_synth_scene_matches_its_rendered_masks(tmp_path):
+    """Key the JPEG frames ``stratapose synth`` writes; compare with the PNG masks it rendered."""
+    from stratapose.cli import main
+
+    out = tmp_path / "syn"
+    rc = main(["synth", str(out), "--num-frames", "2", "--cameras", "3", "--size", "320x240", "--seed", "3"])
+    if rc != 0 or not (out / "scene.toml").is_file():
+        pytest.skip("stratapose synth does not write a scene yet")
+    scene = load_scene(out)
+    assert scene.segmentation.method == "chroma"
+    sil = Silhouettes(scene)
+    for f in scene.frames:
+        keyed = sil.masks(f)
+        rendered = sil.reader.read_masks(f)
+        for cam, k, r in zip(scene.rig.names, keyed, rendered):
+            k, r = k.astype(bool), r != 0
+            assert r.sum() > 200, f"{cam}: the person is hardly visible"
+            assert iou(k, r) > 0.9, (cam, f, iou(k, r))
+            # every disagreement lies on the outline (JPEG and anti-aliasing), none inside or far out
+            outside = cv2.distanceTransform((~r).astype(np.uint8), cv2.DIST_L2, 3)
+            inside = cv2.distanceTransform(r.astype(np.uint8), cv2.DIST_L2, 3)
+            assert outside[k & ~r].max(initial=0) <= 2.5 and inside[r & ~k].max(initial=0) <= 2.5, (cam, f)
