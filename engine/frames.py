@@ -322,7 +322,8 @@ class FrameReader:
             path = src.files.get(frame)
             if path is None:
                 raise InputError(f"{src.path}: frame {frame} of camera {camera} is missing")
-            img = cv2.imread(str(path), cv2.IMREAD_COLOR)
+            # pixels as stored: an EXIF orientation tag must not rotate a calibrated view
+            img = cv2.imread(str(path), cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION)
             if img is None:
                 raise InputError(f"{path}: cannot read image (missing or corrupt)")
         else:

@@ -171,7 +171,8 @@ def default_min_blob_px(shape: tuple[int, int]) -> int:
 @dataclass(frozen=True)
 class ChromaThresholds:
     """Thresholds of one camera: background iff hue in [hue_lo, hue_hi] (degrees,
-    circular: lo > hi wraps through 0) and s >= s_min and v >= v_min."""
+    circular: lo > hi wraps through 0) and s >= s_min and v >= v_min.
+    ``screen_fraction``: the share of border pixels taken as screen when estimating."""
 
     hue_lo: float
     hue_hi: float

@@ -219,6 +219,41 @@ def test_no_people_is_an_error(tmp_path):
     assert any(p.startswith(f"{folder / 'scene.toml'}: people") for p in ps)
 
 
+def write_easymocap(folder: Path, names, size=SIZE) -> None:
+    """intri.yml / extri.yml written with cv2.FileStorage, EasyMocap's layout."""
+    for which in ("intri", "extri"):
+        fs = cv2.FileStorage(str(folder / f"{which}.yml"), cv2.FILE_STORAGE_WRITE)
+        fs.startWriteStruct("names", cv2.FILE_NODE_SEQ)
+        for n in names:
+            fs.write("", n)
+        fs.endWriteStruct()
+        for i, n in enumerate(names):
+            if which == "intri":
+                fs.write(f"K_{n}", np.array([[40.0, 0, SIZE[0] / 2], [0, 40.0, SIZE[1] / 2], [0, 0, 1]]))
+                fs.write(f"dist_{n}", np.zeros((1, 5)))
+                fs.write(f"H_{n}", size[1])
+                fs.write(f"W_{n}", size[0])
+            else:
+                fs.write(f"R_{n}", np.array([[0.0], [0.2 * i], [0.0]]))
+                fs.write(f"T_{n}", np.array([[0.0], [0.0], [4.0]]))
+        fs.release()
+
+
+def test_calibration_list_easymocap(tmp_path):
+    folder = build_scene(tmp_path / "s", cameras=("c1", "c2"))
+    (folder / "calibration.toml").unlink()
+    write_easymocap(folder, ["c1", "c2"])
+    set_toml(folder, 'calibration = "calibration.toml"', 'calibration = ["extri.yml", "intri.yml"]')
+    scene = load_scene(folder)
+    assert scene.rig.names == ("c1", "c2") and scene.rig["c2"].size == SIZE
+    (folder / "extri.yml").unlink()
+    (p,) = problems_of(folder)
+    assert str(folder / "extri.yml") in p and "missing" in p
+    set_toml(folder, 'calibration = ["extri.yml", "intri.yml"]', "calibration = 3")
+    (p,) = problems_of(folder)
+    assert p.startswith(f"{folder / 'scene.toml'}: calibration")
+
+
 def test_missing_calibration(tmp_path):
     folder = build_scene(tmp_path / "s")
     (folder / "calibration.toml").unlink()
