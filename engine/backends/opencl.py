@@ -1,0 +1,246 @@
+"""The OpenCL backend (PoCL on the CPU).
+
+One context and queue per backend; every program built once per context (headers inlined,
+``#pragma OPENCL FP_CONTRACT OFF``, no fast-math or mad options; PoCL's cache under the user's
+cache directory via :func:`stratapose.opencl_env.prepare_pocl`); kernels fetched once as
+``cl.Kernel`` objects with their scalar argument dtypes set once; explicit local sizes with
+padded global sizes. Scene arrays are uploaded by ``set_scene``, frame arrays by
+``set_frame``; ``evaluate`` uploads the transforms, launches one kernel per cue (the fused
+overlap+colour kernel when both are asked for), reads back and totals over cameras. Every
+buffer bound to a queued kernel stays referenced by the backend until the queue is finished.
+"""
+
+from __future__ import annotations
+
+import logging
+from importlib import resources
+
+import numpy as np
+
+from stratapose.backends.base import CueBackend
+from stratapose.backends.checks import check_array
+from stratapose.backends.costs import CueSums
+from stratapose.backends.settings import CueSettings
+from stratapose.errors import BackendError
+from stratapose.opencl_env import prepare_pocl
+
+log = logging.getLogger(__name__)
+
+BUILD_OPTIONS = ["-cl-fp32-correctly-rounded-divide-sqrt"]
+PROGRAMS = {"overlap": ["overlap"], "colour": ["colour"], "overlap_colour": ["overlap_colour"],
+            "edge": ["edge", "edge_dt"], "gather": ["gather"]}
+HEADERS = ("common.h", "contour.h")
+
+i32, f32 = np.int32, np.float32
+_SCALARS = {
+    "overlap": [None] * 10 + [i32, i32, i32, i32, i32, f32],
+    "colour": [None] * 12 + [i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, i32],
+    "overlap_colour": [None] * 14 + [i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, f32, i32],
+    "edge": [None] * 11 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
+    "edge_dt": [None] * 11 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
+    "gather": [None] * 3 + [i32, i32, i32],
+}
+
+
+def kernel_source(name: str) -> str:
+    """Source of ``kernels/<name>.cl`` with the shared headers inlined (so that PoCL's cache key
+    covers them)."""
+    pkg = resources.files("stratapose.kernels")
+    src = (pkg / f"{name}.cl").read_text()
+    for h in HEADERS:
+        src = src.replace(f'#include "{h}"', (pkg / h).read_text())
+    return src
+
+
+def _round_up(n: int, local: int) -> int:
+    return max(local, (n + local - 1) // local * local)
+
+
+class OpenCLBackend(CueBackend):
+    """Cue evaluation with the OpenCL kernels; see :class:`CueBackend`.
+
+    Parameters
+    ----------
+    settings
+        Cue thresholds.
+    device
+        Substring of the device name to pick (case-insensitive); None: the first device.
+    threads
+        PoCL worker threads (only effective before the first platform query of the process).
+    local_size
+        Work-group size (16-64 recommended); global sizes are padded to a multiple.
+    """
+
+    name = "opencl"
+
+    def __init__(self, settings: CueSettings | None = None, device: str | None = None,
+                 threads: int | None = None, local_size: int = 32) -> None:
+        super().__init__(settings)
+        prepare_pocl(threads)
+        try:
+            import pyopencl as cl
+        except ImportError as exc:  # pragma: no cover - pyopencl is a dependency
+            raise BackendError(f"pyopencl is not importable: {exc}") from exc
+        self.cl = cl
+        try:
+            devices = [d for p in cl.get_platforms() for d in p.get_devices()]
+        except cl.Error as exc:
+            raise BackendError(f"no OpenCL platform found ({exc}); install pocl-binary-distribution "
+                               "or use --backend numpy") from exc
+        if device is not None:
+            devices = [d for d in devices if device.lower() in d.name.lower()]
+        if not devices:
+            want = f" matching {device!r}" if device else ""
+            raise BackendError(f"no OpenCL device{want} found; use --backend numpy")
+        self.cl_device = devices[0]
+        self.device = self.cl_device.name.strip()
+        self.local_size = int(local_size)
+        self.ctx = cl.Context([self.cl_device])
+        self.queue = cl.CommandQueue(self.ctx)
+        self.kernels: dict[str, object] = {}
+        for prog_name, names in PROGRAMS.items():
+            try:
+                prog = cl.Program(self.ctx, kernel_source(prog_name)).build(options=BUILD_OPTIONS)
+            except cl.Error as exc:
+                raise BackendError(f"building kernels/{prog_name}.cl failed:\n{exc}") from exc
+            for k in names:
+                kern = cl.Kernel(prog, k)
+                kern.set_scalar_arg_dtypes(_SCALARS[k])
+                self.kernels[k] = kern
+        self._scene_bufs: dict[str, object] = {}
+        self._frame_bufs: dict[str, object] = {}
+        self._work: dict[str, object] = {}
+        self._dummy = self._buffer(np.zeros(1, np.float32))
+
+    # -- buffers --------------------------------------------------------------------------
+    def _buffer(self, host: np.ndarray):
+        mf = self.cl.mem_flags
+        if host.size == 0:
+            host = np.zeros(1, host.dtype)
+        return self.cl.Buffer(self.ctx, mf.READ_ONLY | mf.COPY_HOST_PTR, hostbuf=host)
+
+    def _scratch(self, key: str, nbytes: int):
+        """A reusable device buffer of at least ``nbytes`` (kept in ``self._work``)."""
+        buf = self._work.get(key)
+        if buf is None or buf.size < nbytes:
+            buf = self.cl.Buffer(self.ctx, self.cl.mem_flags.READ_WRITE, max(nbytes, 4))
+            self._work[key] = buf
+        return buf
+
+    def _upload_scene(self) -> None:
+        s = self.scene
+        b = {"cam_f": s.cameras.cam_f, "cam_i": s.cameras.cam_i, "grid": s.grid.grid,
+             "seg": s.grid.seg, "hsv": s.grid.hsv, "part_start": s.grid.part_start}
+        if s.rings is not None:
+            b.update(rings=s.rings.samples, ring_seg=s.rings.seg, ring_start=s.rings.part_start)
+        self._scene_bufs = {k: self._buffer(v) for k, v in b.items()}
+        self._frame_bufs = {}
+
+    def _upload_frame(self) -> None:
+        f = self.frame
+        b = {"bits": f.bits}
+        for k in ("pix", "dist", "occ"):
+            if getattr(f, k) is not None:
+                b[k] = getattr(f, k)
+        self.queue.finish()  # old frame buffers may still be bound to queued kernels
+        self._frame_bufs = {k: self._buffer(np.ascontiguousarray(v)) for k, v in b.items()}
+
+    def _outputs(self, name: str, n: int, k: int):
+        """``k`` output buffers of n float32, pre-filled with NaN (unwritten elements show)."""
+        bufs = []
+        for j in range(k):
+            buf = self._scratch(f"{name}{j}", 4 * n)
+            self.cl.enqueue_fill_buffer(self.queue, buf, np.float32(np.nan), 0, 4 * n)
+            bufs.append(buf)
+        return bufs
+
+    def _read(self, bufs, n: int, shape) -> list[np.ndarray]:
+        out = []
+        for buf in bufs:
+            host = np.empty(n, np.float32)
+            self.cl.enqueue_copy(self.queue, host, buf, is_blocking=False)
+            out.append(host)
+        self.queue.finish()
+        return [h.reshape(shape) for h in out]
+
+    # -- evaluation -----------------------------------------------------------------------
+    def _evaluate(self, cues, transforms, parts, st: CueSettings) -> dict[str, CueSums]:
+        cl = self.cl
+        people, P = transforms.shape[:2]
+        L, C = len(parts), self.scene.cameras.n_cameras
+        sb, fb = self._scene_bufs, self._frame_bufs
+        check_array("transforms", transforms, np.float32, (people, P, 13, 12))
+        tbuf = self._scratch("transforms", transforms.nbytes)
+        cl.enqueue_copy(self.queue, tbuf, transforms, is_blocking=False)
+        lp = np.asarray(parts, np.int32)
+        lbuf = self._scratch("layer", lp.nbytes)
+        cl.enqueue_copy(self.queue, lbuf, lp, is_blocking=False)
+        G = self.scene.grid.grid.shape[1]
+        n_pix = self.scene.cameras.n_pix
+        use_occ = int(self.frame.occ is not None)
+        occ = fb.get("occ", self._dummy)
+        margin, kc2 = float(st.occlusion_margin), float(np.float32(st.k_contour) * np.float32(st.k_contour))
+        colour_args = (float(st.k_black), float(st.k_colour), float(st.k_hue), float(st.k_saturation),
+                       int(st.printed))
+        ls = self.local_size
+        n_oc = people * L * P
+        g_oc = (_round_up(n_oc, ls),)
+        results: dict[str, tuple[str, list]] = {}
+        want_o, want_c = "overlap" in cues, "colour" in cues
+        if want_o and want_c:
+            outs = self._outputs("oc", n_oc, 4)
+            self.kernels["overlap_colour"](
+                self.queue, g_oc, (ls,), tbuf, sb["grid"], sb["seg"], sb["hsv"], sb["part_start"], lbuf,
+                sb["cam_f"], sb["cam_i"], fb["pix"], occ, *outs, people, L, P, C, G, n_pix, use_occ,
+                margin, kc2, *colour_args)
+            results["overlap"] = ("oc", outs[:2])
+            results["colour"] = ("oc", outs[2:])
+        elif want_o:
+            outs = self._outputs("o", n_oc, 2)
+            self.kernels["overlap"](self.queue, g_oc, (ls,), tbuf, sb["grid"], sb["seg"], sb["part_start"],
+                                    lbuf, sb["cam_f"], sb["cam_i"], fb["bits"], *outs, people, L, P, C, G, kc2)
+            results["overlap"] = ("oc", outs)
+        elif want_c:
+            outs = self._outputs("c", n_oc, 2)
+            self.kernels["colour"](self.queue, g_oc, (ls,), tbuf, sb["grid"], sb["seg"], sb["hsv"],
+                                   sb["part_start"], lbuf, sb["cam_f"], sb["cam_i"], fb["pix"], occ, *outs,
+                                   people, L, P, C, G, n_pix, use_occ, margin, *colour_args)
+            results["colour"] = ("oc", outs)
+        n_e = people * L * C * P
+        for cue, kname, img in (("edge", "edge", "bits"), ("edge-dt", "edge_dt", "dist")):
+            if cue not in cues:
+                continue
+            r = self.scene.rings
+            outs = self._outputs(kname, n_e, 2)
+            self.kernels[kname](self.queue, (_round_up(n_e, ls),), (ls,), tbuf, sb["rings"], sb["ring_seg"],
+                                sb["ring_start"], lbuf, sb["cam_f"], sb["cam_i"], fb[img], occ, *outs,
+                                people, L, P, C, r.ring_samples, r.samples.shape[1], n_pix, use_occ,
+                                margin, float(st.t_max))
+            results[cue] = ("e", outs)
+        out: dict[str, CueSums] = {}
+        for cue in cues:
+            kind, bufs = results[cue]
+            if kind == "oc":
+                s, n = self._read(bufs, n_oc, (people, L, P))
+                out[cue] = CueSums(s.astype(np.float64), n.astype(np.float64))
+            else:
+                s, n = self._read(bufs, n_e, (people, L, C, P))
+                out[cue] = CueSums.from_per_camera(s, n)
+        return out
+
+    def warm_up(self) -> None:
+        """Launch every kernel once on the current scene and frame with one particle so that
+        PoCL compiles them (it compiles per kernel and local size at the first launch)."""
+        if self.scene is None or self.frame is None:
+            return
+        T = np.zeros((self.scene.n_people, 1, 13, 12), np.float32)
+        T[..., [0, 4, 8]] = 1.0
+        cues = ["overlap"]
+        if self.scene.grid.has_colour and self.frame.pix is not None:
+            cues = ["overlap", "colour"]
+            self.evaluate(["colour"], T, (0,))
+        if self.scene.rings is not None:
+            cues.append("edge")
+            if self.frame.dist is not None:
+                self.evaluate(["edge-dt"], T, (0,))
+        self.evaluate(cues, T, (0,))

@@ -1,0 +1,157 @@
+"""NumPy twins of the edge kernels (``kernels/edge.cl``, ``kernels/contour.h``).
+
+Contour extraction from rings and the linearised multi-view line search, vectorised over
+particles, rings and contour points; the Python loops run over cameras and search steps.
+Per contour point the values equal the kernel's bit for bit; the per-particle totals are
+summed in float64 (the kernel sums in float32, in ring order).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from stratapose.backends import reference_ops as ops
+from stratapose.backends.frame import FrameInputs
+from stratapose.backends.inputs import SceneInputs
+from stratapose.backends.settings import CueSettings
+
+F = np.float32
+MAX_STEPS = 64
+
+
+def contour_points(scene: SceneInputs, T_person: np.ndarray, person: int, part: int, c: int):
+    """Contour points of one part in view c for every particle, in the kernel's order.
+
+    Returns
+    -------
+    pi : (Q,) int
+        Particle of each contour point (sorted; within a particle, ring then sample order).
+    X, Y, Z, NX, NY, NZ : (Q,) float32
+        World position and normal made perpendicular to the view ray (not yet normalised).
+    """
+    rings = scene.rings
+    K = rings.ring_samples
+    rs, re = int(rings.part_start[5 * person + part]), int(rings.part_start[5 * person + part + 1])
+    nr = re - rs
+    cam = scene.cameras.cam_f[c]
+    ecx, ecy, ecz = cam[22], cam[23], cam[24]
+    T = T_person[:, rings.seg[rs:re], :]  # (P, nr, 12)
+    ox, oy, oz = ecx - T[..., 9], ecy - T[..., 10], ecz - T[..., 11]
+    ex, ey, ez = (v[..., None] for v in ops.inverse_rotate(T, ox, oy, oz))
+    px, py, pz, nx, ny, nz = rings.samples[:, rs * K:re * K].reshape(6, nr, K)
+    s = nx * (px - ex) + ny * (py - ey) + nz * (pz - ez)  # (P, nr, K)
+    sb = np.roll(s, -1, axis=2)
+    pi, ri, ai = np.nonzero((s < F(0.0)) != (sb < F(0.0)))
+    bi = (ai + 1) % K
+    sa_, sb_ = s[pi, ri, ai], s[pi, ri, bi]
+    lam = sa_ / (sa_ - sb_)
+
+    def lerp(v):
+        a = v[ri, ai]
+        return a + lam * (v[ri, bi] - a)
+
+    qx, qy, qz, mx, my, mz = (lerp(v) for v in (px, py, pz, nx, ny, nz))
+    Tq = T[pi, ri]
+    X, Y, Z = ops.pose(Tq, qx, qy, qz)
+    NX, NY, NZ = ops.rotate(Tq, mx, my, mz)
+    dx, dy, dz = X - ecx, Y - ecy, Z - ecz
+    nd = NX * dx + NY * dy + NZ * dz
+    dd = dx * dx + dy * dy + dz * dz
+    a = nd / dd
+    NX, NY, NZ = NX - a * dx, NY - a * dy, NZ - a * dz
+    return pi, X, Y, Z, NX, NY, NZ
+
+
+def _in_v(idx, f, u0, v0, du, dv, use, cams, cami, bits) -> np.ndarray:
+    """sp_in_v for the contour points ``idx`` at fractions ``f``."""
+    inside = np.ones(len(idx), bool)
+    for j in range(cams.shape[0]):
+        pu = u0[j, idx] + f * du[j, idx]
+        pv = v0[j, idx] + f * dv[j, idx]
+        inimg = use[j, idx] & ops.in_image(cams[j], pu, pv)
+        bit = np.ones(len(idx), bool)
+        w = np.nonzero(inimg)[0]
+        bit[w] = ops.sil_bit(bits, cami[j], pu[w].astype(np.int32), pv[w].astype(np.int32))
+        inside &= bit
+    return inside
+
+
+def line_search(X, Y, Z, NX, NY, NZ, t_max: float, cams: np.ndarray, cami: np.ndarray,
+                bits: np.ndarray) -> np.ndarray:
+    """sp_edge_search for unit normals: (Q,) float32 values min(|t|, t_max) / t_max."""
+    Q, C = len(X), cams.shape[0]
+    tm = F(t_max)
+    tx, ty, tz = tm * NX, tm * NY, tm * NZ
+    u0, v0 = np.zeros((C, Q), F), np.zeros((C, Q), F)
+    dup, dvp, dum, dvm = (np.zeros((C, Q), F) for _ in range(4))
+    use = np.zeros((C, Q), bool)
+    S = np.zeros(Q, F)
+    with np.errstate(invalid="ignore", over="ignore"):
+        for j in range(C):
+            ok0, pu0, pv0, _ = ops.project_raw(cams[j], X, Y, Z)
+            okp, pup, pvp, _ = ops.project_raw(cams[j], X + tx, Y + ty, Z + tz)
+            okm, pum, pvm, _ = ops.project_raw(cams[j], X - tx, Y - ty, Z - tz)
+            u = ok0 & okp & okm
+            use[j] = u
+            u0[j], v0[j] = np.where(u, pu0, F(0)), np.where(u, pv0, F(0))
+            for arr, d in ((dup, pup - pu0), (dvp, pvp - pv0), (dum, pum - pu0), (dvm, pvm - pv0)):
+                d = np.where(u, d, F(0))
+                arr[j] = d
+                a = np.where(d < F(0.0), -d, d)
+                S = np.where(u & (a > S), a, S)
+    ns = np.where(S < F(MAX_STEPS), np.where(S < F(MAX_STEPS), S, F(0)).astype(np.int32) + 1, MAX_STEPS)
+    ns = np.minimum(ns, MAX_STEPS)
+    fns = ns.astype(F)
+    allq = np.arange(Q)
+    m0 = _in_v(allq, F(0.0) * fns, u0, v0, dup, dvp, use, cams, cami, bits)
+    result = np.ones(Q, F)
+    done = np.zeros(Q, bool)
+    for k in range(1, MAX_STEPS + 1):
+        idx = np.nonzero(~done & (k <= ns))[0]
+        if not len(idx):
+            break
+        f = F(k) / fns[idx]
+        plus = _in_v(idx, f, u0, v0, dup, dvp, use, cams, cami, bits)
+        minus = _in_v(idx, f, u0, v0, dum, dvm, use, cams, cami, bits)
+        hit = idx[(plus != m0[idx]) | (minus != m0[idx])]
+        result[hit] = (F(k) - F(0.5)) / fns[hit]
+        done[hit] = True
+    return result
+
+
+def edge_part(scene: SceneInputs, frame: FrameInputs, T_person: np.ndarray, person: int, part: int,
+              c: int, mode: str, st: CueSettings) -> tuple[np.ndarray, np.ndarray]:
+    """One (person, part, camera) row of the edge kernels for all particles.
+
+    Parameters
+    ----------
+    T_person : (P, 13, 12) float32
+    mode
+        ``"search"`` (edge) or ``"dt"`` (edge-dt).
+
+    Returns
+    -------
+    sum, count : (P,) float32
+    """
+    P = T_person.shape[0]
+    cams, cami = scene.cameras.cam_f, scene.cameras.cam_i
+    cam = cams[c]
+    pi, X, Y, Z, NX, NY, NZ = contour_points(scene, T_person, person, part, c)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        nn = np.sqrt(NX * NX + NY * NY + NZ * NZ)
+        ok, ix, iy, zc = ops.project(cam, X, Y, Z)
+        ok &= nn > F(0.0)
+        qp = cami[c, 2] + iy * cami[c, 0] + ix
+        if frame.occ is not None:
+            ok &= ~(zc > frame.occ[person][qp] + F(st.occlusion_margin))
+    k = np.nonzero(ok)[0]
+    tm = F(st.t_max)
+    if mode == "dt":
+        dm = frame.dist[qp[k]] * zc[k] / cam[27]
+        val = np.where(dm < tm, dm / tm, F(1.0))
+    else:
+        n = nn[k]
+        val = line_search(X[k], Y[k], Z[k], NX[k] / n, NY[k] / n, NZ[k] / n, st.t_max, cams, cami, frame.bits)
+    s = np.bincount(pi[k], weights=val.astype(np.float64), minlength=P).astype(F)
+    n = np.bincount(pi[k], minlength=P).astype(F)
+    return s, n
