@@ -44,7 +44,7 @@ SHOE_SEGMENTS = (9, 12)  # feet
 #: No garment is blue, so the blue screen keys cleanly.
 PALETTES = (
     ((0.16, 0.16, 0.78), (0.80, 0.82, 0.85), (0.22, 0.22, 0.25), (0.55, 0.66, 0.86), (0.08, 0.13, 0.22), (0.10, 0.10, 0.11)),
-    ((0.20, 0.66, 0.52), (0.08, 0.32, 0.22), (0.45, 0.60, 0.72), (0.33, 0.45, 0.64), (0.05, 0.05, 0.06), (0.10, 0.20, 0.36)),
+    ((0.20, 0.66, 0.52), (0.08, 0.32, 0.22), (0.40, 0.42, 0.44), (0.33, 0.45, 0.64), (0.05, 0.05, 0.06), (0.10, 0.20, 0.36)),
     ((0.15, 0.62, 0.92), (0.10, 0.30, 0.55), (0.30, 0.30, 0.32), (0.50, 0.60, 0.80), (0.10, 0.25, 0.45), (0.20, 0.20, 0.20)),
     ((0.55, 0.25, 0.70), (0.85, 0.85, 0.85), (0.15, 0.25, 0.35), (0.42, 0.52, 0.72), (0.05, 0.08, 0.10), (0.30, 0.30, 0.30)),
 )
@@ -115,8 +115,9 @@ def albedo(body: "Body", seg: int, p: np.ndarray, which: np.ndarray, prims: Sequ
     out = (1.0 - s)[:, None] * c.shirt + s[:, None] * c.stripe
     if seg != 0:
         return out
-    neck = p[:, 1] > body.neck_y
-    out[neck] = c.skin
+    # Neck and head: the torso segment's primitives that start at or above the thorax.
+    skin_prims = [k for k, prim in enumerate(prims) if primitive_bounds(prim)[0][1] >= body.neck_y - 1e-9]
+    out[np.isin(which, skin_prims)] = c.skin
     h = head_primitive(prims)
     if h >= 0:
         on_head = which == h
@@ -146,8 +147,9 @@ class Body:
     label : int
         Mask label of this person, 1..255.
     neck_y : float
-        Torso-frame y above which the torso segment shows skin (the neck),
-        e.g. half the torso length plus 2 cm.
+        Torso-frame y of the thorax (half the torso length): the torso
+        segment's primitives whose bounding box starts at or above it (neck,
+        head) show skin, and hair on the head.
     """
 
     shapes: Sequence[Sequence[object]]
@@ -238,7 +240,7 @@ class Renderer:
         self.cos_z = self.rays @ np.asarray(camera.R, float)[2]  # camera z per metre of ray
         self.margin = int(margin)
         r2 = ((u - (w - 1) / 2) ** 2 + (v - (h - 1) / 2) ** 2) / (((w - 1) / 2) ** 2 + ((h - 1) / 2) ** 2)
-        self.background = (255.0 * (1.0 - VIGNETTE * r2))[..., None] * SCREEN_BGR  # (h, w, 3)
+        self.background = ((255.0 * (1.0 - VIGNETTE * r2))[..., None] * SCREEN_BGR).astype(np.float32)
         self.light = LIGHT_DIR / np.linalg.norm(LIGHT_DIR)
 
     def rectangle(self, lo: np.ndarray, hi: np.ndarray, R: np.ndarray, t: np.ndarray):
@@ -279,7 +281,7 @@ class Renderer:
         h, w = self.height, self.width
         zbuf = np.full((h, w), np.inf)
         labels = np.zeros((h, w), np.uint8)
-        colour = self.background.copy()
+        colour = self.background.copy()  # float32 (h, w, 3), 0..255
         for body in bodies:
             for seg, prims in enumerate(body.shapes):
                 box = segment_bounds(prims)
@@ -293,8 +295,10 @@ class Renderer:
                 u0, u1, v0, v1 = rect
                 self._draw_segment(body, seg, prims, R, t, (slice(v0, v1), slice(u0, u1)), zbuf, labels, colour)
         if noise:
-            colour += rng.standard_normal(colour.shape, dtype=np.float32) * NOISE_SIGMA
-        image = np.clip(np.rint(colour), 0, 255).astype(np.uint8)
+            colour += rng.standard_normal(colour.shape, dtype=np.float32) * np.float32(NOISE_SIGMA)
+        np.clip(colour, 0.0, 255.0, out=colour)
+        colour += np.float32(0.5)
+        image = colour.astype(np.uint8)  # rounds half up
         depth = (zbuf * self.cos_z).astype(np.float32)
         return Rendered(image=image, labels=labels, depth=depth)
 

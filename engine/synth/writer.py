@@ -191,14 +191,14 @@ def write_scene(
     clothing = [clothing_for(i, rng) for i in range(num_people)]
     poses = [segment_transforms_from_joints(joints[:, i], persons[i]) for i in range(num_people)]
     renderers = [Renderer(cam) for cam in rig]
-    jpeg = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY]
+    jpeg = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY, cv2.IMWRITE_JPEG_SAMPLING_FACTOR, cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444]
     png = [cv2.IMWRITE_PNG_COMPRESSION, 3]
 
     with open(out / "groundtruth.jsonl", "w", encoding="utf-8") as truth:
         frames = range(num_frames)
         for f in frames if progress is None else progress(frames):
             bodies = [
-                Body(shapes[i], poses[i][0][f], poses[i][1][f], clothing[i], i + 1, 0.5 * persons[i].lengths["torso"] + 0.02)
+                Body(shapes[i], poses[i][0][f], poses[i][1][f], clothing[i], i + 1, 0.5 * persons[i].lengths["torso"])
                 for i in range(num_people)
             ]
             for renderer in renderers:
