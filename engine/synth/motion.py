@@ -1,0 +1,445 @@
+"""Motions of the synthetic studio: walk, wave, bump, or a BVH file.
+
+Procedural motions are built as 22-parameter sequences (conventions: torso
+centre and rotation vector, then wrist/ankle in the torso frame and swivel
+per limb) and turned into joints by ``kinematics.forward``; a BVH file gives
+joints only (``retarget``). World: ``up = "+z"`` by default, floor at 0 along
+up, the action inside a circle of about 3 m around the origin. See
+``docs/motion.md`` for the gait model and every constant.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from stratapose import kinematics
+from stratapose.errors import InputError
+from stratapose.person import Person
+from stratapose.rotation import matrix_to_rotvec, rotvec_to_matrix
+from stratapose.synth.bvh import read_bvh
+from stratapose.synth.retarget import ankle_height, bvh_motion, person_from_joints, place, up_rotation
+
+__all__ = ["Motion", "MOTIONS", "HEIGHTS", "IDS", "make_motion", "walk", "wave", "bump", "from_bvh"]
+
+MOTIONS = ("walk", "wave", "bump")
+HEIGHTS = (1.72, 1.65)  # statures of the first and second person (m)
+IDS = ("alice", "bob")
+G = 9.81
+
+# Gait, as fractions of a gait cycle (heel strike of that foot at 0).
+FOOT_FLAT, HEEL_OFF, TOE_OFF = 0.10, 0.35, 0.60
+HEEL_STRIKE_AHEAD = 0.42  # flat-foot ankle ahead of the hip at heel strike, in step lengths
+HEEL_PIVOT = 0.03  # ankle to the back of the heel, in statures
+HEEL_PITCH = np.radians(20.0)  # toes up at heel strike
+TOE_PIVOT = 0.08  # ankle to the ball of the foot, in statures
+ROCKER = np.radians(65.0)  # heel up at toe off
+LIFT = 0.05  # extra ankle clearance in swing (m)
+STEP_WIDTH = 0.35  # ankle track half-spacing, in hip widths
+BOB, SWAY = 0.02, 0.015  # pelvis vertical and lateral amplitude (m)
+MID_STANCE_REACH = 0.985  # hip-ankle distance at mid stance, in leg lengths
+STAND_REACH, STAND_AHEAD = 0.995, 0.05  # standing: nearly straight legs, ankles 5 cm ahead of the hips
+REACH_MARGIN = 0.004  # never ask IK for more than leg length minus this (m)
+
+
+@dataclass(frozen=True)
+class Motion:
+    """A take: joints of every person at every frame.
+
+    Attributes
+    ----------
+    name : str
+    joints : (F, P, 15, 3) array
+        World joints (metres), the ground truth.
+    params : (F, P, 22) array or None
+        The parameters the joints came from (None for BVH motion).
+    persons : list of Person
+        One per person, in order; BVH performers measured by
+        ``retarget.person_from_joints``.
+    fps : float
+    up : str
+    """
+
+    name: str
+    joints: np.ndarray
+    params: np.ndarray | None
+    persons: list[Person]
+    fps: float
+    up: str = "+z"
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.joints.shape[0])
+
+    def fitted_params(self) -> np.ndarray:
+        """``params`` if known, else ``kinematics.inverse`` of the joints per person: (F, P, 22)."""
+        if self.params is not None:
+            return self.params
+        return np.stack([kinematics.inverse(self.joints[:, p], person) for p, person in enumerate(self.persons)], 1)
+
+
+# ------------------------------------------------------------------ geometry helpers
+
+
+def _elem(axis: int, angle: np.ndarray) -> np.ndarray:
+    """Rotations (F, 3, 3) by ``angle`` (F,) about coordinate ``axis``."""
+    angle = np.asarray(angle, dtype=float)
+    c, s = np.cos(angle), np.sin(angle)
+    m = np.zeros(angle.shape + (3, 3))
+    i, j, k = axis, (axis + 1) % 3, (axis + 2) % 3
+    m[..., i, i] = 1.0
+    m[..., j, j] = c
+    m[..., k, k] = c
+    m[..., j, k] = -s
+    m[..., k, j] = s
+    return m
+
+
+def _torso_rotation(heading, yaw=0.0, lean=0.0, bank=0.0) -> np.ndarray:
+    """Torso rotations (F, 3, 3), z-up world: facing ``heading`` (radians from +x,
+    counter-clockwise), then ``yaw`` about the torso's up, ``lean`` forward,
+    ``bank`` about the forward axis (positive tilts the up axis to the right)."""
+    heading = np.asarray(heading, dtype=float)
+    fwd = np.stack([np.cos(heading), np.sin(heading), np.zeros_like(heading)], -1)
+    up = np.broadcast_to([0.0, 0.0, 1.0], fwd.shape)
+    base = np.stack([np.cross(up, fwd), up, fwd], -1)  # columns: left, up, forward
+    f = heading.shape
+    return base @ _elem(1, np.broadcast_to(yaw, f)) @ _elem(0, np.broadcast_to(lean, f)) @ _elem(2, np.broadcast_to(bank, f))
+
+
+def _smooth(w: np.ndarray) -> np.ndarray:
+    return w * w * (3.0 - 2.0 * w)
+
+
+@dataclass(frozen=True)
+class _Path:
+    """A planar path of constant curvature ``kappa`` (1/m, > 0 turns left), z-up."""
+
+    start: np.ndarray
+    heading: float
+    kappa: float = 0.0
+
+    def angle(self, s):
+        return self.heading + self.kappa * np.asarray(s, dtype=float)
+
+    def point(self, s, lateral=0.0) -> np.ndarray:
+        """Points (..., 3) at arc length ``s``, ``lateral`` metres to the left, on the floor."""
+        s = np.asarray(s, dtype=float)
+        h = self.angle(s)
+        if self.kappa == 0.0:
+            xy = self.start + s[..., None] * np.array([np.cos(self.heading), np.sin(self.heading)])
+        else:
+            d = np.stack([np.sin(h) - np.sin(self.heading), np.cos(self.heading) - np.cos(h)], -1)
+            xy = self.start + d / self.kappa
+        xy = xy + np.asarray(lateral)[..., None] * np.stack([-np.sin(h), np.cos(h)], -1)
+        return np.concatenate([xy, np.zeros(xy.shape[:-1] + (1,))], -1)
+
+
+# ------------------------------------------------------------------ limbs
+
+
+def _arm(person: Person, side: int, flex, abduct, elbow, plane: str = "sagittal"):
+    """Wrist target (F, 3) and swivel (F,) of one arm, in the torso frame.
+
+    ``side`` +1 left, -1 right. ``sagittal``: ``flex`` swings the upper arm
+    forward from hanging, ``abduct`` turns it outwards. ``coronal``: ``flex``
+    raises it sideways (0 down, pi up) in a plane turned ``abduct`` forward.
+    ``elbow`` bends the forearm further the same way.
+    """
+    l1, l2 = person.lengths["upper_arm"], person.lengths["forearm"]
+    shoulder = person.torso_joints()["l_shoulder" if side > 0 else "r_shoulder"]
+
+    def direction(a):
+        if plane == "sagittal":
+            return np.stack([side * np.sin(abduct) * np.ones_like(a), -np.cos(abduct) * np.cos(a),
+                             np.cos(abduct) * np.sin(a)], -1)
+        return np.stack([side * np.sin(a) * np.cos(abduct), -np.cos(a), np.sin(a) * np.sin(abduct)], -1)
+
+    flex = np.asarray(flex, dtype=float)
+    el = shoulder + l1 * direction(flex)
+    wr = el + l2 * direction(flex + elbow)
+    swivel = kinematics.swivel_angle(shoulder, wr, el, kinematics.ARM_REFERENCE, kinematics.FALLBACK_REFERENCE)
+    return wr, swivel
+
+
+def _assemble(person: Person, pelvis, R, ankles, arms) -> np.ndarray:
+    """Parameters (F, 22) from world pelvis (F, 3), torso rotation (F, 3, 3),
+    world ankles (F, 2, 3) (left, right; knees forward) and arms [(target, swivel)] x2."""
+    half = 0.5 * person.lengths["torso"]
+    centre = pelvis + R[:, :, 1] * half
+    out = np.zeros(pelvis.shape[:1] + (22,))
+    out[:, 0:3] = centre
+    out[:, 3:6] = matrix_to_rotvec(R)
+    for k, (target, swivel) in enumerate(arms):
+        out[:, 6 + 4 * k : 9 + 4 * k] = target
+        out[:, 9 + 4 * k] = swivel
+    for k in range(2):
+        out[:, 14 + 4 * k : 17 + 4 * k] = np.einsum("fji,fj->fi", R, ankles[:, k] - centre)
+        out[:, 17 + 4 * k] = 0.0
+    return out
+
+
+def _pelvis_lift(person: Person, pelvis, R, ankles, preferred: float) -> float:
+    """Height to add to ``pelvis`` (F, 3) so that the hips sit ``preferred`` above the
+    ankles' reach profile but never further from an ankle than the leg reaches."""
+    reach = person.lengths["thigh"] + person.lengths["shin"] - REACH_MARGIN
+    hw = 0.5 * person.lengths["hip_width"]
+    cap = np.inf
+    for k, sign in enumerate((1.0, -1.0)):
+        d = pelvis + sign * hw * R[:, :, 0] - ankles[:, k]
+        horiz2 = d[:, 0] ** 2 + d[:, 1] ** 2
+        if np.any(horiz2 >= reach**2):
+            raise InputError("motion: an ankle is out of the leg's reach (gait constants are inconsistent)")
+        cap = min(cap, float(np.min(np.sqrt(reach**2 - horiz2) - d[:, 2])))
+    return min(preferred, cap)
+
+
+# ------------------------------------------------------------------ gait
+
+
+def _gait(person: Person, t, path: _Path, speed: float, cadence: float, phase: float,
+          yaw=0.0, inner_arm: np.ndarray | None = None) -> np.ndarray:
+    """Walking parameters (F, 22) along ``path`` at ``speed`` (m/s), ``cadence`` steps/s.
+
+    ``yaw`` (F,) or scalar turns the torso about its up axis on top of the
+    path heading; ``inner_arm`` (F,) in [0, 1] damps the right arm's swing and
+    draws it in (1 = held in, for the bump).
+    """
+    t = np.asarray(t, dtype=float)
+    H = person.height
+    a_h = ankle_height(H)
+    fc = 0.5 * cadence  # gait cycles per second
+    step = speed / cadence
+    stride = speed / fc
+    tau = HEEL_STRIKE_AHEAD * step / speed  # heel strike to mid stance (s)
+    u_mid = fc * tau
+    f, e = TOE_PIVOT * H, HEEL_PIVOT * H
+    s = speed * t
+    ankles = np.empty(t.shape + (2, 3))
+    for k, (side, offset) in enumerate(((1.0, 0.0), (-1.0, 0.5))):
+        n = side * STEP_WIDTH * person.lengths["hip_width"]
+        scale = 1.0 / (1.0 - path.kappa * n)  # pelvis arc per metre along this track
+        p = fc * t + phase + offset
+        cyc = np.floor(p)
+        u = p - cyc
+        s_k = speed * ((cyc - phase - offset) / fc + tau)  # where this stance's ankle is
+        # heel rocker (toes come down about the heel), foot flat, forefoot rocker
+        # (the heel rises about the ball of the foot), then swing; (fwd, up) is the
+        # ankle relative to the flat-foot ankle of this stance, along the track
+        beta = HEEL_PITCH * (1.0 - _smooth(np.clip(u / FOOT_FLAT, 0.0, 1.0)))
+        w = np.clip((u - HEEL_OFF) / (TOE_OFF - HEEL_OFF), 0.0, 1.0)
+        alpha = ROCKER * w * w
+        fwd = np.where(u < FOOT_FLAT, -(e * (1 - np.cos(beta)) + a_h * np.sin(beta)),
+                       f * (1 - np.cos(alpha)) + a_h * np.sin(alpha))
+        up = np.where(u < FOOT_FLAT, e * np.sin(beta) + a_h * np.cos(beta), f * np.sin(alpha) + a_h * np.cos(alpha))
+        # swing: Hermite from the toe-off state to the next heel strike (at rest)
+        dadu = 2 * ROCKER / (TOE_OFF - HEEL_OFF)
+        a1, b0 = ROCKER, HEEL_PITCH
+        m_fwd = (f * np.sin(a1) + a_h * np.cos(a1)) * dadu * (1 - TOE_OFF)
+        m_up = (f * np.cos(a1) - a_h * np.sin(a1)) * dadu * (1 - TOE_OFF)
+        fwd1, up1 = f * (1 - np.cos(a1)) + a_h * np.sin(a1), f * np.sin(a1) + a_h * np.cos(a1)
+        fwd0, up0 = stride / scale - (e * (1 - np.cos(b0)) + a_h * np.sin(b0)), e * np.sin(b0) + a_h * np.cos(b0)
+        v = np.clip((u - TOE_OFF) / (1 - TOE_OFF), 0.0, 1.0)
+        h00, h10, h01 = 2 * v**3 - 3 * v**2 + 1, v**3 - 2 * v**2 + v, -2 * v**3 + 3 * v**2
+        swing_fwd = h00 * fwd1 + h10 * m_fwd + h01 * fwd0
+        swing_up = h00 * up1 + h10 * m_up + h01 * up0 + LIFT * np.sin(np.pi * v)
+        in_swing = u >= TOE_OFF
+        along = s_k + scale * np.where(in_swing, swing_fwd, fwd)
+        height = np.where(in_swing, swing_up, up)
+        ankles[:, k] = path.point(along, n)
+        ankles[:, k, 2] = height
+    pl = fc * t + phase  # left foot's phase
+    sway = SWAY * np.cos(2 * np.pi * (pl - u_mid))
+    pelvis = path.point(s, sway)
+    pelvis[:, 2] = BOB * np.cos(4 * np.pi * (pl - u_mid))
+    heading = path.angle(s)
+    yaw = np.broadcast_to(yaw, t.shape) - np.radians(3.0) * np.cos(2 * np.pi * pl)
+    bank = -0.4 * np.arctan(path.kappa * speed**2 / G)
+    R = _torso_rotation(heading, yaw, np.radians(3.0), bank)
+    leg = person.lengths["thigh"] + person.lengths["shin"]
+    pelvis[:, 2] += _pelvis_lift(person, pelvis, R, ankles, a_h + MID_STANCE_REACH * leg - BOB)
+    # arms swing against the legs: the left arm is forward when the right foot strikes
+    amp = np.radians(18.0) * min(speed / 1.3, 1.2)
+    swing_l = np.cos(2 * np.pi * (pl - 0.5))
+    swing_r = np.cos(2 * np.pi * pl)
+    hold = np.zeros_like(t) if inner_arm is None else np.asarray(inner_arm, dtype=float)
+    arms = [
+        _arm(person, +1, np.radians(4.0) + amp * swing_l, np.radians(8.0),
+             np.radians(14.0) + np.radians(12.0) * (1 + swing_l)),
+        _arm(person, -1, np.radians(4.0) + amp * (1 - 0.8 * hold) * swing_r, np.radians(8.0) * (1 - 0.6 * hold),
+             np.radians(14.0) + np.radians(12.0) * (1 + swing_r) + np.radians(40.0) * hold),
+    ]
+    return _assemble(person, pelvis, R, ankles, arms)
+
+
+def _cadence(speed: float, rng: np.random.Generator) -> float:
+    """Steps per second of a 1.72 m person: 1.85-1.93 at 1.3 m/s, fewer when slower."""
+    return float(rng.uniform(1.85, 1.93) * (speed / 1.3) ** 0.45)
+
+
+def _own_cadence(cadence: float, person: Person) -> float:
+    """A shorter person takes more, shorter steps at the same speed."""
+    return cadence * float(np.sqrt(HEIGHTS[0] / person.height))
+
+
+# ------------------------------------------------------------------ motions
+
+
+def _times(num_frames: int, fps: float) -> np.ndarray:
+    return np.arange(num_frames) / float(fps)
+
+
+def walk(people: int, num_frames: int, fps: float, rng: np.random.Generator) -> tuple[np.ndarray, list[Person]]:
+    """A walk counter-clockwise round a circle about the origin (radius 1.25-1.45 m,
+    1.25-1.35 m/s); a second person walks on the opposite side. Returns params (F, P, 22)."""
+    radius = rng.uniform(1.25, 1.45)
+    speed = rng.uniform(1.25, 1.35)
+    cadence = _cadence(speed, rng)
+    start = rng.uniform(0, 2 * np.pi)
+    phases = rng.uniform(0, 1, size=people)
+    t = _times(num_frames, fps)
+    persons, params = [], []
+    for p in range(people):
+        a = start + p * np.pi
+        path = _Path(radius * np.array([np.cos(a), np.sin(a)]), a + np.pi / 2, 1.0 / radius)
+        person = Person.from_height(IDS[p], HEIGHTS[p])
+        persons.append(person)
+        params.append(_gait(person, t, path, speed, _own_cadence(cadence, person), phases[p]))
+    return np.stack(params, 1), persons
+
+
+def wave(people: int, num_frames: int, fps: float, rng: np.random.Generator) -> tuple[np.ndarray, list[Person]]:
+    """Standing and waving both arms sideways at 0.9-1.1 Hz (hands over the head at
+    the top of each wave), with torso sway; two people stand 1.6 m apart facing each other."""
+    t = _times(num_frames, fps)
+    persons, params = [], []
+    facing = rng.uniform(0, 2 * np.pi)
+    for p in range(people):
+        person = Person.from_height(IDS[p], HEIGHTS[p])
+        persons.append(person)
+        freq = rng.uniform(0.9, 1.1)
+        ph = rng.uniform(0, 2 * np.pi, size=4)
+        heading = facing + p * np.pi
+        where = np.zeros(3) if people == 1 else -0.8 * np.array([np.cos(heading), np.sin(heading), 0.0])
+        tilt = np.radians(2.5) * np.sin(2 * np.pi * 0.5 * t + ph[1])
+        yaw = np.radians(8.0) * np.sin(2 * np.pi * 0.2 * t + ph[2])
+        R = _torso_rotation(np.full(t.shape, heading), yaw, np.radians(2.0), tilt)
+        left = np.array([-np.sin(heading), np.cos(heading), 0.0])
+        pelvis = where + (0.015 * np.sin(2 * np.pi * 0.5 * t + ph[1]))[:, None] * left
+        n = 0.5 * person.lengths["hip_width"] + 0.04
+        a_h = ankle_height(person.height)
+        ahead = STAND_AHEAD * np.array([np.cos(heading), np.sin(heading), 0.0])
+        ankles = np.stack([where + ahead + n * left, where + ahead - n * left], 0)[None].repeat(len(t), 0)
+        ankles[..., 2] = a_h
+        leg = person.lengths["thigh"] + person.lengths["shin"]
+        pelvis = pelvis + [0, 0, _pelvis_lift(person, pelvis, R, ankles, a_h + STAND_REACH * leg)]
+        arms = []
+        for side, shift in ((1, 0.0), (-1, np.pi)):
+            raise_ = np.radians(100.0) + np.radians(55.0) * np.sin(2 * np.pi * freq * t + ph[0] + shift)
+            bend = np.radians(20.0) + np.radians(10.0) * np.sin(2 * np.pi * freq * t + ph[0] + shift + ph[3])
+            arms.append(_arm(person, side, raise_, np.radians(15.0), bend, plane="coronal"))
+        params.append(_assemble(person, pelvis, R, ankles, arms))
+    return np.stack(params, 1), persons
+
+
+def bump(people: int, num_frames: int, fps: float, rng: np.random.Generator) -> tuple[np.ndarray, list[Person]]:
+    """Two people walk towards and past each other on parallel lines 0.40-0.46 m
+    apart, closest at the middle of the take, turning their chests towards each
+    other and drawing in the inner arm as they pass. Speed ``4 m / take length``
+    clipped to 0.8-1.35 m/s, so the start distance (speed x take length) grows
+    with the take and stays within 4.8 m for takes up to 6 s."""
+    if people != 2:
+        raise InputError(f"motion 'bump' needs two people, got {people}")
+    t = _times(num_frames, fps)
+    duration = max(t[-1], 1.0 / fps)
+    t_c = 0.5 * t[-1]
+    gap = rng.uniform(0.40, 0.46)
+    speed = float(np.clip(4.0 / duration, 0.8, 1.35)) * rng.uniform(0.98, 1.02)
+    cadence = _cadence(speed, rng)
+    heading = rng.uniform(0, 2 * np.pi)
+    d = np.array([np.cos(heading), np.sin(heading)])
+    left = np.array([-d[1], d[0]])
+    contact = np.exp(-(((t - t_c) * speed / 0.9) ** 2))  # 1 at the crossing, ~0 1 m away
+    persons, params = [], []
+    for p in range(2):
+        sign = 1.0 if p == 0 else -1.0
+        start = sign * (-speed * t_c * d + 0.5 * gap * left)
+        path = _Path(start, heading + (0.0 if p == 0 else np.pi))
+        person = Person.from_height(IDS[p], HEIGHTS[p])
+        persons.append(person)
+        params.append(_gait(person, t, path, speed, _own_cadence(cadence, person), rng.uniform(0, 1),
+                            yaw=np.radians(25.0) * contact, inner_arm=contact))
+    return np.stack(params, 1), persons
+
+
+def from_bvh(path: str | Path, people: int, num_frames: int, fps: float) -> tuple[np.ndarray, list[Person]]:
+    """Joints (F, P, 15, 3) of a BVH take, z up, resampled to ``fps``, on the floor,
+    the pelvis path centred on the origin; a second person is the same take
+    scaled by 0.96 and set 1.5 m to the side of the direction of travel."""
+    bvh = read_bvh(path)
+    joints = bvh_motion(bvh, fps, up="+z")
+    if joints.shape[0] < num_frames:
+        raise InputError(
+            f"{path}: {bvh.num_frames} frames at {bvh.fps:g} fps give {joints.shape[0]} frames at {fps:g} fps, "
+            f"fewer than the {num_frames} asked for"
+        )
+    joints = joints[:num_frames]
+    travel = joints[-1, 0, :2] - joints[0, 0, :2]
+    side = np.array([-travel[1], travel[0]]) / np.linalg.norm(travel) if np.linalg.norm(travel) > 0.3 else np.array([1.0, 0.0])
+    out, persons = [], []
+    for p in range(people):
+        scale = 1.0 if p == 0 else 0.96
+        j = joints * scale
+        person = person_from_joints(j, IDS[p])
+        j = place(j, "+z", (0.0, 0.0, 0.0), ankle=ankle_height(person.height))
+        lo, hi = j[:, 0, :2].min(0), j[:, 0, :2].max(0)
+        offset = 0.0 if people == 1 else (0.75 if p == 0 else -0.75)
+        j[..., :2] += offset * side - 0.5 * (lo + hi)
+        out.append(j)
+        persons.append(person)
+    return np.stack(out, 1), persons
+
+
+def make_motion(name_or_path: str | Path, people: int, num_frames: int, fps: float,
+                rng: np.random.Generator, up: str = "+z") -> Motion:
+    """A take of ``num_frames`` frames at ``fps``.
+
+    Parameters
+    ----------
+    name_or_path : ``"walk"``, ``"wave"``, ``"bump"`` or a BVH file.
+    people : 1 or 2 (``bump`` needs 2).
+    num_frames : int >= 1
+    fps : float > 0
+    rng : numpy.random.Generator
+        Varies only small things (phases, exact speed and radius within their
+        ranges, heading); same seed, same motion.
+    up : one of ``+x -x +y -y +z -z``; the floor passes through the origin.
+
+    Returns
+    -------
+    Motion
+        joints (F, P, 15, 3); params (F, P, 22) for walk/wave/bump, None for BVH.
+    """
+    if people not in (1, 2):
+        raise InputError(f"motion: people must be 1 or 2, got {people}")
+    if int(num_frames) != num_frames or num_frames < 1:
+        raise InputError(f"motion: num_frames must be a positive integer, got {num_frames}")
+    if not (np.isfinite(fps) and fps > 0):
+        raise InputError(f"motion: fps must be positive, got {fps}")
+    q = up_rotation(up, source="+z")
+    num_frames = int(num_frames)
+    if str(name_or_path) in MOTIONS:
+        name = str(name_or_path)
+        params, persons = {"walk": walk, "wave": wave, "bump": bump}[name](people, num_frames, fps, rng)
+        params = params.copy()
+        params[..., 0:3] = params[..., 0:3] @ q.T
+        params[..., 3:6] = matrix_to_rotvec(q @ rotvec_to_matrix(params[..., 3:6]))
+        joints = np.stack([kinematics.forward(params[:, p], persons[p]) for p in range(people)], 1)
+        return Motion(name, joints, params, persons, float(fps), up)
+    path = Path(name_or_path)
+    if path.suffix.lower() != ".bvh":
+        raise InputError(f"motion must be one of {', '.join(MOTIONS)} or a .bvh file, got {str(name_or_path)!r}")
+    joints, persons = from_bvh(path, people, num_frames, fps)
+    return Motion(path.stem, joints @ q.T, None, persons, float(fps), up)
