@@ -692,12 +692,12 @@ def _to_local(R: np.ndarray, t: np.ndarray, X: np.ndarray) -> np.ndarray:
     """World points X (N, ..., 3) into frames R (N, 3, 3), t (N, 3): R^T (X - t)."""
     shape = X.shape
     Xf = X.reshape(shape[0], -1, 3) - t[:, None, :]
-    return np.einsum("nji,nkj->nki", R, Xf).reshape(shape)
+    return np.matmul(Xf, R).reshape(shape)
 
 
 def _to_world(R: np.ndarray, t: np.ndarray, p: np.ndarray, translate: bool = True) -> np.ndarray:
     shape = p.shape
-    out = np.einsum("nij,nkj->nki", R, p.reshape(shape[0], -1, 3)).reshape(shape)
+    out = np.matmul(p.reshape(shape[0], -1, 3), np.swapaxes(R, -1, -2)).reshape(shape)
     return out + t.reshape((shape[0],) + (1,) * (len(shape) - 2) + (3,)) if translate else out
 
 
@@ -745,19 +745,34 @@ def contour_batch(
         part_ids.append(np.full(k, part, np.int8))
         spans.append(slice(start, start + k))
         start += k
-    # hide samples whose view ray passes through another primitive of the same part
+    # hide samples whose view ray passes through another primitive of the same part; rays
+    # that miss a primitive's bounding sphere are not tested exactly
+    spheres = []
+    for _, s_j, prim_j in entries:
+        lo, hi = prim_j.bounds()
+        spheres.append((0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))))
     for i, (part, _, _) in enumerate(entries):
-        X = pts[i]
-        view = X - cams[None, :, None, :]
-        dist = np.linalg.norm(view, axis=-1)
+        view = pts[i] - cams[None, :, None, :]  # (N, C, k, 3)
+        vv = np.einsum("nckd,nckd->nck", view, view)
         for j, (part_j, s_j, prim_j) in enumerate(entries):
             if j == i or part_j != part:
                 continue
-            o = _to_local(R[:, s_j], t[:, s_j], np.broadcast_to(cams, (N, C, 3)).copy())
-            d = _to_local(R[:, s_j], np.zeros((N, 3)), view)
-            t0, t1 = prim_j.ray_intersect(o[:, :, None, :], d)
-            chord = (np.minimum(t1, 1e30) - np.maximum(t0, 0.0)) * dist
-            val[i] &= ~(np.isfinite(t0) & (chord > HIDDEN_CHORD))
+            centre = R[:, s_j] @ spheres[j][0] + t[:, s_j]  # (N, 3)
+            w = centre[:, None, :] - cams[None, :, :]  # (N, C, 3)
+            wv = np.einsum("nckd,ncd->nck", view, w)
+            along = np.maximum(wv / vv, 0.0)
+            gap2 = np.einsum("ncd,ncd->nc", w, w)[..., None] - along * (2.0 * wv - along * vv)
+            near = (gap2 < spheres[j][1] ** 2) & val[i]
+            if not near.any():
+                continue
+            n_idx, c_idx, k_idx = np.nonzero(near)
+            Rj, tj = R[n_idx, s_j], t[n_idx, s_j]  # (H, 3, 3), (H, 3)
+            o = np.einsum("hji,hj->hi", Rj, cams[c_idx] - tj)
+            d = np.einsum("hji,hj->hi", Rj, view[n_idx, c_idx, k_idx])
+            t0, t1 = prim_j.ray_intersect(o, d)
+            chord = (np.minimum(t1, 1e30) - np.maximum(t0, 0.0)) * np.sqrt(vv[n_idx, c_idx, k_idx])
+            hidden = np.isfinite(t0) & (chord > HIDDEN_CHORD)
+            val[i][n_idx[hidden], c_idx[hidden], k_idx[hidden]] = False
     part_arr = np.concatenate(part_ids)
     slices = tuple(slice(int(np.searchsorted(part_arr, p)), int(np.searchsorted(part_arr, p, side="right")))
                    for p in range(len(PARTS)))
