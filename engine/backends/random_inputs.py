@@ -173,3 +173,106 @@ def splat_silhouettes(cameras: CameraPack, points: np.ndarray, dilate: int = 2) 
             sil = cv2.dilate(sil, np.ones((2 * dilate + 1, 2 * dilate + 1), np.uint8))
         out.append(sil)
     return out
+
+
+# -- the real body model ------------------------------------------------------------------
+@dataclass
+class BodyCase:
+    """A ready-to-evaluate case on the real body model (see :func:`body_case`).
+
+    Attributes
+    ----------
+    rig
+        ``CameraRig``.
+    persons
+        ``Person`` per person.
+    params : (people, 22)
+        True poses.
+    true_transforms : (people, 13, 12) float32
+    transforms : (people, P, 13, 12) float32
+        Particles around the true poses (particle 0 is the true pose).
+    scene, frame
+        ``SceneInputs`` and ``FrameInputs``.
+    silhouettes, images
+        Per camera (h, w) uint8 and (h, w, 3) uint8 BGR.
+    """
+
+    rig: object
+    persons: list
+    params: np.ndarray
+    true_transforms: np.ndarray
+    transforms: np.ndarray
+    scene: object
+    frame: object
+    silhouettes: list
+    images: list
+
+
+def perturb_params(params: np.ndarray, n: int, rng: np.random.Generator, scale: float = 1.0) -> np.ndarray:
+    """n parameter vectors around ``params`` (22,): torso 3 cm / 0.05 rad, hands and feet 4 cm,
+    swivels 0.2 rad, times ``scale``; row 0 is ``params`` itself. (n, 22)."""
+    sd = np.r_[[0.03] * 3, [0.05] * 3, np.tile([0.04, 0.04, 0.04, 0.2], 4)] * scale
+    out = params[None] + rng.normal(0.0, 1.0, (n, 22)) * sd
+    out[0] = params
+    return out
+
+
+def body_case(people: int = 1, cameras: int = 5, particles: int = 97, size: tuple[int, int] = (173, 131),
+              rng: np.random.Generator | None = None, colour: bool = True, rings: bool = True,
+              odd_camera: bool = True) -> BodyCase:
+    """Real body model (synth motion ``walk`` or ``bump``), synth camera ring, silhouettes
+    splatted from dense posed surfaces, random images and colour model; particles around the
+    true poses. With ``odd_camera`` camera 2 gets a different image size (offsets differ)."""
+    from stratapose import kinematics, shapes
+    from stratapose.backends.frame import pack_frame
+    from stratapose.backends.inputs import pack_rig
+    from stratapose.backends.scene_inputs import build_scene_inputs
+    from stratapose.camera import Camera, CameraRig
+    from stratapose.synth.motion import make_motion
+    from stratapose.synth.studio import camera_ring
+
+    rng = rng or np.random.default_rng(0)
+    rig = camera_ring(cameras, size=size, rng=rng)
+    if odd_camera and cameras > 2:
+        c = rig[2]
+        s = 0.87
+        K = np.array(c.K) * [[s], [s], [1]]
+        K[2] = [0, 0, 1]
+        w, h = int(round(size[0] * s)) | 1, int(round(size[1] * s)) | 1
+        cams = list(rig)
+        cams[2] = Camera(c.name, (w, h), K, c.dist, c.R, c.t)
+        rig = CameraRig(cams)
+    motion = make_motion("walk" if people == 1 else "bump", people, 1, 25.0, rng)
+    params = np.asarray(motion.params[0])
+    persons = list(motion.persons)
+    models = None
+    if colour:
+        from stratapose.colour_model import ColourModel
+
+        models = []
+        for person in persons:
+            grid = shapes.surface_grid(person)
+            hsv = []
+            for surf in grid:
+                n = len(surf.points)
+                c = np.column_stack([rng.uniform(0, 360, n), rng.uniform(0, 1, n), rng.uniform(0, 1, n)])
+                c[rng.random(n) < 0.15] = np.nan
+                hsv.append(c.astype(np.float32))
+            models.append(ColourModel(tuple(s.segment for s in grid), tuple(s.points.astype(np.float32) for s in grid),
+                                      tuple(hsv)))
+    scene = build_scene_inputs(rig, persons, colour_models=models, rings=rings)
+    true_T, T, dense_world = [], [], []
+    for i, person in enumerate(persons):
+        R, t = kinematics.segment_transforms(params[i][None], person)
+        true_T.append(kinematics.packed_transforms(R, t)[0])
+        pr = perturb_params(params[i], particles, rng)
+        Rp, tp = kinematics.segment_transforms(pr, person)
+        T.append(kinematics.packed_transforms(Rp, tp))
+        for surf in shapes.surface_grid(person, 3000):
+            g = surf.segment.astype(int)
+            dense_world.append(np.einsum("mij,mj->mi", R[0][g], surf.points) + t[0][g])
+    sils = splat_silhouettes(pack_rig(rig), np.concatenate(dense_world), dilate=1)
+    images = [rng.integers(0, 256, (c.size[1], c.size[0], 3), dtype=np.uint8) for c in rig]
+    frame = pack_frame(scene.cameras, sils, images if colour else None, distance=rings)
+    return BodyCase(rig, persons, params, np.ascontiguousarray(np.stack(true_T)),
+                    np.ascontiguousarray(np.stack(T)), scene, frame, sils, images)
