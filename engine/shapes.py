@@ -33,7 +33,18 @@ segment, forearm <-> hand, and the shin for foot points (the foot turns about th
 axis, which leaves the round shin cone unchanged). Points hidden across the elbow/knee
 hinge depend on the pose and stay.
 
-Occluding contours: see :func:`contour_batch` and :func:`occluding_contour`.
+Every primitive has ``inside(p) -> bool``, ``implicit(p)`` (< 0 inside, 0 on the surface),
+``normal(p)``, ``ray_intersect(o, d) -> (t_near, t_far)`` (closed form, ``inf`` where missed),
+``bounds() -> (lo, hi)``, ``area()``, ``sample_surface(count) -> (points, normals)`` and
+``contour(cam, spacing) -> (points, normals, valid)``.
+
+Occluding contours (:func:`occluding_contour` for one pose and camera, :func:`contour_batch`
+for N poses x C cameras with a fixed number of samples per primitive): analytic for every
+primitive. Ellipsoid: the tangent circle of the unit sphere mapped back. Frustum and
+cylinder: the two tangent generators plus the cap-rim arcs where cap and side face opposite
+ways (rims of caps that are always covered, e.g. the torso cylinder's, are skipped).
+Samples whose view ray passes through another primitive of the same part are marked
+invalid, so every valid sample projects onto the boundary of its part's silhouette.
 """
 
 from __future__ import annotations
@@ -46,12 +57,14 @@ from stratapose.layout import LIMBS, NUM_SEGMENTS, PART_SEGMENTS, PARTS, SEGMENT
 from stratapose.person import Person
 
 __all__ = [
+    "Primitive",
     "Ellipsoid",
     "Frustum",
     "EllipticCylinder",
     "PartSurface",
     "ContourBatch",
     "segment_shapes",
+    "torso_shapes",
     "surface_grid",
     "pose_points",
     "pose_normals",
@@ -93,11 +106,24 @@ def _orthonormal_pair(w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return e1, np.cross(w, e1)
 
 
+class _Surface:
+    """Area and deterministic surface sampling shared by all primitives."""
+
+    def area(self) -> float:
+        """Surface area (m^2), integrated numerically over the surface patches."""
+        return _total_area([self])
+
+    def sample_surface(self, count: int) -> tuple[np.ndarray, np.ndarray]:
+        """About ``count`` surface points (M, 3) and outward unit normals (M, 3), uniform by
+        area, from a deterministic R-sequence grid (segment coordinates)."""
+        return _sample_primitive(self, float(count) / self.area())
+
+
 # --------------------------------------------------------------------------------------
 # Primitives
 # --------------------------------------------------------------------------------------
 @dataclass(frozen=True)
-class Ellipsoid:
+class Ellipsoid(_Surface):
     """Axis-aligned ellipsoid ``sum(((p - centre) / semi_axes)^2) <= 1`` in segment coordinates."""
 
     centre: tuple[float, float, float]
@@ -211,7 +237,7 @@ class Ellipsoid:
         return pts, nrm, np.broadcast_to(valid[:, None], (len(cp), n)).copy()
 
 
-class _Tapered:
+class _Tapered(_Surface):
     """Shared geometry of Frustum and EllipticCylinder: a solid whose cross-section normal to
     segment axis ``axis`` is the ellipse ``(u/ex)^2 + (v/ey)^2 <= r(z)^2``, ``r`` linear from
     ``r0`` at ``z0`` to ``r1`` at ``z1``, between flat caps."""
@@ -577,8 +603,11 @@ def _sample_primitive(prim: Primitive, density: float) -> tuple[np.ndarray, np.n
 
 
 def _total_area(prims: list[Primitive]) -> float:
-    probe = _rseq(4096)
-    return float(sum(np.mean(f(probe[:, 0], probe[:, 1])[2]) for p in prims for f in p.surface_patches()))
+    """Summed area: midpoint rule on a 200 x 200 grid of each patch (exact where the density is
+    linear in u, as on cones and caps)."""
+    g = (np.arange(200) + 0.5) / 200
+    u, v = np.meshgrid(g, g, indexing="ij")
+    return float(sum(np.mean(f(u.ravel(), v.ravel())[2]) for p in prims for f in p.surface_patches()))
 
 
 def _part_candidates(

@@ -335,3 +335,17 @@ def test_camera_inside_gives_no_contour():
     f = S.Frustum(0.0, 1.0, 0.2, 0.2)
     _, _, v = f.contour(np.array([[0.0, 0.0, 0.5]]), 0.02)
     assert not v.any()
+
+
+def test_area_and_sample_surface_closed_forms():
+    assert np.isclose(S.Ellipsoid((0, 0, 0), (0.2, 0.2, 0.2)).area(), 4 * np.pi * 0.04, rtol=1e-9)
+    f = S.Frustum(0.0, 0.4, 0.1, 0.02)
+    assert np.isclose(f.area(), np.pi * 0.12 * np.hypot(0.4, 0.08) + np.pi * (0.01 + 0.0004), rtol=1e-9)
+    a, b = 0.3, 0.1
+    ramanujan = np.pi * (3 * (a + b) - np.sqrt((3 * a + b) * (a + 3 * b)))
+    c = S.EllipticCylinder(0.0, 1.0, a, b)
+    assert np.isclose(c.area(), ramanujan + 2 * np.pi * a * b, rtol=1e-4)
+    p, n = c.sample_surface(1000)
+    assert abs(len(p) - 1000) < 30
+    assert np.abs(c.implicit(p)).max() < 1e-12
+    assert not c.inside(p + 1e-6 * n).any() and c.inside(p - 1e-6 * n).all()
