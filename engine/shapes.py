@@ -53,7 +53,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from stratapose.layout import LIMBS, NUM_SEGMENTS, PART_SEGMENTS, PARTS, SEGMENT_PART
+from stratapose.layout import LIMBS, NUM_SEGMENTS, PART_SEGMENTS, PARTS
 from stratapose.person import Person
 
 __all__ = [
