@@ -241,8 +241,9 @@ def test_look_blue_screen_texture_and_distinct_clothing(studio, alice, bob):
 
 def test_same_rng_same_image(studio, alice):
     params = [standing_params(alice, (0.0, 0.0), 0.5)]
-    a = Renderer(studio[2]).render(make_bodies([alice], params, np.random.default_rng(1))[0], np.random.default_rng(4))
-    b = Renderer(studio[2]).render(make_bodies([alice], params, np.random.default_rng(1))[0], np.random.default_rng(4))
-    c = Renderer(studio[2]).render(make_bodies([alice], params, np.random.default_rng(1))[0], np.random.default_rng(5))
+    renderer = Renderer(studio[2])
+    a = renderer.render(make_bodies([alice], params, np.random.default_rng(1))[0], np.random.default_rng(4))
+    b = renderer.render(make_bodies([alice], params, np.random.default_rng(1))[0], np.random.default_rng(4))
+    c = renderer.render(make_bodies([alice], params, np.random.default_rng(1))[0], np.random.default_rng(5))
     assert np.array_equal(a.image, b.image) and np.array_equal(a.labels, b.labels)
     assert not np.array_equal(a.image, c.image) and np.array_equal(a.labels, c.labels)
