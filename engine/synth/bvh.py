@@ -229,7 +229,8 @@ def _parse_joint(tk: _Tokens, name: str, parent: int, out: dict, is_end: bool = 
             bad = [c for c in chans if c not in _CHANNEL_NAMES]
             if bad or len(set(chans)) != len(chans):
                 raise tk.error(
-                    f"channels of {name} must be distinct names from {', '.join(_CHANNEL_NAMES)}; got {' '.join(chans)}",
+                    f"channels of {name} must be distinct names from {', '.join(_CHANNEL_NAMES)}; "
+                    f"got {' '.join(chans)}",
                     line,
                 )
             out["channels"][index] = chans

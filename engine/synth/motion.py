@@ -106,7 +106,8 @@ def _torso_rotation(heading, yaw=0.0, lean=0.0, bank=0.0) -> np.ndarray:
     up = np.broadcast_to([0.0, 0.0, 1.0], fwd.shape)
     base = np.stack([np.cross(up, fwd), up, fwd], -1)  # columns: left, up, forward
     f = heading.shape
-    return base @ _elem(1, np.broadcast_to(yaw, f)) @ _elem(0, np.broadcast_to(lean, f)) @ _elem(2, np.broadcast_to(bank, f))
+    turn, tip, tilt = (_elem(axis, np.broadcast_to(a, f)) for axis, a in ((1, yaw), (0, lean), (2, bank)))
+    return base @ turn @ tip @ tilt
 
 
 def _smooth(w: np.ndarray) -> np.ndarray:
@@ -387,7 +388,8 @@ def from_bvh(path: str | Path, people: int, num_frames: int, fps: float) -> tupl
         )
     joints = joints[:num_frames]
     travel = joints[-1, 0, :2] - joints[0, 0, :2]
-    side = np.array([-travel[1], travel[0]]) / np.linalg.norm(travel) if np.linalg.norm(travel) > 0.3 else np.array([1.0, 0.0])
+    norm = float(np.linalg.norm(travel))
+    side = np.array([-travel[1], travel[0]]) / norm if norm > 0.3 else np.array([1.0, 0.0])
     out, persons = [], []
     for p in range(people):
         scale = 1.0 if p == 0 else 0.96

@@ -46,12 +46,14 @@ __all__ = [
     "ANKLE_HEIGHT_RATIO",
     "detect_skeleton",
     "retarget",
+    "up_vector",
     "up_rotation",
     "to_up",
     "resample",
     "place",
     "ankle_height",
     "bvh_motion",
+    "measure_lengths",
     "person_from_joints",
 ]
 
