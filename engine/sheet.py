@@ -76,13 +76,13 @@ def draw_skeleton(tile: np.ndarray, camera, joints: np.ndarray, scale: float, co
     uv = _to_tile(camera.project(safe), scale)
     ok &= np.isfinite(uv).all(axis=1)
     pts = np.rint(uv * 16).astype(np.int64)  # 4 fractional bits for cv2's sub-pixel drawing
-    thick = max(1, int(round(2 * scale + 0.5)))
+    thick = 1
     for a, b in BONES:
         i, j = JOINT_INDEX[a], JOINT_INDEX[b]
         if ok[i] and ok[j]:
             cv2.line(tile, tuple(pts[i]), tuple(pts[j]), colour, thick, cv2.LINE_AA, shift=4)
     for i in np.nonzero(ok)[0]:
-        cv2.circle(tile, tuple(pts[i]), 2 * 16, colour, -1, cv2.LINE_AA, shift=4)
+        cv2.circle(tile, tuple(pts[i]), 24, colour, -1, cv2.LINE_AA, shift=4)
 
 
 def posed_surfaces(params: np.ndarray, person) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from pathlib import Path
 
 import cv2
@@ -95,6 +96,9 @@ def run(args: argparse.Namespace) -> int:
         truth, _ = find_frame_object(scene.groundtruth_path, frame)
     if truth is None and scene.init_frame == frame:
         truth = scene.init
+    if truth is None:
+        print(f"stratapose show: no ground truth for frame {frame} (groundtruth.jsonl, or init.json at "
+              f"frame {scene.init_frame}): no skeleton drawn", file=sys.stderr)
     poses = None
     persons = {p.id: p.person for p in scene.people}
     if args.poses is not None:

@@ -235,9 +235,10 @@ class Renderer:
         # Pixels where undistortion does not converge (none with mild distortion) see nothing.
         self.valid = np.isfinite(rays).all(axis=-1)
         rays[~self.valid] = np.asarray(camera.R, float)[2]
-        self.rays = rays
+        self.cos_z = (rays @ np.asarray(camera.R, float)[2]).astype(np.float32)  # camera z per metre of ray
+        # float32 halves the memory of large rigs; direction errors ~1e-7 rad (< 1 um at 5 m).
+        self.rays = rays.astype(np.float32)
         self.origin = np.asarray(camera.centre, float)
-        self.cos_z = self.rays @ np.asarray(camera.R, float)[2]  # camera z per metre of ray
         self.margin = int(margin)
         r2 = ((u - (w - 1) / 2) ** 2 + (v - (h - 1) / 2) ** 2) / (((w - 1) / 2) ** 2 + ((h - 1) / 2) ** 2)
         self.background = ((255.0 * (1.0 - VIGNETTE * r2))[..., None] * SCREEN_BGR).astype(np.float32)
@@ -299,7 +300,7 @@ class Renderer:
         np.clip(colour, 0.0, 255.0, out=colour)
         colour += np.float32(0.5)
         image = colour.astype(np.uint8)  # rounds half up
-        depth = (zbuf * self.cos_z).astype(np.float32)
+        depth = (zbuf * self.cos_z).astype(np.float32)  # inf stays inf on the background
         return Rendered(image=image, labels=labels, depth=depth)
 
     def _draw_segment(self, body, seg, prims, R, t, window, zbuf, labels, colour) -> None:
@@ -307,7 +308,7 @@ class Renderer:
         # R may scale a bone along its z axis (stretched to measured joints): use the true inverse.
         # A ray o + s d in the world is o_s + s d_s in the segment, with the same parameter s.
         Rinv = np.linalg.inv(R)
-        d_s = self.rays[window] @ Rinv.T  # (hh, ww, 3), unit only when R is a rotation
+        d_s = self.rays[window] @ Rinv.T  # float64 (hh, ww, 3), unit only when R is a rotation
         o_s = np.broadcast_to(Rinv @ (self.origin - t), d_s.shape)
         best = np.full(d_s.shape[:2], np.inf)
         which = np.full(d_s.shape[:2], -1, np.int16)

@@ -18,6 +18,7 @@ Frames are rendered and written one at a time; only the joints of the take
 from __future__ import annotations
 
 import json
+import shutil
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
@@ -107,8 +108,6 @@ def prepare_folder(out: Path, force: bool) -> None:
     if out.is_dir() and any(out.iterdir()):
         if not force:
             raise InputError(f"{out}: folder is not empty; use --force to overwrite the scene in it")
-        import shutil
-
         for name in _OWNED_FILES:
             (out / name).unlink(missing_ok=True)
         for name in _OWNED_DIRS:
