@@ -291,12 +291,13 @@ def _frame(x: np.ndarray, y: np.ndarray, z: np.ndarray) -> np.ndarray:
     return np.stack([x, y, z], axis=-1)
 
 
-def _foot_axes(knee: np.ndarray, ankle: np.ndarray, torso_y: np.ndarray, torso_z: np.ndarray) -> np.ndarray:
-    """Foot rotation (..., 3, 3): +y up the shin, +z torso +z made orthogonal (torso -y within
-    1 degree of the shin line), +x = y x z."""
-    y, _ = _unit(knee - ankle, torso_y)
-    e0, _ = swivel_basis(y, torso_z, -torso_y)
-    return _frame(np.cross(y, e0), y, e0)
+def _foot_axes(torso_x: np.ndarray, torso_y: np.ndarray, torso_z: np.ndarray) -> np.ndarray:
+    """Foot rotation (..., 3, 3): the torso's axes (+z forward, +y up the spine).
+
+    The model has no ankle joint; keeping the foot level with the torso rather than
+    pitched with the shin keeps the sole on the floor through the stance phase of a
+    walk (a foot that follows the shin dips its toe up to 7 cm into the floor)."""
+    return _frame(torso_x, torso_y, torso_z)
 
 
 def _limb_frames(root, mid, end, axis, u):
@@ -329,13 +330,14 @@ def segment_transforms(params: np.ndarray, person: Person) -> tuple[np.ndarray, 
     tl = np.empty(lead + (NUM_SEGMENTS, 3))
     Rl[..., 0, :, :] = np.eye(3)
     tl[..., 0, :] = 0.0
+    tx = np.broadcast_to(np.array([1.0, 0.0, 0.0]), lead + (3,))
     ty = np.broadcast_to(np.array([0.0, 1.0, 0.0]), lead + (3,))
     tz = np.broadcast_to(np.array([0.0, 0.0, 1.0]), lead + (3,))
     for limb, (root, mid, end, axis, u) in zip(LIMBS, chains):
         r_up, r_lo = _limb_frames(root, mid, end, axis, u)
         Rl[..., limb.upper, :, :] = r_up
         Rl[..., limb.lower, :, :] = r_lo
-        Rl[..., limb.extremity, :, :] = _foot_axes(mid, end, ty, tz) if limb.is_leg else r_lo
+        Rl[..., limb.extremity, :, :] = _foot_axes(tx, ty, tz) if limb.is_leg else r_lo
         tl[..., limb.upper, :] = root
         tl[..., limb.lower, :] = mid
         tl[..., limb.extremity, :] = end
@@ -371,6 +373,7 @@ def segment_transforms_from_joints(joints: np.ndarray, person: Person) -> tuple[
     t = np.empty(lead + (NUM_SEGMENTS, 3))
     R[..., 0, :, :] = Rt
     t[..., 0, :] = c
+    tx = Rt[..., :, 0]
     ty = Rt[..., :, 1]
     tz = Rt[..., :, 2]
     for limb in LIMBS:
@@ -390,7 +393,7 @@ def segment_transforms_from_joints(joints: np.ndarray, person: Person) -> tuple[
         r_up, r_lo = _limb_frames(root, mid, end, axis, u)
         R[..., limb.upper, :, :] = r_up
         R[..., limb.lower, :, :] = r_lo
-        R[..., limb.extremity, :, :] = _foot_axes(mid, end, ty, tz) if limb.is_leg else r_lo
+        R[..., limb.extremity, :, :] = _foot_axes(tx, ty, tz) if limb.is_leg else r_lo
         t[..., limb.upper, :] = root
         t[..., limb.lower, :] = mid
         t[..., limb.extremity, :] = end

@@ -207,14 +207,8 @@ def test_segment_transforms_agree_and_follow_design():
         hand, forearm = S[f"{side}_hand"], S[f"{side}_forearm"]
         np.testing.assert_allclose(R[:, hand], R[:, forearm], atol=1e-15)
         foot = S[f"{side}_foot"]
-        shin_up = j[:, J[f"{side}_knee"]] - j[:, J[f"{side}_ankle"]]
-        np.testing.assert_allclose(R[:, foot, :, 1], shin_up / PERSON.lengths["shin"], atol=1e-12)
-        # foot +z: torso +z made orthogonal to the shin
-        tz = R[:, 0, :, 2]
-        y = R[:, foot, :, 1]
-        fz = tz - np.sum(tz * y, 1, keepdims=True) * y
-        ok = np.linalg.norm(fz, axis=1) > np.sin(np.radians(1))
-        np.testing.assert_allclose(R[ok, foot, :, 2], (fz / np.linalg.norm(fz, axis=1, keepdims=True))[ok], atol=1e-12)
+        # the foot keeps the torso's axes (level with the torso, not pitched with the shin)
+        np.testing.assert_allclose(R[:, foot], rotvec_to_matrix(params[:, 3:6]), atol=1e-12)
 
 
 def test_straight_measured_limb_uses_swivel_reference():
