@@ -27,8 +27,9 @@ from stratapose.layout import PARTS
 
 FORMAT_VERSION = 1
 #: Default variance threshold: mean squared distance of the window pixels from their mean in
-#: the HSV cone (s cos h, s sin h, v); 0.01 is a standard deviation of 0.1.
-MAX_VARIANCE = 0.01
+#: the HSV cone (s cos h, s sin h, v); 0.02 is a standard deviation of about 0.14 (on the synth
+#: studio 0.01 left most shirt points without colour: lighting differs between views).
+MAX_VARIANCE = 0.02
 
 
 @dataclass(frozen=True)

@@ -15,7 +15,8 @@ no contour points there; frustum caps are not sampled.
 
 Rings are cut from a dense surface grid (any shape, including a carved torso point set):
 per slab along the axis, points are ordered by angle about the slab centroid and resampled to
-K samples by nearest angle. Slabs with too few points or an angular gap over ``max_gap_deg``
+K samples by nearest angle (points whose normal runs along the axis, such as flat caps, are
+left out first). Slabs with too few points or an angular gap over ``max_gap_deg``
 (a surface interrupted by another primitive of the union) give no ring.
 """
 
@@ -103,7 +104,7 @@ class ContourRings:
 
 def rings_from_points(points: np.ndarray, normals: np.ndarray, segment: np.ndarray,
                       spacing: float = 0.02, samples: int = 16,
-                      max_gap_deg: float = 60.0) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                      max_gap_deg: float = 60.0, max_axial: float = 0.8) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Cut one part's dense surface points into rings.
 
     Parameters
@@ -118,6 +119,9 @@ def rings_from_points(points: np.ndarray, normals: np.ndarray, segment: np.ndarr
         K, samples per ring.
     max_gap_deg
         A slab whose points leave an angular gap wider than this gives no ring.
+    max_axial
+        Points whose normal has an axial component of at least this (flat caps, ellipsoid
+        tips) are left out.
 
     Returns
     -------
@@ -128,9 +132,12 @@ def rings_from_points(points: np.ndarray, normals: np.ndarray, segment: np.ndarr
     out_p, out_n, out_s = [], [], []
     targets = np.arange(samples) * (2 * np.pi / samples)
     for s in np.unique(segment):
-        sel = segment == s
-        p, n = points[sel], normals[sel]
         axis = 1 if s == TORSO_SEGMENT else 2
+        # points facing along the axis (flat caps, the tips of ellipsoids) are not on a ring
+        sel = (segment == s) & (np.abs(normals[:, axis]) < max_axial)
+        p, n = points[sel], normals[sel]
+        if not len(p):
+            continue
         a, b = [i for i in range(3) if i != axis]
         if axis == 1:
             a, b = 2, 0  # keep the ring orientation right-handed about +y
