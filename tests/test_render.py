@@ -247,3 +247,26 @@ def test_same_rng_same_image(studio, alice):
     c = renderer.render(make_bodies([alice], params, np.random.default_rng(1))[0], np.random.default_rng(5))
     assert np.array_equal(a.image, b.image) and np.array_equal(a.labels, b.labels)
     assert not np.array_equal(a.image, c.image) and np.array_equal(a.labels, c.labels)
+
+
+@pytest.mark.slow
+def test_render_time_5_cameras_50_frames_640x480():
+    """The issue's budget: 5 cameras x 50 frames at 640x480 well under a minute (two people)."""
+    import time
+
+    from stratapose.synth.motion import make_motion
+
+    rng = np.random.default_rng(0)
+    rig = camera_ring(5, size=(640, 480), rng=rng)
+    motion = make_motion("bump", 2, 50, 25.0, rng)
+    start = time.perf_counter()
+    renderers = [Renderer(cam) for cam in rig]
+    shapes = [segment_shapes(p) for p in motion.persons]
+    poses = [segment_transforms_from_joints(motion.joints[:, i], p) for i, p in enumerate(motion.persons)]
+    clothes = [clothing_for(i, rng) for i in range(2)]
+    for f in range(50):
+        bodies = [Body(shapes[i], poses[i][0][f], poses[i][1][f], clothes[i], i + 1,
+                       0.5 * motion.persons[i].lengths["torso"]) for i in range(2)]
+        for r in renderers:
+            assert set(np.unique(r.render(bodies, rng).labels)) <= {0, 1, 2}
+    assert time.perf_counter() - start < 30.0

@@ -116,7 +116,7 @@ def albedo(body: "Body", seg: int, p: np.ndarray, which: np.ndarray, prims: Sequ
     if seg != 0:
         return out
     # Neck and head: the torso segment's primitives that start at or above the thorax.
-    skin_prims = [k for k, prim in enumerate(prims) if primitive_bounds(prim)[0][1] >= body.neck_y - 1e-9]
+    skin_prims = [i for i, prim in enumerate(prims) if primitive_bounds(prim)[0][1] >= body.neck_y - 1e-9]
     out[np.isin(which, skin_prims)] = c.skin
     h = head_primitive(prims)
     if h >= 0:
