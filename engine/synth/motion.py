@@ -42,6 +42,11 @@ BOB, SWAY = 0.02, 0.015  # pelvis vertical and lateral amplitude (m)
 MID_STANCE_REACH = 0.985  # hip-ankle distance at mid stance, in leg lengths
 STAND_REACH, STAND_AHEAD = 0.995, 0.05  # standing: nearly straight legs, ankles 5 cm ahead of the hips
 REACH_MARGIN = 0.004  # never ask IK for more than leg length minus this (m)
+RAMP = 0.5  # seconds to start or stop walking (speed and gait amplitude ramp together)
+STAND_LEAN = np.radians(1.0)  # forward lean standing (walking: 3 degrees)
+IDLE_SWAY = 0.012  # standing weight shift, pelvis to the side (m)
+BUMP_SPEED = (1.1, 1.3)  # walking speed of the bump (m/s)
+BUMP_REACH = (1.15, 1.30)  # furthest pelvis position along the line from the crossing (m)
 
 
 @dataclass(frozen=True)
@@ -138,6 +143,44 @@ class _Path:
         return np.concatenate([xy, np.zeros(xy.shape[:-1] + (1,))], -1)
 
 
+def _ramp_integral(x: np.ndarray) -> np.ndarray:
+    """Integral of ``_smooth(clip(w, 0, 1))`` from -inf to ``x``: 0, x^3 - x^4/2, x - 1/2."""
+    c = np.clip(x, 0.0, 1.0)
+    return np.where(x > 1.0, x - 0.5, c**3 - 0.5 * c**4)
+
+
+@dataclass(frozen=True)
+class _Speed:
+    """Walking speed over time: standing before ``start`` and after ``stop``,
+    ``speed`` m/s in between, with smooth-step ramps of ``ramp`` seconds inside
+    the window (needs ``stop - start >= 2 ramp``). Infinite ``start``/``stop``
+    walk throughout. Arc length is measured from its value at time ``zero``."""
+
+    speed: float
+    start: float = -np.inf
+    stop: float = np.inf
+    zero: float = 0.0
+    ramp: float = RAMP
+
+    def amplitude(self, t) -> np.ndarray:
+        """Fraction (...) of the walking speed and gait at times ``t`` (...), in [0, 1]."""
+        t = np.asarray(t, dtype=float)
+        up = _smooth(np.clip((t - self.start) / self.ramp, 0.0, 1.0))
+        down = _smooth(np.clip((self.stop - t) / self.ramp, 0.0, 1.0))
+        return up * down
+
+    def _distance(self, t: np.ndarray) -> np.ndarray:
+        r = self.ramp
+        return r * (_ramp_integral((t - self.start) / r) - _ramp_integral((t - self.stop) / r + 1.0))
+
+    def arc(self, t) -> np.ndarray:
+        """Distance walked (...) at times ``t`` (...), relative to time ``zero`` (m)."""
+        t = np.asarray(t, dtype=float)
+        if np.isinf(self.start) and np.isinf(self.stop):
+            return self.speed * (t - self.zero)
+        return self.speed * (self._distance(t) - self._distance(np.asarray(self.zero, dtype=float)))
+
+
 # ------------------------------------------------------------------ limbs
 
 
@@ -182,95 +225,114 @@ def _assemble(person: Person, pelvis, R, ankles, arms) -> np.ndarray:
     return out
 
 
-def _pelvis_lift(person: Person, pelvis, R, ankles, preferred: float) -> float:
-    """Height to add to ``pelvis`` (F, 3) so that the hips sit ``preferred`` above the
-    ankles' reach profile but never further from an ankle than the leg reaches."""
+def _pelvis_lift(person: Person, pelvis, R, ankles, preferred):
+    """Height to add to ``pelvis`` (F, 3): ``preferred`` (scalar or (F,)), lowered by
+    one constant where needed so that no hip is ever further from its ankle than the
+    leg reaches (world ankles (F, 2, 3), torso rotations R (F, 3, 3))."""
     reach = person.lengths["thigh"] + person.lengths["shin"] - REACH_MARGIN
     hw = 0.5 * person.lengths["hip_width"]
-    cap = np.inf
+    over = 0.0
     for k, sign in enumerate((1.0, -1.0)):
         d = pelvis + sign * hw * R[:, :, 0] - ankles[:, k]
         horiz2 = d[:, 0] ** 2 + d[:, 1] ** 2
         if np.any(horiz2 >= reach**2):
             raise InputError("motion: an ankle is out of the leg's reach (gait constants are inconsistent)")
-        cap = min(cap, float(np.min(np.sqrt(reach**2 - horiz2) - d[:, 2])))
-    return min(preferred, cap)
+        over = max(over, float(np.max(preferred - (np.sqrt(reach**2 - horiz2) - d[:, 2]))))
+    return preferred - over
 
 
 # ------------------------------------------------------------------ gait
 
 
-def _gait(person: Person, t, path: _Path, speed: float, cadence: float, phase: float,
-          yaw=0.0, inner_arm: np.ndarray | None = None) -> np.ndarray:
-    """Walking parameters (F, 22) along ``path`` at ``speed`` (m/s), ``cadence`` steps/s.
+def _gait(person: Person, t, path: _Path, pace: _Speed, cadence: float, phase: float,
+          yaw=0.0, inner_arm: np.ndarray | None = None, sway=0.0, tilt=0.0) -> np.ndarray:
+    """Walking parameters (F, 22) at times ``t`` (F,) along ``path``, ``cadence`` steps/s.
 
-    ``yaw`` (F,) or scalar turns the torso about its up axis on top of the
-    path heading; ``inner_arm`` (F,) in [0, 1] damps the right arm's swing and
-    draws it in (1 = held in, for the bump).
+    ``pace`` gives the distance walked and the gait amplitude ``a`` in [0, 1]
+    at each time: step length follows the distance, and heel and toe rockers,
+    foot lift, pelvis bob and sway, torso lean and twist and arm swing scale
+    with ``a``; at ``a = 0`` the person stands, feet side by side (the feet keep
+    the gait clock but every step has zero length and lift). Each stance uses
+    the amplitude and position at its own mid stance, so a foot on the floor
+    never slides. ``yaw`` (F,) or scalar turns the torso about its up axis on
+    top of the path heading; ``inner_arm`` (F,) in [0, 1] damps the right arm's
+    swing and draws it in (1 = held in, for the bump); ``sway`` (F,) shifts the
+    pelvis to the left (m) and ``tilt`` (F,) banks the torso (radians), for
+    standing idle.
     """
     t = np.asarray(t, dtype=float)
     H = person.height
     a_h = ankle_height(H)
     fc = 0.5 * cadence  # gait cycles per second
-    step = speed / cadence
-    stride = speed / fc
-    tau = HEEL_STRIKE_AHEAD * step / speed  # heel strike to mid stance (s)
-    u_mid = fc * tau
+    u_mid = 0.5 * HEEL_STRIKE_AHEAD  # heel strike to mid stance, in cycles
     f, e = TOE_PIVOT * H, HEEL_PIVOT * H
-    s = speed * t
+    hw = person.lengths["hip_width"]
     ankles = np.empty(t.shape + (2, 3))
     for k, (side, offset) in enumerate(((1.0, 0.0), (-1.0, 0.5))):
-        n = side * STEP_WIDTH * person.lengths["hip_width"]
-        scale = 1.0 / (1.0 - path.kappa * n)  # pelvis arc per metre along this track
         p = fc * t + phase + offset
         cyc = np.floor(p)
         u = p - cyc
-        s_k = speed * ((cyc - phase - offset) / fc + tau)  # where this stance's ankle is
+        # this stance (c) and the next (n): mid-stance amplitude, ankle position along
+        # the path and track offset (standing: wider, a little ahead of the hips)
+        mid_c = (cyc + u_mid - phase - offset) / fc
+        mid_n = mid_c + 1.0 / fc
+        a_c, a_n = pace.amplitude(mid_c), pace.amplitude(mid_n)
+        s_c = pace.arc(mid_c) + (1.0 - a_c) * STAND_AHEAD
+        s_n = pace.arc(mid_n) + (1.0 - a_n) * STAND_AHEAD
+        n_c = side * (a_c * STEP_WIDTH * hw + (1.0 - a_c) * (0.5 * hw + 0.04))
+        n_n = side * (a_n * STEP_WIDTH * hw + (1.0 - a_n) * (0.5 * hw + 0.04))
+        scale = 1.0 / (1.0 - path.kappa * n_c)  # pelvis arc per metre along this track
         # heel rocker (toes come down about the heel), foot flat, forefoot rocker
         # (the heel rises about the ball of the foot), then swing; (fwd, up) is the
         # ankle relative to the flat-foot ankle of this stance, along the track
-        beta = HEEL_PITCH * (1.0 - _smooth(np.clip(u / FOOT_FLAT, 0.0, 1.0)))
+        beta = HEEL_PITCH * a_c * (1.0 - _smooth(np.clip(u / FOOT_FLAT, 0.0, 1.0)))
         w = np.clip((u - HEEL_OFF) / (TOE_OFF - HEEL_OFF), 0.0, 1.0)
-        alpha = ROCKER * w * w
+        alpha = ROCKER * a_c * w * w
         fwd = np.where(u < FOOT_FLAT, -(e * (1 - np.cos(beta)) + a_h * np.sin(beta)),
                        f * (1 - np.cos(alpha)) + a_h * np.sin(alpha))
         up = np.where(u < FOOT_FLAT, e * np.sin(beta) + a_h * np.cos(beta), f * np.sin(alpha) + a_h * np.cos(alpha))
         # swing: Hermite from the toe-off state to the next heel strike (at rest)
-        dadu = 2 * ROCKER / (TOE_OFF - HEEL_OFF)
-        a1, b0 = ROCKER, HEEL_PITCH
+        a1, b0 = ROCKER * a_c, HEEL_PITCH * a_n
+        dadu = 2 * a1 / (TOE_OFF - HEEL_OFF)
         m_fwd = (f * np.sin(a1) + a_h * np.cos(a1)) * dadu * (1 - TOE_OFF)
         m_up = (f * np.cos(a1) - a_h * np.sin(a1)) * dadu * (1 - TOE_OFF)
         fwd1, up1 = f * (1 - np.cos(a1)) + a_h * np.sin(a1), f * np.sin(a1) + a_h * np.cos(a1)
-        fwd0, up0 = stride / scale - (e * (1 - np.cos(b0)) + a_h * np.sin(b0)), e * np.sin(b0) + a_h * np.cos(b0)
+        fwd0, up0 = (s_n - s_c) / scale - (e * (1 - np.cos(b0)) + a_h * np.sin(b0)), e * np.sin(b0) + a_h * np.cos(b0)
         v = np.clip((u - TOE_OFF) / (1 - TOE_OFF), 0.0, 1.0)
         h00, h10, h01 = 2 * v**3 - 3 * v**2 + 1, v**3 - 2 * v**2 + v, -2 * v**3 + 3 * v**2
         swing_fwd = h00 * fwd1 + h10 * m_fwd + h01 * fwd0
-        swing_up = h00 * up1 + h10 * m_up + h01 * up0 + LIFT * np.sin(np.pi * v)
+        swing_up = h00 * up1 + h10 * m_up + h01 * up0 + LIFT * 0.5 * (a_c + a_n) * np.sin(np.pi * v)
         in_swing = u >= TOE_OFF
-        along = s_k + scale * np.where(in_swing, swing_fwd, fwd)
-        height = np.where(in_swing, swing_up, up)
-        ankles[:, k] = path.point(along, n)
-        ankles[:, k, 2] = height
+        along = s_c + scale * np.where(in_swing, swing_fwd, fwd)
+        lateral = np.where(in_swing, n_c + (n_n - n_c) * _smooth(v), n_c)
+        ankles[:, k] = path.point(along, lateral)
+        ankles[:, k, 2] = np.where(in_swing, swing_up, up)
+    a = pace.amplitude(t)
+    s = pace.arc(t)
+    speed = pace.speed * a
     pl = fc * t + phase  # left foot's phase
-    sway = SWAY * np.cos(2 * np.pi * (pl - u_mid))
-    pelvis = path.point(s, sway)
-    pelvis[:, 2] = BOB * np.cos(4 * np.pi * (pl - u_mid))
+    lateral = a * SWAY * np.cos(2 * np.pi * (pl - u_mid)) + sway
+    pelvis = path.point(s, lateral)
+    pelvis[:, 2] = a * BOB * np.cos(4 * np.pi * (pl - u_mid))
     heading = path.angle(s)
-    yaw = np.broadcast_to(yaw, t.shape) - np.radians(3.0) * np.cos(2 * np.pi * pl)
-    bank = -0.4 * np.arctan(path.kappa * speed**2 / G)
-    R = _torso_rotation(heading, yaw, np.radians(3.0), bank)
+    yaw = np.broadcast_to(yaw, t.shape) - a * np.radians(3.0) * np.cos(2 * np.pi * pl)
+    bank = -0.4 * np.arctan(path.kappa * speed**2 / G) + tilt
+    R = _torso_rotation(heading, yaw, STAND_LEAN + a * (np.radians(3.0) - STAND_LEAN), bank)
     leg = person.lengths["thigh"] + person.lengths["shin"]
-    pelvis[:, 2] += _pelvis_lift(person, pelvis, R, ankles, a_h + MID_STANCE_REACH * leg - BOB)
-    # arms swing against the legs: the left arm is forward when the right foot strikes
-    amp = np.radians(18.0) * min(speed / 1.3, 1.2)
+    preferred = a_h + (a * MID_STANCE_REACH + (1 - a) * STAND_REACH) * leg - a * BOB
+    pelvis[:, 2] += _pelvis_lift(person, pelvis, R, ankles, preferred)
+    # arms swing against the legs: the left arm is forward when the right foot strikes;
+    # standing, they hang relaxed with the elbows bent 20 degrees
+    amp = np.radians(18.0) * min(pace.speed / 1.3, 1.2) * a
     swing_l = np.cos(2 * np.pi * (pl - 0.5))
     swing_r = np.cos(2 * np.pi * pl)
     hold = np.zeros_like(t) if inner_arm is None else np.asarray(inner_arm, dtype=float)
+    bend = np.radians(12.0)
     arms = [
         _arm(person, +1, np.radians(4.0) + amp * swing_l, np.radians(8.0),
-             np.radians(14.0) + np.radians(12.0) * (1 + swing_l)),
+             np.radians(14.0) + bend * (a * (1 + swing_l) + 0.5 * (1 - a))),
         _arm(person, -1, np.radians(4.0) + amp * (1 - 0.8 * hold) * swing_r, np.radians(8.0) * (1 - 0.6 * hold),
-             np.radians(14.0) + np.radians(12.0) * (1 + swing_r) + np.radians(40.0) * hold),
+             np.radians(14.0) + bend * (a * (1 + swing_r) + 0.5 * (1 - a)) + np.radians(40.0) * hold),
     ]
     return _assemble(person, pelvis, R, ankles, arms)
 
@@ -307,7 +369,7 @@ def walk(people: int, num_frames: int, fps: float, rng: np.random.Generator) -> 
         path = _Path(radius * np.array([np.cos(a), np.sin(a)]), a + np.pi / 2, 1.0 / radius)
         person = Person.from_height(IDS[p], HEIGHTS[p])
         persons.append(person)
-        params.append(_gait(person, t, path, speed, _own_cadence(cadence, person), phases[p]))
+        params.append(_gait(person, t, path, _Speed(speed), _own_cadence(cadence, person), phases[p]))
     return np.stack(params, 1), persons
 
 
@@ -347,31 +409,44 @@ def wave(people: int, num_frames: int, fps: float, rng: np.random.Generator) -> 
 
 def bump(people: int, num_frames: int, fps: float, rng: np.random.Generator) -> tuple[np.ndarray, list[Person]]:
     """Two people walk towards and past each other on parallel lines 0.40-0.46 m
-    apart, closest at the middle of the take, turning their chests towards each
-    other and drawing in the inner arm as they pass. Speed ``4 m / take length``
-    clipped to 0.8-1.35 m/s, so the start distance (speed x take length) grows
-    with the take and stays within 4.8 m for takes up to 6 s."""
+    apart, crossing at the origin at the middle of the take, turning their chests
+    away from each other and drawing in the inner arm as they pass.
+
+    They walk at 1.1-1.3 m/s and never further than ``BUMP_REACH`` (1.15-1.30 m,
+    each their own) along their line from the crossing, so the pelvis stays within
+    1.4 m of the origin for any take length: a long take starts and ends standing
+    (idle sway), with ``RAMP`` seconds to start and to stop; a take shorter than
+    about 2 s is walked throughout."""
     if people != 2:
         raise InputError(f"motion 'bump' needs two people, got {people}")
     t = _times(num_frames, fps)
-    duration = max(t[-1], 1.0 / fps)
     t_c = 0.5 * t[-1]
     gap = rng.uniform(0.40, 0.46)
-    speed = float(np.clip(4.0 / duration, 0.8, 1.35)) * rng.uniform(0.98, 1.02)
+    speed = rng.uniform(*BUMP_SPEED)
     cadence = _cadence(speed, rng)
     heading = rng.uniform(0, 2 * np.pi)
     d = np.array([np.cos(heading), np.sin(heading)])
     left = np.array([-d[1], d[0]])
-    contact = np.exp(-(((t - t_c) * speed / 0.9) ** 2))  # 1 at the crossing, ~0 1 m away
     persons, params = [], []
     for p in range(2):
         sign = 1.0 if p == 0 else -1.0
-        start = sign * (-speed * t_c * d + 0.5 * gap * left)
-        path = _Path(start, heading + (0.0 if p == 0 else np.pi))
+        reach = rng.uniform(*BUMP_REACH)
+        half = reach / speed + 0.5 * RAMP  # from the crossing to standing still, in seconds
+        pace = _Speed(speed, t_c - half, t_c + half, zero=t_c)
+        path = _Path(sign * 0.5 * gap * left, heading + (0.0 if p == 0 else np.pi))
+        a = pace.amplitude(t)
+        contact = a * np.exp(-((pace.arc(t) / 0.9) ** 2))  # 1 at the crossing, ~0 a metre away
+        # standing idle: a slow weight shift from foot to foot, the trunk leaning against
+        # it, and a slight turn of the chest
+        f_idle, ph = rng.uniform(0.2, 0.35), rng.uniform(0, 2 * np.pi, size=2)
+        shift = np.sin(2 * np.pi * f_idle * t + ph[0])
         person = Person.from_height(IDS[p], HEIGHTS[p])
         persons.append(person)
-        params.append(_gait(person, t, path, speed, _own_cadence(cadence, person), rng.uniform(0, 1),
-                            yaw=np.radians(25.0) * contact, inner_arm=contact))
+        params.append(_gait(person, t, path, pace, _own_cadence(cadence, person), rng.uniform(0, 1),
+                            yaw=np.radians(25.0) * contact + (1 - a) * np.radians(2.0) * np.sin(
+                                2 * np.pi * 0.6 * f_idle * t + ph[1]),
+                            inner_arm=contact, sway=(1 - a) * IDLE_SWAY * shift,
+                            tilt=(1 - a) * np.radians(1.0) * shift))
     return np.stack(params, 1), persons
 
 
