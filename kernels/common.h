@@ -39,16 +39,15 @@
 #define SP_ROT_Y(T, nx, ny, nz) ((T)[3] * (nx) + (T)[4] * (ny) + (T)[5] * (nz))
 #define SP_ROT_Z(T, nx, ny, nz) ((T)[6] * (nx) + (T)[7] * (ny) + (T)[8] * (nz))
 
-/* Project a world point with the OpenCV model (distortion k1 k2 p1 p2 k3) into camera `cam`.
- * Returns 1 when the point is in front of the camera (z > 0), writing the shifted pixel
- * coordinates pu = u + 0.5, pv = v + 0.5 and the camera depth z; 0 otherwise. No image test. */
-inline int sp_project_raw(__global const float* cam, float X, float Y, float Z,
-                          float* pu, float* pv, float* zc)
+/* World point to camera coordinates (x_cam = R X + t). */
+#define SP_CAM_X(cam, X, Y, Z) ((cam)[10] * (X) + (cam)[11] * (Y) + (cam)[12] * (Z) + (cam)[19])
+#define SP_CAM_Y(cam, X, Y, Z) ((cam)[13] * (X) + (cam)[14] * (Y) + (cam)[15] * (Z) + (cam)[20])
+#define SP_CAM_Z(cam, X, Y, Z) ((cam)[16] * (X) + (cam)[17] * (Y) + (cam)[18] * (Z) + (cam)[21])
+
+/* Camera coordinates (z > 0) to shifted pixel coordinates pu = u + 0.5, pv = v + 0.5 with the
+ * OpenCV model (distortion k1 k2 p1 p2 k3). */
+inline void sp_pixel(__global const float* cam, float xc, float yc, float z, float* pu, float* pv)
 {
-    float xc = cam[10] * X + cam[11] * Y + cam[12] * Z + cam[19];
-    float yc = cam[13] * X + cam[14] * Y + cam[15] * Z + cam[20];
-    float z = cam[16] * X + cam[17] * Y + cam[18] * Z + cam[21];
-    if (!(z > 0.0f)) return 0;
     float xn = xc / z;
     float yn = yc / z;
     float r2 = xn * xn + yn * yn;
@@ -58,6 +57,17 @@ inline int sp_project_raw(__global const float* cam, float X, float Y, float Z,
     float yd = yn * radial + cam[7] * (r2 + 2.0f * yn * yn) + cam[8] * a1;
     *pu = cam[0] * xd + cam[1] * yd + cam[2] + 0.5f;
     *pv = cam[3] * yd + cam[4] + 0.5f;
+}
+
+/* Project a world point into camera `cam`. Returns 1 when the point is in front of the camera
+ * (z > 0), writing the shifted pixel coordinates and the camera depth z; 0 otherwise. No
+ * image test. */
+inline int sp_project_raw(__global const float* cam, float X, float Y, float Z,
+                          float* pu, float* pv, float* zc)
+{
+    float z = SP_CAM_Z(cam, X, Y, Z);
+    if (!(z > 0.0f)) return 0;
+    sp_pixel(cam, SP_CAM_X(cam, X, Y, Z), SP_CAM_Y(cam, X, Y, Z), z, pu, pv);
     *zc = z;
     return 1;
 }

@@ -66,30 +66,34 @@ inline void sp_edge_item(int mode, int i,
                 float X = SP_POSE_X(T, qx, qy, qz);
                 float Y = SP_POSE_Y(T, qx, qy, qz);
                 float Z = SP_POSE_Z(T, qx, qy, qz);
-                float NX = SP_ROT_X(T, mx, my, mz);
-                float NY = SP_ROT_Y(T, mx, my, mz);
-                float NZ = SP_ROT_Z(T, mx, my, mz);
-                float dx = X - ecx, dy = Y - ecy, dz = Z - ecz;
-                float nd = NX * dx + NY * dy + NZ * dz;
-                float dd = dx * dx + dy * dy + dz * dz;
-                float a = nd / dd;
-                NX = NX - a * dx;
-                NY = NY - a * dy;
-                NZ = NZ - a * dz;
-                float nn = sqrt(NX * NX + NY * NY + NZ * NZ);
                 int ix, iy;
                 float zc;
-                if (nn > 0.0f && sp_project(cam, X, Y, Z, &ix, &iy, &zc)) {
-                    int qp = ci[2] + iy * ci[0] + ix;
-                    if (!(use_occ && zc > occp[qp] + margin)) {
-                        float val;
-                        if (mode == 0) {
-                            val = sp_edge_search(X, Y, Z, NX / nn, NY / nn, NZ / nn, t_max,
-                                                 cams, cami, sil_bits, n_cameras);
-                        } else {
-                            float dm = dist[qp] * zc / cam[27];
-                            val = dm < t_max ? dm / t_max : 1.0f;
-                        }
+                int take = sp_project(cam, X, Y, Z, &ix, &iy, &zc);
+                int qp = take ? ci[2] + iy * ci[0] + ix : 0;
+                take = take && !(use_occ && zc > occp[qp] + margin);
+                if (take) {
+                    float val = 1.0f;
+                    if (mode == 0) {
+                        float NX = SP_ROT_X(T, mx, my, mz);
+                        float NY = SP_ROT_Y(T, mx, my, mz);
+                        float NZ = SP_ROT_Z(T, mx, my, mz);
+                        float dx = X - ecx, dy = Y - ecy, dz = Z - ecz;
+                        float nd = NX * dx + NY * dy + NZ * dz;
+                        float dd = dx * dx + dy * dy + dz * dz;
+                        float a = nd / dd;
+                        NX = NX - a * dx;
+                        NY = NY - a * dy;
+                        NZ = NZ - a * dz;
+                        float nn = sqrt(NX * NX + NY * NY + NZ * NZ);
+                        take = nn > 0.0f;
+                        if (take)
+                            val = sp_edge_search(X, Y, Z, NX / nn, NY / nn, NZ / nn, t_max, cams,
+                                                 cami, sil_bits, n_cameras);
+                    } else {
+                        float dm = dist[qp] * zc / cam[27];
+                        val = dm < t_max ? dm / t_max : 1.0f;
+                    }
+                    if (take) {
                         total += val;
                         count += 1;
                     }

@@ -26,8 +26,12 @@ def contour_points(scene: SceneInputs, T_person: np.ndarray, person: int, part: 
     -------
     pi : (Q,) int
         Particle of each contour point (sorted; within a particle, ring then sample order).
-    X, Y, Z, NX, NY, NZ : (Q,) float32
-        World position and normal made perpendicular to the view ray (not yet normalised).
+    X, Y, Z : (Q,) float32
+        World positions.
+    T : (Q, 12) float32
+        The segment transform of each point.
+    mx, my, mz : (Q,) float32
+        Interpolated normals in segment coordinates (not normalised).
     """
     rings = scene.rings
     K = rings.ring_samples
@@ -53,17 +57,25 @@ def contour_points(scene: SceneInputs, T_person: np.ndarray, person: int, part: 
     qx, qy, qz, mx, my, mz = (lerp(v) for v in (px, py, pz, nx, ny, nz))
     Tq = T[pi, ri]
     X, Y, Z = ops.pose(Tq, qx, qy, qz)
+    return pi, X, Y, Z, Tq, mx, my, mz
+
+
+def view_normals(cam: np.ndarray, X, Y, Z, Tq, mx, my, mz):
+    """World normals of contour points made perpendicular to camera ``cam``'s view ray:
+    (NX, NY, NZ, nn) with nn their length (not yet normalised), as the edge kernel."""
     NX, NY, NZ = ops.rotate(Tq, mx, my, mz)
-    dx, dy, dz = X - ecx, Y - ecy, Z - ecz
+    dx, dy, dz = X - cam[22], Y - cam[23], Z - cam[24]
     nd = NX * dx + NY * dy + NZ * dz
     dd = dx * dx + dy * dy + dz * dz
-    a = nd / dd
-    NX, NY, NZ = NX - a * dx, NY - a * dy, NZ - a * dz
-    return pi, X, Y, Z, NX, NY, NZ
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = nd / dd
+        NX, NY, NZ = NX - a * dx, NY - a * dy, NZ - a * dz
+        nn = np.sqrt(NX * NX + NY * NY + NZ * NZ)
+    return NX, NY, NZ, nn
 
 
 def _in_v(idx, f, u0, v0, du, dv, use, cams, cami, bits) -> np.ndarray:
-    """sp_in_v for the contour points ``idx`` at fractions ``f``."""
+    """sp_in_v for the contour points ``idx`` at fractions ``f`` (camera order does not matter)."""
     inside = np.ones(len(idx), bool)
     for j in range(cams.shape[0]):
         pu = u0[j, idx] + f * du[j, idx]
@@ -81,20 +93,22 @@ def line_search(X, Y, Z, NX, NY, NZ, t_max: float, cams: np.ndarray, cami: np.nd
     """sp_edge_search for unit normals: (Q,) float32 values min(|t|, t_max) / t_max."""
     Q, C = len(X), cams.shape[0]
     tm = F(t_max)
-    tx, ty, tz = tm * NX, tm * NY, tm * NZ
-    u0, v0 = np.zeros((C, Q), F), np.zeros((C, Q), F)
-    dup, dvp, dum, dvm = (np.zeros((C, Q), F) for _ in range(4))
+    u0, v0, du, dv = (np.zeros((C, Q), F) for _ in range(4))
     use = np.zeros((C, Q), bool)
     S = np.zeros(Q, F)
     with np.errstate(invalid="ignore", over="ignore"):
         for j in range(C):
-            ok0, pu0, pv0, _ = ops.project_raw(cams[j], X, Y, Z)
-            okp, pup, pvp, _ = ops.project_raw(cams[j], X + tx, Y + ty, Z + tz)
-            okm, pum, pvm, _ = ops.project_raw(cams[j], X - tx, Y - ty, Z - tz)
-            u = ok0 & okp & okm
+            cam = cams[j]
+            xc, yc, z = ops.to_camera(cam, X, Y, Z)
+            ax = tm * (cam[10] * NX + cam[11] * NY + cam[12] * NZ)
+            ay = tm * (cam[13] * NX + cam[14] * NY + cam[15] * NZ)
+            az = tm * (cam[16] * NX + cam[17] * NY + cam[18] * NZ)
+            u = (z > F(0.0)) & (z + az > F(0.0)) & (z - az > F(0.0))
             use[j] = u
+            pu0, pv0 = ops.pixel(cam, xc, yc, z)
+            pup, pvp = ops.pixel(cam, xc + ax, yc + ay, z + az)
             u0[j], v0[j] = np.where(u, pu0, F(0)), np.where(u, pv0, F(0))
-            for arr, d in ((dup, pup - pu0), (dvp, pvp - pv0), (dum, pum - pu0), (dvm, pvm - pv0)):
+            for arr, d in ((du, pup - pu0), (dv, pvp - pv0)):
                 d = np.where(u, d, F(0))
                 arr[j] = d
                 a = np.where(d < F(0.0), -d, d)
@@ -103,7 +117,7 @@ def line_search(X, Y, Z, NX, NY, NZ, t_max: float, cams: np.ndarray, cami: np.nd
     ns = np.minimum(ns, MAX_STEPS)
     fns = ns.astype(F)
     allq = np.arange(Q)
-    m0 = _in_v(allq, F(0.0) * fns, u0, v0, dup, dvp, use, cams, cami, bits)
+    m0 = _in_v(allq, F(0.0) * fns, u0, v0, du, dv, use, cams, cami, bits)
     result = np.ones(Q, F)
     done = np.zeros(Q, bool)
     for k in range(1, MAX_STEPS + 1):
@@ -111,8 +125,8 @@ def line_search(X, Y, Z, NX, NY, NZ, t_max: float, cams: np.ndarray, cami: np.nd
         if not len(idx):
             break
         f = F(k) / fns[idx]
-        plus = _in_v(idx, f, u0, v0, dup, dvp, use, cams, cami, bits)
-        minus = _in_v(idx, f, u0, v0, dum, dvm, use, cams, cami, bits)
+        plus = _in_v(idx, f, u0, v0, du, dv, use, cams, cami, bits)
+        minus = _in_v(idx, -f, u0, v0, du, dv, use, cams, cami, bits)
         hit = idx[(plus != m0[idx]) | (minus != m0[idx])]
         result[hit] = (F(k) - F(0.5)) / fns[hit]
         done[hit] = True
@@ -136,20 +150,20 @@ def edge_part(scene: SceneInputs, frame: FrameInputs, T_person: np.ndarray, pers
     P = T_person.shape[0]
     cams, cami = scene.cameras.cam_f, scene.cameras.cam_i
     cam = cams[c]
-    pi, X, Y, Z, NX, NY, NZ = contour_points(scene, T_person, person, part, c)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        nn = np.sqrt(NX * NX + NY * NY + NZ * NZ)
-        ok, ix, iy, zc = ops.project(cam, X, Y, Z)
-        ok &= nn > F(0.0)
-        qp = cami[c, 2] + iy * cami[c, 0] + ix
-        if frame.occ is not None:
+    pi, X, Y, Z, Tq, mx, my, mz = contour_points(scene, T_person, person, part, c)
+    ok, ix, iy, zc = ops.project(cam, X, Y, Z)
+    qp = cami[c, 2] + iy * cami[c, 0] + ix
+    if frame.occ is not None:
+        with np.errstate(invalid="ignore"):
             ok &= ~(zc > frame.occ[person][qp] + F(st.occlusion_margin))
-    k = np.nonzero(ok)[0]
     tm = F(st.t_max)
     if mode == "dt":
+        k = np.nonzero(ok)[0]
         dm = frame.dist[qp[k]] * zc[k] / cam[27]
         val = np.where(dm < tm, dm / tm, F(1.0))
     else:
+        NX, NY, NZ, nn = view_normals(cam, X, Y, Z, Tq, mx, my, mz)
+        k = np.nonzero(ok & (nn > F(0.0)))[0]
         n = nn[k]
         val = line_search(X[k], Y[k], Z[k], NX[k] / n, NY[k] / n, NZ[k] / n, st.t_max, cams, cami, frame.bits)
     s = np.bincount(pi[k], weights=val.astype(np.float64), minlength=P).astype(F)

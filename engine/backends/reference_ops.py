@@ -38,16 +38,17 @@ def inverse_rotate(T: np.ndarray, ox, oy, oz) -> tuple[np.ndarray, np.ndarray, n
     return X, Y, Z
 
 
-def project_raw(cam: np.ndarray, X, Y, Z):
-    """sp_project_raw: (ok = z > 0, pu, pv, z) with pu = u + 0.5, pv = v + 0.5.
+def to_camera(cam: np.ndarray, X, Y, Z):
+    """SP_CAM_*: camera coordinates R X + t."""
+    xc = cam[10] * X + cam[11] * Y + cam[12] * Z + cam[19]
+    yc = cam[13] * X + cam[14] * Y + cam[15] * Z + cam[20]
+    z = cam[16] * X + cam[17] * Y + cam[18] * Z + cam[21]
+    return xc, yc, z
 
-    ``cam`` is one camera's float32 record (32,). Where ``ok`` is False the other values are
-    meaningless (the kernel does not compute them)."""
+
+def pixel(cam: np.ndarray, xc, yc, z):
+    """sp_pixel: camera coordinates (z > 0) to shifted pixel coordinates (pu, pv)."""
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        xc = cam[10] * X + cam[11] * Y + cam[12] * Z + cam[19]
-        yc = cam[13] * X + cam[14] * Y + cam[15] * Z + cam[20]
-        z = cam[16] * X + cam[17] * Y + cam[18] * Z + cam[21]
-        ok = z > ZERO
         xn = xc / z
         yn = yc / z
         r2 = xn * xn + yn * yn
@@ -57,6 +58,18 @@ def project_raw(cam: np.ndarray, X, Y, Z):
         yd = yn * radial + cam[7] * (r2 + TWO * yn * yn) + cam[8] * a1
         pu = cam[0] * xd + cam[1] * yd + cam[2] + HALF
         pv = cam[3] * yd + cam[4] + HALF
+    return pu, pv
+
+
+def project_raw(cam: np.ndarray, X, Y, Z):
+    """sp_project_raw: (ok = z > 0, pu, pv, z) with pu = u + 0.5, pv = v + 0.5.
+
+    ``cam`` is one camera's float32 record (32,). Where ``ok`` is False the other values are
+    meaningless (the kernel does not compute them)."""
+    xc, yc, z = to_camera(cam, X, Y, Z)
+    with np.errstate(invalid="ignore"):
+        ok = z > ZERO
+    pu, pv = pixel(cam, xc, yc, z)
     return ok, pu, pv, z
 
 
