@@ -90,9 +90,8 @@ def test_walk_cadence_feet_and_sliding():
         assert np.ptp(arm) > 0.2
 
 
-@pytest.mark.parametrize("name, people", [("walk", 1), ("walk", 2), ("wave", 2), ("bump", 2)])
-def test_bone_lengths_constant_and_model(name, people):
-    m = motion(name, people, 60, seed=5)
+def assert_bones(m):
+    """Bone lengths equal the person's at every frame; pelvis midway between the hips."""
     for p, person in enumerate(m.persons):
         j = m.joints[:, p]
         L = person.lengths
@@ -104,8 +103,14 @@ def test_bone_lengths_constant_and_model(name, people):
                              (PELVIS, THORAX): L["torso"], (THORAX, HEAD): L["neck_head"]}.items():
             np.testing.assert_allclose(dist(j, a, b), want, atol=1e-9)
         np.testing.assert_allclose(j[:, PELVIS], 0.5 * (j[:, L_HIP] + j[:, R_HIP]), atol=1e-9)
-        # the action stays inside a ~3 m circle around the origin
-        assert np.linalg.norm(j[..., :2], axis=-1).max() < 3.0
+
+
+@pytest.mark.parametrize("name, people", [("walk", 1), ("walk", 2), ("wave", 2), ("bump", 2)])
+def test_bone_lengths_constant_and_model(name, people):
+    m = motion(name, people, 60, seed=5)
+    assert_bones(m)
+    # the action stays inside the studio's 1.5 m circle (plus a body's reach)
+    assert np.linalg.norm(m.joints[..., :2], axis=-1).max() < 1.85
 
 
 # ---------------------------------------------------------------- wave
@@ -140,29 +145,180 @@ def test_two_wavers_apart():
 
 # ---------------------------------------------------------------- bump
 
+# (frames, fps): 2 s to 12 s; the studio sees a circle of 1.5 m (studio.ACTION_RADIUS)
+BUMP_TAKES = [(50, 25.0), (150, 25.0), (300, 25.0), (120, 10.0), (600, 50.0)]
+CRUISE = 0.5  # seconds either side of the crossing that are surely walking
 
-@pytest.mark.parametrize("frames", [40, 50, 150])
-@pytest.mark.parametrize("seed", [0, 4])
-def test_bump_approach_contact_separation(frames, seed):
-    m = motion("bump", 2, frames, seed)
+
+def bump(frames, fps, seed):
+    return make_motion("bump", 2, frames, fps, np.random.default_rng(seed))
+
+
+def speeds(m):
+    """Horizontal pelvis speed (F - 1, P) between successive frames, m/s."""
+    return np.linalg.norm(np.diff(m.joints[:, :, PELVIS, :2], axis=0), axis=-1) * m.fps
+
+
+def crossing(m):
     d = np.linalg.norm(m.joints[:, 0, PELVIS, :2] - m.joints[:, 1, PELVIS, :2], axis=-1)
-    k = int(np.argmin(d))
-    assert 0.3 <= d[k] <= 0.55
-    assert 0.25 * frames < k < 0.75 * frames  # contact inside the take, not at an end
-    assert d[0] > d[k] + 1.0 and d[-1] > d[k] + 1.0  # approach and separation
-    assert np.all(np.diff(d[: k - 1]) < 0) and np.all(np.diff(d[k + 2 :]) > 0)
+    return d, int(np.argmin(d))
+
+
+def cruise_window(m, k):
+    """Frame intervals within CRUISE seconds of frame k."""
+    n = int(CRUISE * m.fps)
+    return slice(max(k - n, 0), min(k + n, m.num_frames - 1))
+
+
+@pytest.mark.parametrize("frames, fps", BUMP_TAKES)
+@pytest.mark.parametrize("seed", [0, 4])
+def test_bump_approach_contact_separation(frames, fps, seed):
+    m = bump(frames, fps, seed)
+    d, k = crossing(m)
+    assert 0.35 <= d[k] <= 0.5
+    assert abs(k - 0.5 * (frames - 1)) <= 0.05 * frames  # contact near the middle of the take
+    assert d[0] > d[k] + 1.0 and d[-1] > d[k] + 1.0  # approach and separation, both inside the take
+    # never closer before contact, never closer again after (standing sway: < 1 mm a frame)
+    assert np.all(np.diff(d[:k]) < 1e-3) and np.all(np.diff(d[k + 1 :]) > -1e-3)
+    w = cruise_window(m, k)
+    assert np.all(np.diff(d[w.start : k - 1]) < 0) and np.all(np.diff(d[k + 2 : w.stop + 1]) > 0)  # walking
     shoulders = np.linalg.norm(m.joints[:, 0, [L_SH, R_SH]][:, :, None] - m.joints[:, 1, [L_SH, R_SH]][:, None], axis=-1)
     assert shoulders.min() < 0.25  # shoulders brush past (joint centres, ~5 cm radius each)
-    # they walk past each other, in opposite directions, at walking speed
-    v0 = np.diff(m.joints[:, 0, PELVIS, :2], axis=0) * FPS
-    v1 = np.diff(m.joints[:, 1, PELVIS, :2], axis=0) * FPS
-    assert np.median(np.sum(v0 * v1, 1) / np.linalg.norm(v0, axis=1) / np.linalg.norm(v1, axis=1)) < -0.95
-    assert 0.7 < np.median(np.linalg.norm(v0, axis=1)) < 1.45
+    wrists = np.linalg.norm(m.joints[:, 0, [L_WR, R_WR]][:, :, None] - m.joints[:, 1, [L_WR, R_WR]][:, None], axis=-1)
+    assert wrists.min() > 0.15  # the inner arms are held in: hands do not pass through each other
+    # they walk past each other in opposite directions
+    v = np.diff(m.joints[:, :, PELVIS, :2], axis=0)[w]
+    cos = np.sum(v[:, 0] * v[:, 1], -1) / np.linalg.norm(v[:, 0], axis=-1) / np.linalg.norm(v[:, 1], axis=-1)
+    assert np.median(cos) < -0.95
+
+
+@pytest.mark.parametrize("frames, fps", BUMP_TAKES)
+@pytest.mark.parametrize("seed", [0, 4])
+def test_bump_stays_in_the_studio_at_walking_speed(frames, fps, seed):
+    m = bump(frames, fps, seed)
+    pelvis = m.joints[:, :, PELVIS]
+    assert np.linalg.norm(pelvis[..., :2], axis=-1).max() <= 1.4
+    _, k = crossing(m)
+    v = speeds(m)
+    walking = v[cruise_window(m, k)]
+    assert 1.0 <= walking.min() and walking.max() <= 1.35
+    assert v.max() <= 1.35  # never faster than walking
+    # no frame-to-frame jump: at most 1.5 times the walking step (3D, per frame)
+    step3 = np.linalg.norm(np.diff(pelvis, axis=0), axis=-1)
+    assert np.all(step3.max(0) <= 1.5 * np.median(step3[cruise_window(m, k)], 0))
+    # smooth starts and stops: bounded acceleration (an instant start at 1.2 m/s is > 10 m/s^2)
+    assert np.abs(np.diff(v, axis=0)).max() * fps < 5.0
+    for p, person in enumerate(m.persons):
+        sole = m.joints[:, p, [L_AN, R_AN], 2] - SOLE * person.height
+        assert sole.min() > -1e-3  # feet never below the floor
+
+
+@pytest.mark.parametrize("frames", [40, 65, 80, 100, 200, 300])
+@pytest.mark.parametrize("fps", [25.0, 12.0, 60.0])
+def test_bump_pelvis_within_1_4_m_for_any_take(frames, fps):
+    m = bump(int(round(frames * fps / 25.0)), fps, 2)
+    assert np.linalg.norm(m.joints[:, :, PELVIS, :2], axis=-1).max() <= 1.4
+    assert speeds(m).max() <= 1.35
+    d, k = crossing(m)
+    assert d[0] > d[k] + 1.0 and d[-1] > d[k] + 1.0
+
+
+@pytest.mark.parametrize("frames, fps", [(150, 25.0), (300, 25.0), (600, 50.0)])
+def test_bump_long_take_stands_then_ramps(frames, fps):
+    """Long takes start and end standing (idle sway, feet planted, arms hanging),
+    with one start and one stop, each ramping over about half a second."""
+    m = bump(frames, fps, 1)
+    _, k = crossing(m)
+    v = speeds(m)
+    idle = int(1.0 * fps)
+    for p, person in enumerate(m.persons):
+        j = m.joints[:, p]
+        cruise = np.median(v[cruise_window(m, k), p])
+        for ends in (slice(0, idle), slice(frames - idle, frames)):
+            assert v[ends.start : ends.stop - 1, p].max() < 0.1
+            sway = np.ptp(j[ends, PELVIS, :2], axis=0).max()
+            assert 0.003 < sway < 0.04  # standing, not frozen
+            assert np.ptp(j[ends][:, [L_AN, R_AN]], axis=0).max() < 1e-6  # feet planted
+            arms = j[ends][:, [L_WR, R_WR]] - j[ends, PELVIS][:, None]
+            assert np.ptp(arms, axis=0).max() < 0.05 and arms[..., 2].max() < 0.0  # hanging, no swing
+            feet = np.linalg.norm(j[ends, L_AN, :2] - j[ends, R_AN, :2], axis=-1)
+            assert np.all(feet > person.lengths["hip_width"])  # side by side, apart
+        # exactly one start and one stop; 10-90 % of the speed in 0.2-0.8 s
+        moving = v[:, p] > 0.5 * cruise
+        assert np.count_nonzero(np.diff(moving.astype(int))) == 2
+        for rise in (v[: k, p], v[k:, p][::-1]):
+            t10, t90 = np.argmax(rise > 0.1 * cruise), np.argmax(rise > 0.9 * cruise)
+            assert 0.2 <= (t90 - t10) / fps <= 0.8
+        # arms swing while walking (wrist against pelvis, 20-60 cm fore and aft)
+        arms = j[cruise_window(m, k)][:, [L_WR, R_WR]] - j[cruise_window(m, k), PELVIS][:, None]
+        assert np.ptp(arms[..., :2], axis=0).max() > 0.15
+
+
+@pytest.mark.parametrize("frames, fps", BUMP_TAKES[:3])
+def test_bump_stance_feet_do_not_slide(frames, fps):
+    m = bump(frames, fps, 3)
+    for p in range(2):
+        for ankle in (L_AN, R_AN):
+            z = m.joints[:, p, ankle, 2]
+            runs = contact_runs(z, z.min())
+            assert len(runs) >= 2
+            assert max(np.ptp(m.joints[r, p, ankle, :2], axis=0).max() for r in runs) < 0.01
+
+
+@pytest.mark.parametrize("frames, fps", BUMP_TAKES)
+def test_bump_bone_lengths_constant(frames, fps):
+    assert_bones(bump(frames, fps, 6))
+
+
+def test_bump_bodies_inside_every_camera():
+    """Every surface point of both bodies projects inside every image of the studio
+    ring (as `stratapose synth` builds it: ring first, then motion, one Generator),
+    every other frame of a 12 s take."""
+    from stratapose.kinematics import segment_transforms_from_joints
+    from stratapose.shapes import pose_points, surface_grid
+    from stratapose.synth.studio import camera_ring
+
+    rng = np.random.default_rng(0)
+    rig = camera_ring(5, size=(640, 480), rng=rng)
+    m = make_motion("bump", 2, 300, 25.0, rng)
+    for p, person in enumerate(m.persons):
+        R, t = segment_transforms_from_joints(m.joints[::2, p], person)
+        for surf in surface_grid(person):
+            X = pose_points(surf.points, surf.segment, R, t).reshape(-1, 3)
+            assert np.all(rig.depth(X) > 0.5)
+            uv = rig.project(X) + 0.5
+            for c, cam in enumerate(rig):
+                w, h = cam.size
+                assert uv[c, :, 0].min() >= 2 and uv[c, :, 0].max() < w - 2, cam.name
+                assert uv[c, :, 1].min() >= 2 and uv[c, :, 1].max() < h - 2, cam.name
+
+
+@pytest.mark.slow
+def test_bump_150_frames_masks_in_every_view(tmp_path):
+    """The issue's scene: both people labelled in every view of every frame, off the border."""
+    import cv2 as cv
+
+    from stratapose.cli import main
+
+    out = tmp_path / "bump150"
+    assert main(["synth", str(out), "--people", "2", "--motion", "bump", "--num-frames", "150",
+                 "--force", "--no-progress"]) == 0
+    for cam in sorted(p.name for p in (out / "masks").iterdir()):
+        for f in range(150):
+            mask = cv.imread(str(out / "masks" / cam / f"{f:06d}.png"), cv.IMREAD_UNCHANGED)
+            assert {1, 2} <= set(np.unique(mask)), (cam, f)
+            assert not np.concatenate([mask[0], mask[-1], mask[:, 0], mask[:, -1]]).any(), (cam, f)
 
 
 def test_bump_needs_two_people():
     with pytest.raises(InputError, match="two people"):
         motion("bump", 1)
+
+
+def test_bump_same_seed_same_motion():
+    a, b, c = bump(150, 25.0, 9), bump(150, 25.0, 9), bump(150, 25.0, 10)
+    np.testing.assert_array_equal(a.joints, b.joints)
+    assert np.abs(a.joints - c.joints).max() > 0.01
 
 
 # ---------------------------------------------------------------- API
