@@ -48,8 +48,9 @@
  * OpenCV model (distortion k1 k2 p1 p2 k3). */
 inline void sp_pixel(__global const float* cam, float xc, float yc, float z, float* pu, float* pv)
 {
-    float xn = xc / z;
-    float yn = yc / z;
+    float iz = 1.0f / z;
+    float xn = xc * iz;
+    float yn = yc * iz;
     float r2 = xn * xn + yn * yn;
     float radial = 1.0f + r2 * (cam[5] + r2 * (cam[6] + r2 * cam[9]));
     float a1 = 2.0f * xn * yn;

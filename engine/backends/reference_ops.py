@@ -49,8 +49,9 @@ def to_camera(cam: np.ndarray, X, Y, Z):
 def pixel(cam: np.ndarray, xc, yc, z):
     """sp_pixel: camera coordinates (z > 0) to shifted pixel coordinates (pu, pv)."""
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        xn = xc / z
-        yn = yc / z
+        iz = ONE / z
+        xn = xc * iz
+        yn = yc * iz
         r2 = xn * xn + yn * yn
         radial = ONE + r2 * (cam[5] + r2 * (cam[6] + r2 * cam[9]))
         a1 = TWO * xn * yn
