@@ -68,9 +68,9 @@ __kernel void colour(__global const float* transforms,   /* (people, P, 13, 12) 
             int q = ci[2] + iy * ci[0] + ix;
             if (use_occ && zc > occp[q] + margin) continue;
             uint w = pix[q];
-            float h = (float)(w & 1023u) * SP_HUE_SCALE;
-            float s = (float)((w >> 10) & 255u) / 255.0f;
-            float v = (float)((w >> 18) & 255u) / 255.0f;
+            float h = (float)(w & 255u) * SP_HUE_SCALE;
+            float s = (float)((w >> 8) & 255u) / 255.0f;
+            float v = (float)((w >> 16) & 255u) / 255.0f;
             sampled += 1;
             bad += 1 - sp_colour_match(h, s, v, mh, ms, mv, k_black, k_colour, k_hue, k_sat, printed);
         }

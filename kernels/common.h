@@ -15,8 +15,8 @@
  *     0 width, 1 height, 2 offset of the camera's first pixel in per-pixel arrays,
  *     3 offset of its first word in the bit-packed silhouettes, 4 words per row.
  *   transforms: (people, particles, 13, 12): R row-major (9) then t (3); world = R p + t.
- *   packed pixel (uint): bits 0..9 hue (q * 360/1024 degrees), 10..17 saturation (q/255),
- *     18..25 value (q/255), bit 31 silhouette.
+ *   packed pixel (uint): bits 0..7 hue (q * 360/256 degrees), 8..15 saturation (q/255),
+ *     16..23 value (q/255), bit 31 silhouette.
  *   bit-packed silhouette: bit (x & 31) of word  word_off + y * words_per_row + (x >> 5).
  */
 #pragma OPENCL FP_CONTRACT OFF
@@ -28,7 +28,7 @@
 #define SP_MAX_CAMERAS 16
 #define SP_MAX_STEPS 64
 
-#define SP_HUE_SCALE 0.3515625f /* 360 / 1024, exact */
+#define SP_HUE_SCALE 1.40625f /* 360 / 256, exact */
 
 /* World point of segment-frame point p under transform T (12 floats). */
 #define SP_POSE_X(T, px, py, pz) ((T)[0] * (px) + (T)[1] * (py) + (T)[2] * (pz) + (T)[9])

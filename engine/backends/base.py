@@ -125,7 +125,7 @@ class CueBackend:
 
 
 def make_backend(name: str = "auto", settings: CueSettings | None = None, device: str | None = None,
-                 threads: int | None = None) -> CueBackend:
+                 threads: int | None = None, local_size: int = 32) -> CueBackend:
     """Select a backend: ``auto`` takes OpenCL when a device exists, else NumPy with a warning;
     an explicit ``opencl`` without a device is a :class:`BackendError`."""
     if name not in ("auto", "opencl", "numpy"):
@@ -137,7 +137,7 @@ def make_backend(name: str = "auto", settings: CueSettings | None = None, device
     try:
         from stratapose.backends.opencl import OpenCLBackend
 
-        return OpenCLBackend(settings, device=device, threads=threads)
+        return OpenCLBackend(settings, device=device, threads=threads, local_size=local_size)
     except BackendError as exc:
         if name == "opencl":
             raise

@@ -3,7 +3,7 @@
 Built on the host once per frame and uploaded once (``backend.set_frame``):
 
 - ``bits``: bit-packed silhouettes (overlap, edge line search),
-- ``pix``: one uint32 per pixel, HSV and the silhouette bit (colour; fused overlap+colour),
+- ``pix``: one uint32 per pixel, 8-bit HSV and the silhouette bit (colour; fused overlap+colour),
 - ``dist``: pixels from each pixel to the silhouette boundary (edge-dt),
 - ``occ``: per (person, camera) camera depth of the other people in metres, +inf where none.
 Layouts in ``kernels/common.h``.
@@ -22,7 +22,7 @@ from stratapose.backends.checks import check_array
 from stratapose.backends.inputs import CameraPack
 from stratapose.errors import InputError
 
-HUE_LEVELS = 1024  # hue quantised to 360 / 1024 degrees
+HUE_LEVELS = 256  # hue quantised to 360 / 256 degrees (OpenCV's 8-bit "full" hue)
 
 
 @dataclass(frozen=True)
@@ -54,18 +54,30 @@ def hsv_float(image_bgr: np.ndarray) -> np.ndarray:
 
 
 def pack_hsv(hsv: np.ndarray, silhouette: np.ndarray) -> np.ndarray:
-    """One uint32 per pixel: hue (10 bits), s (8), v (8), silhouette (bit 31); (h, w) uint32."""
+    """One uint32 per pixel from float HSV (hue degrees, s and v in [0, 1]): hue (bits 0-7, in
+    units of 360/256 degrees), s (8-15), v (16-23, both in units of 1/255), silhouette (bit 31);
+    (h, w) uint32."""
     qh = np.floor(hsv[..., 0] * (HUE_LEVELS / 360.0) + 0.5).astype(np.uint32) % HUE_LEVELS
     qs = np.clip(np.floor(hsv[..., 1] * 255.0 + 0.5), 0, 255).astype(np.uint32)
     qv = np.clip(np.floor(hsv[..., 2] * 255.0 + 0.5), 0, 255).astype(np.uint32)
-    return qh | (qs << 10) | (qv << 18) | (silhouette.astype(np.uint32) << 31)
+    return qh | (qs << 8) | (qv << 16) | (silhouette.astype(np.uint32) << 31)
+
+
+def pack_bgr(image: np.ndarray, silhouette: np.ndarray) -> np.ndarray:
+    """:func:`pack_hsv` of an 8-bit BGR image with OpenCV's 8-bit conversion (hue over the full
+    circle in 256 levels, ``COLOR_BGR2HSV_FULL``): (h, w) uint32. About 10x faster than the
+    float conversion, and within one level of it."""
+    hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV_FULL)
+    rgba = cv2.cvtColor(hsv, cv2.COLOR_RGB2RGBA)  # H, S, V, 255 in bytes 0..3
+    packed = rgba.view("<u4")[..., 0].astype(np.uint32) & np.uint32(0x00FFFFFF)
+    return packed | (silhouette.astype(np.uint32) << np.uint32(31))
 
 
 def unpack_hsv(pix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Inverse of :func:`pack_hsv` in the kernels' float32 arithmetic: (h, s, v) arrays."""
-    h = (pix & np.uint32(1023)).astype(np.float32) * np.float32(360.0 / HUE_LEVELS)
-    s = ((pix >> np.uint32(10)) & np.uint32(255)).astype(np.float32) / np.float32(255.0)
-    v = ((pix >> np.uint32(18)) & np.uint32(255)).astype(np.float32) / np.float32(255.0)
+    h = (pix & np.uint32(255)).astype(np.float32) * np.float32(360.0 / HUE_LEVELS)
+    s = ((pix >> np.uint32(8)) & np.uint32(255)).astype(np.float32) / np.float32(255.0)
+    v = ((pix >> np.uint32(16)) & np.uint32(255)).astype(np.float32) / np.float32(255.0)
     return h, s, v
 
 
@@ -81,16 +93,17 @@ def pack_bits(silhouette: np.ndarray) -> np.ndarray:
 def boundary_distance(silhouette: np.ndarray) -> np.ndarray:
     """Pixels from each pixel centre to the silhouette boundary, (h, w) float32.
 
-    Inside: Euclidean distance to the nearest background pixel; outside: to the nearest
-    silhouette pixel; minus half a pixel (the boundary lies between pixel centres). With an
+    Inside: distance to the nearest background pixel; outside: to the nearest silhouette
+    pixel (OpenCV's 5x5-mask approximation of the Euclidean distance, within about 2 %, three
+    times faster than the exact transform); minus half a pixel (the boundary lies between pixel centres). With an
     empty silhouette every pixel gets a distance far beyond any cap."""
     sil = (silhouette != 0).astype(np.uint8)
     if not sil.any():
         return np.full(sil.shape, 1e9, np.float32)
     if sil.all():
         return np.full(sil.shape, 1e9, np.float32)
-    inside = cv2.distanceTransform(sil, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    outside = cv2.distanceTransform(1 - sil, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    inside = cv2.distanceTransform(sil, cv2.DIST_L2, cv2.DIST_MASK_5)
+    outside = cv2.distanceTransform(1 - sil, cv2.DIST_L2, cv2.DIST_MASK_5)
     return (np.where(sil != 0, inside, outside) - np.float32(0.5)).astype(np.float32)
 
 
@@ -131,11 +144,10 @@ def pack_frame(cameras: CameraPack, silhouettes: Sequence[np.ndarray],
         if images is not None:
             if len(images) != C:
                 raise InputError(f"images: expected {C} cameras, got {len(images)}")
-            hsvs = []
             for c, (im, (w, h)) in enumerate(zip(images, sizes)):
                 if im.shape != (h, w, 3) or im.dtype != np.uint8:
                     raise InputError(f"images[{c}]: expected ({h}, {w}, 3) uint8 BGR, got {im.shape} {im.dtype}")
-                hsvs.append(hsv_float(im))
+            pix = np.concatenate([pack_bgr(im, s).ravel() for im, s in zip(images, sils)])
         else:
             hsvs = list(hsv)
             if len(hsvs) != C:
@@ -143,7 +155,7 @@ def pack_frame(cameras: CameraPack, silhouettes: Sequence[np.ndarray],
             for c, (im, (w, h)) in enumerate(zip(hsvs, sizes)):
                 if np.shape(im) != (h, w, 3):
                     raise InputError(f"hsv[{c}]: expected shape ({h}, {w}, 3), got {np.shape(im)}")
-        pix = np.concatenate([pack_hsv(np.asarray(x), s).ravel() for x, s in zip(hsvs, sils)])
+            pix = np.concatenate([pack_hsv(np.asarray(x), s).ravel() for x, s in zip(hsvs, sils)])
     dist = None
     if distance:
         with ThreadPoolExecutor(max_workers=max(1, threads)) as pool:

@@ -11,7 +11,7 @@ import numpy as np
 
 F = np.float32
 ZERO, HALF, ONE, TWO = F(0.0), F(0.5), F(1.0), F(2.0)
-HUE_SCALE = F(0.3515625)
+HUE_SCALE = F(1.40625)
 
 
 def pose(T: np.ndarray, px, py, pz) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -98,9 +98,9 @@ def sil_bit(bits: np.ndarray, cami: np.ndarray, ix: np.ndarray, iy: np.ndarray) 
 
 def unpack(w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Packed pixel -> (h degrees, s, v) float32, as the colour kernels unpack it."""
-    h = (w & np.uint32(1023)).astype(F) * HUE_SCALE
-    s = ((w >> np.uint32(10)) & np.uint32(255)).astype(F) / F(255.0)
-    v = ((w >> np.uint32(18)) & np.uint32(255)).astype(F) / F(255.0)
+    h = (w & np.uint32(255)).astype(F) * HUE_SCALE
+    s = ((w >> np.uint32(8)) & np.uint32(255)).astype(F) / F(255.0)
+    v = ((w >> np.uint32(16)) & np.uint32(255)).astype(F) / F(255.0)
     return h, s, v
 
 

@@ -1,0 +1,88 @@
+"""`stratapose bench kernels`: time the cue kernels against the NumPy reference on synth scenes."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+import numpy as np
+
+from stratapose.errors import InputError
+
+
+def register(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("bench", help="benchmarks (bench kernels: the cue kernels)",
+                       description="Benchmarks. `stratapose bench kernels` times the cue kernels.")
+    bsub = p.add_subparsers(dest="bench_what", metavar="WHAT")
+    k = bsub.add_parser(
+        "kernels", help="time the cue kernels on synth scenes",
+        description=("Time overlap, edge, edge-dt and colour (each alone and the three cues together) for "
+                     "both layers of every person on synth scenes, with the NumPy reference on the same "
+                     "work and the machine's random-gather throughput as the limit. Default cases: light "
+                     "(1 person, 3 cameras, 500 particles) and heavy (2 people, 5 cameras, 1000 "
+                     "particles), 640x480; any of --people/--cameras/--particles/--size makes one custom case."))
+    k.add_argument("--case", choices=("light", "heavy", "all"), default="all", help="default cases to run (all)")
+    k.add_argument("--people", type=int, choices=(1, 2), help="custom case: number of people")
+    k.add_argument("--cameras", type=int, metavar="N", help="custom case: number of cameras")
+    k.add_argument("--particles", type=int, metavar="N", help="custom case: particles per person")
+    k.add_argument("--size", metavar="WxH", help="custom case: image size (default 640x480)")
+    k.add_argument("--backend", choices=("auto", "opencl", "numpy"), default="auto", help="backend to time (auto)")
+    k.add_argument("--device", metavar="NAME", help="OpenCL device (substring of its name)")
+    k.add_argument("--threads", type=int, metavar="N", help="PoCL worker threads")
+    k.add_argument("--local-size", type=int, default=32, metavar="N", help="OpenCL work-group size (32)")
+    k.add_argument("--repeats", type=int, default=7, metavar="N", help="timed runs per record (7)")
+    k.add_argument("--reference-repeats", type=int, default=1, metavar="N",
+                   help="timed runs of the NumPy reference per record (1; it is slow)")
+    k.add_argument("--no-reference", action="store_true", help="skip the NumPy reference (speedup null)")
+    k.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the scenes and particles (0)")
+    k.add_argument("--json", action="store_true", help="print one JSON array on stdout (text goes to stderr)")
+    return p
+
+
+def _cases(args):
+    from stratapose.bench import HEAVY, LIGHT, Case
+    from stratapose.commands.synth import parse_size
+
+    custom = any(v is not None for v in (args.people, args.cameras, args.particles, args.size))
+    if custom:
+        base = HEAVY
+        size = parse_size(args.size) if args.size else base.size
+        case = Case("custom", args.people or base.people, args.cameras or base.cameras,
+                    args.particles or base.particles, size)
+        if case.cameras < 1 or case.cameras > 16:
+            raise InputError(f"--cameras must be 1..16, got {case.cameras}")
+        if case.particles < 1:
+            raise InputError(f"--particles must be at least 1, got {case.particles}")
+        return [case]
+    return {"light": [LIGHT], "heavy": [HEAVY], "all": [LIGHT, HEAVY]}[args.case]
+
+
+def run(args: argparse.Namespace) -> int:
+    if getattr(args, "bench_what", None) != "kernels":
+        print("stratapose bench: say what to benchmark: `stratapose bench kernels`", file=sys.stderr)
+        return 2
+    if args.repeats < 1 or args.reference_repeats < 1:
+        raise InputError("--repeats and --reference-repeats must be at least 1")
+    if not 1 <= args.local_size <= 1024:
+        raise InputError(f"--local-size must be 1..1024, got {args.local_size}")
+    from stratapose.backends.base import make_backend
+    from stratapose.bench import format_table, run_bench
+
+    cases = _cases(args)
+
+    def log(msg: str) -> None:
+        print(msg, file=sys.stderr, flush=True)
+
+    backend = make_backend(args.backend, device=args.device, threads=args.threads, local_size=args.local_size)
+    reference = None
+    if not args.no_reference:
+        reference = backend if backend.name == "numpy" else make_backend("numpy")
+    log(f"backend {backend.name} ({backend.device})")
+    records = run_bench(cases, backend, reference, args.repeats, args.reference_repeats,
+                        np.random.default_rng(args.seed), args.seed, log)
+    if args.json:
+        print(json.dumps(records, indent=1))
+    else:
+        print(format_table(records))
+    return 0
