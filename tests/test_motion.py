@@ -203,6 +203,8 @@ def test_bump_stays_in_the_studio_at_walking_speed(frames, fps, seed):
     walking = v[cruise_window(m, k)]
     assert 1.0 <= walking.min() and walking.max() <= 1.35
     assert v.max() <= 1.35  # never faster than walking
+    if (frames - 1) / fps <= 2.0:
+        assert v.min() >= 1.0  # a 2 s take is walked throughout
     # no frame-to-frame jump: at most 1.5 times the walking step (3D, per frame)
     step3 = np.linalg.norm(np.diff(pelvis, axis=0), axis=-1)
     assert np.all(step3.max(0) <= 1.5 * np.median(step3[cruise_window(m, k)], 0))

@@ -4,7 +4,7 @@ Procedural motions are built as 22-parameter sequences (conventions: torso
 centre and rotation vector, then wrist/ankle in the torso frame and swivel
 per limb) and turned into joints by ``kinematics.forward``; a BVH file gives
 joints only (``retarget``). World: ``up = "+z"`` by default, floor at 0 along
-up, the action inside a circle of about 3 m around the origin. See
+up, the procedural action inside the studio's 1.5 m circle around the origin. See
 ``docs/motion.md`` for the gait model and every constant.
 """
 
@@ -412,11 +412,11 @@ def bump(people: int, num_frames: int, fps: float, rng: np.random.Generator) -> 
     apart, crossing at the origin at the middle of the take, turning their chests
     away from each other and drawing in the inner arm as they pass.
 
-    They walk at 1.1-1.3 m/s and never further than ``BUMP_REACH`` (1.15-1.30 m,
-    each their own) along their line from the crossing, so the pelvis stays within
-    1.4 m of the origin for any take length: a long take starts and ends standing
-    (idle sway), with ``RAMP`` seconds to start and to stop; a take shorter than
-    about 2 s is walked throughout."""
+    They walk at 1.1-1.3 m/s (``BUMP_SPEED``). A take short enough to walk
+    throughout within 1.30 m of the crossing is; a longer one starts and ends
+    standing (idle sway), with ``RAMP`` seconds to start and to stop, each person
+    stopping ``BUMP_REACH`` (1.15-1.30 m, their own) along their line from the
+    crossing. So the pelvis stays within 1.4 m of the origin at any take length."""
     if people != 2:
         raise InputError(f"motion 'bump' needs two people, got {people}")
     t = _times(num_frames, fps)
@@ -432,6 +432,8 @@ def bump(people: int, num_frames: int, fps: float, rng: np.random.Generator) -> 
         sign = 1.0 if p == 0 else -1.0
         reach = rng.uniform(*BUMP_REACH)
         half = reach / speed + 0.5 * RAMP  # from the crossing to standing still, in seconds
+        if speed * t_c <= BUMP_REACH[1]:
+            half = max(half, t_c + RAMP)  # a short take is walked throughout
         pace = _Speed(speed, t_c - half, t_c + half, zero=t_c)
         path = _Path(sign * 0.5 * gap * left, heading + (0.0 if p == 0 else np.pi))
         a = pace.amplitude(t)
