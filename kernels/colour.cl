@@ -2,8 +2,8 @@
  *
  * Launch geometry: 1D. global = n_people * n_layer * n_particles rounded up to a multiple of
  * the local size (16-64); work item i = (person * n_layer + l) * n_particles + particle, items
- * past the end return at once. One item poses every surface point of part layer_parts[l]
- * and samples it in every camera.
+ * past the end return at once. One item poses every surface point of part layer_parts[l],
+ * 16 at a time, and samples them in every camera.
  *
  * A (point, camera) sample is taken when the point has a model colour (model v >= 0), faces
  * the camera (n . (X - centre) < 0), is in front of it and in its image, and (use_occ) is not
@@ -11,19 +11,22 @@
  * Output: out_sum[i] = samples matching none of the conditions, out_count[i] = samples.
  */
 #include "common.h"
+#include "vec16.h"
+#include "points16.h"
 
-__kernel void colour(__global const float* transforms,   /* (people, P, 13, 12) */
-                     __global const float* grid,         /* (6, n_grid) */
-                     __global const int* grid_seg,       /* (n_grid,) */
-                     __global const float* grid_hsv,     /* (3, n_grid): h deg, s, v; v < 0 none */
-                     __global const int* part_start,     /* (people * 5 + 1,) */
-                     __global const int* layer_parts,    /* (n_layer,) */
-                     __global const float* cams,
-                     __global const int* cami,
-                     __global const uint* pix,           /* packed HSV + silhouette per pixel */
-                     __global const float* occ,          /* (people, n_pix) depth, +inf none */
-                     __global float* out_sum,
-                     __global float* out_count,
+__kernel void colour(__global const float* restrict transforms,   /* (people, P, 13, 12) */
+                     __global const float* restrict grid,         /* (6, n_grid) */
+                     __global const int* restrict block_seg,      /* (n_grid / 16,) */
+                     __global const float* restrict valid,        /* (n_grid,) */
+                     __global const float* restrict grid_hsv,     /* (3, n_grid): h deg, s, v; v < 0 none */
+                     __global const int* restrict part_start,     /* (people * 5 + 1,) */
+                     __global const int* restrict layer_parts,    /* (n_layer,) */
+                     __global const float* restrict cams,
+                     __global const int* restrict cami,
+                     __global const uint* restrict pix,           /* packed HSV + silhouette per pixel */
+                     __global const float* restrict occ,          /* (people, n_pix) depth, +inf none */
+                     __global float* restrict out_sum,
+                     __global float* restrict out_count,
                      int n_people, int n_layer, int n_particles, int n_cameras, int n_grid,
                      int n_pix, int use_occ, float margin,
                      float k_black, float k_colour, float k_hue, float k_sat, int printed)
@@ -38,43 +41,33 @@ __kernel void colour(__global const float* transforms,   /* (people, P, 13, 12) 
     int start = part_start[person * 5 + part];
     int end = part_start[person * 5 + part + 1];
     __global const float* Tp = transforms + (person * n_particles + p) * (SP_SEGMENTS * SP_TRANSFORM_STRIDE);
-    __global const float* occp = occ + person * n_pix;
-    int bad = 0;
-    int sampled = 0;
-    for (int j = start; j < end; ++j) {
-        float mv = grid_hsv[2 * n_grid + j];
-        if (!(mv >= 0.0f)) continue;
-        float mh = grid_hsv[j], ms = grid_hsv[n_grid + j];
-        __global const float* T = Tp + grid_seg[j] * SP_TRANSFORM_STRIDE;
-        float px = grid[j], py = grid[n_grid + j], pz = grid[2 * n_grid + j];
-        float nx = grid[3 * n_grid + j], ny = grid[4 * n_grid + j], nz = grid[5 * n_grid + j];
-        float X = SP_POSE_X(T, px, py, pz);
-        float Y = SP_POSE_Y(T, px, py, pz);
-        float Z = SP_POSE_Z(T, px, py, pz);
-        float NX = SP_ROT_X(T, nx, ny, nz);
-        float NY = SP_ROT_Y(T, nx, ny, nz);
-        float NZ = SP_ROT_Z(T, nx, ny, nz);
+    int occ_base = use_occ ? person * n_pix : 0;
+    int16 bad = 0, sampled = 0;
+    for (int j = start; j < end; j += SP_LANES) {
+        float16 mh = vload16(0, grid_hsv + j), ms = vload16(0, grid_hsv + n_grid + j);
+        float16 mv = vload16(0, grid_hsv + 2 * n_grid + j);
+        if (!SP_ANY16(mv >= 0.0f)) continue;
+        __global const float* T = Tp + block_seg[j / SP_LANES] * SP_TRANSFORM_STRIDE;
+        SP_POSE_BLOCK16(grid, n_grid, valid, T, j)
+        okp &= mv >= 0.0f;
         for (int c = 0; c < n_cameras; ++c) {
             __global const float* cam = cams + c * SP_CAM_STRIDE;
-            float dx = X - cam[22];
-            float dy = Y - cam[23];
-            float dz = Z - cam[24];
-            float nd = NX * dx + NY * dy + NZ * dz;
-            if (!(nd < 0.0f)) continue;
-            int ix, iy;
-            float zc;
-            if (!sp_project(cam, X, Y, Z, &ix, &iy, &zc)) continue;
             __global const int* ci = cami + c * SP_CAMI_STRIDE;
-            int q = ci[2] + iy * ci[0] + ix;
-            if (use_occ && zc > occp[q] + margin) continue;
-            uint w = pix[q];
-            float h = (float)(w & 255u) * SP_HUE_SCALE;
-            float s = (float)((w >> 8) & 255u) / 255.0f;
-            float v = (float)((w >> 16) & 255u) / 255.0f;
-            sampled += 1;
-            bad += 1 - sp_colour_match(h, s, v, mh, ms, mv, k_black, k_colour, k_hue, k_sat, printed);
+            float16 nd, dd, z, pu, pv;
+            int16 ok = okp & sp_view16(cam, X, Y, Z, NX, NY, NZ, &nd, &dd, &z, &pu, &pv) & (nd < 0.0f);
+            int16 ix, iy;
+            int16 q = sp_pixel_index16(ci, ok, pu, pv, &ix, &iy);
+            if (use_occ) {
+                int16 qo = occ_base + q;
+                ok &= ~(z > SP_GATHER_F16(occ, qo) + margin);
+            }
+            float16 h, s, v;
+            sp_unpack16(SP_GATHER_U16(pix, q), &h, &s, &v);
+            int16 match = sp_colour_match16(h, s, v, mh, ms, mv, k_black, k_colour, k_hue, k_sat, printed);
+            sampled -= ok;
+            bad -= ok & ~match;
         }
     }
-    out_sum[i] = (float)bad;
-    out_count[i] = (float)sampled;
+    out_sum[i] = (float)SP_HSUM16(bad);
+    out_count[i] = (float)SP_HSUM16(sampled);
 }

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 
 import numpy as np
@@ -10,7 +11,7 @@ import pytest
 from stratapose.backends.base import make_backend
 from stratapose.backends.costs import CueSums, part_costs
 from stratapose.backends.frame import pack_frame
-from stratapose.backends.inputs import PointGrid, SceneInputs, pack_rig
+from stratapose.backends.inputs import SceneInputs, pack_rig
 from stratapose.backends.random_inputs import body_case
 from stratapose.backends.reference import NumpyBackend
 from stratapose.camera import Camera, CameraRig
@@ -152,10 +153,10 @@ def test_bad_frame_arrays(case):
 
 def test_bad_scene_arrays(case):
     g = case.scene.grid
-    bad = PointGrid(g.grid.astype(np.float64), g.seg, g.part_start, g.hsv, True)
+    bad = dataclasses.replace(g, grid=g.grid.astype(np.float64))
     with pytest.raises(InputError, match="grid.grid.*float32"):
         SceneInputs(case.scene.cameras, bad)
-    bad = PointGrid(np.asfortranarray(g.grid), g.seg, g.part_start, g.hsv, True)
+    bad = dataclasses.replace(g, grid=np.asfortranarray(g.grid))
     with pytest.raises(InputError, match="grid.grid.*contiguous"):
         SceneInputs(case.scene.cameras, bad)
 

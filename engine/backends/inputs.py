@@ -116,26 +116,40 @@ def pack_rig(rig) -> CameraPack:
                         np.array([c.size for c in cams]))
 
 
+LANES = 16  # points per block (kernels/vec16.h)
+
+
 @dataclass(frozen=True)
 class PointGrid:
-    """Surface-point grids of every (person, part), concatenated.
+    """Surface-point grids of every (person, part), concatenated in blocks of 16 points.
+
+    Within a (person, part) the points are grouped by segment, each segment's points padded to
+    a multiple of 16 with invalid copies, so every block of 16 has one segment (the kernels
+    pose a block with one transform and load it as float16 vectors).
 
     Attributes
     ----------
     grid : (6, G) float32
-        px, py, pz, nx, ny, nz in segment coordinates (normals unit).
+        px, py, pz, nx, ny, nz in segment coordinates (normals unit); G a multiple of 16.
     seg : (G,) int32
-        Segment 0..12 of each point.
+        Segment 0..12 of each point (padding: its block's segment).
+    block_seg : (G / 16,) int32
+        Segment of each block.
+    valid : (G,) float32
+        1 for a point, 0 for padding.
     part_start : (people * 5 + 1,) int32
-        Points of (person, part) are ``part_start[5 * person + part]`` up to the next entry.
+        Points of (person, part) are ``part_start[5 * person + part]`` up to the next entry
+        (multiples of 16).
     hsv : (3, G) float32
-        Model colour (hue degrees, s, v); v = -1 where a point has no colour.
+        Model colour (hue degrees, s, v); v = -1 where a point has no colour (and padding).
     has_colour : bool
         Whether a colour model was given.
     """
 
     grid: np.ndarray
     seg: np.ndarray
+    block_seg: np.ndarray
+    valid: np.ndarray
     part_start: np.ndarray
     hsv: np.ndarray
     has_colour: bool
@@ -144,13 +158,26 @@ class PointGrid:
     def n_people(self) -> int:
         return (len(self.part_start) - 1) // N_PARTS
 
+    @property
+    def points_per_part(self) -> np.ndarray:
+        """(people, 5) int: valid points of every part."""
+        c = np.add.reduceat(self.valid.astype(np.int64), self.part_start[:-1]) if len(self.valid) else 0
+        c = np.where(np.diff(self.part_start) > 0, c, 0)
+        return np.asarray(c).reshape(self.n_people, N_PARTS)
+
+    def with_colour(self, hsv: np.ndarray) -> PointGrid:
+        """The same grid with model colours ``hsv (3, G)`` in this grid's layout (v < 0: none)."""
+        h = check_array("hsv", np.ascontiguousarray(hsv, np.float32), np.float32, self.hsv.shape).copy()
+        h[:, self.valid == 0] = np.array([[0.0], [0.0], [-1.0]], np.float32)
+        return PointGrid(self.grid, self.seg, self.block_seg, self.valid, self.part_start, h, True)
+
     @classmethod
     def from_surfaces(cls, surfaces: Sequence[Sequence[object]],
                       hsv: Sequence[Sequence[np.ndarray]] | None = None) -> PointGrid:
         """Build from per-person lists of five ``PartSurface`` (``points (M, 3)``, ``normals
         (M, 3)``, ``segment (M,)``) and optional per-point model colours ``(M, 3)`` (hue degrees,
         s, v; NaN rows have no colour) aligned to those points."""
-        pts, nrm, seg, col, counts = [], [], [], [], []
+        pts, nrm, seg, col, val, counts = [], [], [], [], [], []
         for i, person in enumerate(surfaces):
             if len(person) != N_PARTS:
                 raise InputError(f"surfaces[{i}]: expected {N_PARTS} parts, got {len(person)}")
@@ -163,29 +190,41 @@ class PointGrid:
                                      f"segment (M,), got {p.shape}, {n.shape}, {g.shape}")
                 if g.size and (g.min() < 0 or g.max() >= N_SEGMENTS):
                     raise InputError(f"surfaces[{i}][{k}]: segment indices must be 0..12")
-                pts.append(p), nrm.append(n), seg.append(g.astype(np.int32)), counts.append(len(p))
+                norm = np.linalg.norm(n, axis=1, keepdims=True)
+                if np.any(norm == 0):
+                    raise InputError(f"surfaces[{i}][{k}]: a normal has zero length")
+                n = n / norm
                 if hsv is None:
-                    col.append(np.full((len(p), 3), np.nan))
+                    c = np.full((len(p), 3), np.nan)
                 else:
                     c = np.asarray(hsv[i][k], np.float64)
                     if c.shape != p.shape:
                         raise InputError(f"hsv[{i}][{k}]: expected shape {p.shape}, got {c.shape}")
-                    col.append(c)
-        P = np.concatenate(pts) if pts else np.zeros((0, 3))
-        N = np.concatenate(nrm) if nrm else np.zeros((0, 3))
-        norm = np.linalg.norm(N, axis=1, keepdims=True)
-        if np.any(norm == 0):
-            raise InputError("surfaces: a normal has zero length")
-        N = N / norm
-        Cm = np.concatenate(col) if col else np.zeros((0, 3))
+                total = 0
+                for sg in np.unique(g):  # blocks of one segment, padded to 16
+                    idx = np.nonzero(g == sg)[0]
+                    nb = -(-len(idx) // LANES)
+                    pad = np.full(nb * LANES, idx[0])
+                    pad[:len(idx)] = idx
+                    v = np.zeros(nb * LANES)
+                    v[:len(idx)] = 1.0
+                    cc = c[pad].copy()
+                    cc[len(idx):] = np.nan
+                    pts.append(p[pad]), nrm.append(n[pad]), col.append(cc), val.append(v)
+                    seg.append(np.full(nb * LANES, sg, np.int32))
+                    total += nb * LANES
+                counts.append(total)
+        cat = (lambda a, shape: np.concatenate(a) if a else np.zeros(shape))
+        P, N, Cm = cat(pts, (0, 3)), cat(nrm, (0, 3)), cat(col, (0, 3))
+        S, V = cat(seg, (0,)).astype(np.int32), cat(val, (0,))
         hsv_f = Cm.T.copy()
         none = ~np.all(np.isfinite(Cm), axis=1)
         hsv_f[:, none] = 0.0
         hsv_f[2, none] = -1.0
         start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
-        return cls(np.ascontiguousarray(np.concatenate([P.T, N.T]), np.float32),
-                   np.ascontiguousarray(np.concatenate(seg) if seg else np.zeros(0), np.int32),
-                   start, np.ascontiguousarray(hsv_f, np.float32), hsv is not None)
+        return cls(np.ascontiguousarray(np.concatenate([P.T, N.T]), np.float32), np.ascontiguousarray(S),
+                   np.ascontiguousarray(S[::LANES]), np.ascontiguousarray(V, np.float32), start,
+                   np.ascontiguousarray(hsv_f, np.float32), hsv is not None)
 
 
 @dataclass(frozen=True)
@@ -211,6 +250,10 @@ class SceneInputs:
         check_array("grid.grid", self.grid.grid, np.float32, (6, None))
         G = self.grid.grid.shape[1]
         check_array("grid.seg", self.grid.seg, np.int32, (G,))
+        check_array("grid.block_seg", self.grid.block_seg, np.int32, (G // LANES,))
+        check_array("grid.valid", self.grid.valid, np.float32, (G,))
+        if G % LANES:
+            raise InputError(f"grid.grid: expected a multiple of {LANES} points, got {G}")
         check_array("grid.hsv", self.grid.hsv, np.float32, (3, G))
         check_array("grid.part_start", self.grid.part_start, np.int32, (None,))
         if self.rings is not None and self.rings.n_people != self.grid.n_people:

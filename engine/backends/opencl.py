@@ -29,13 +29,13 @@ log = logging.getLogger(__name__)
 BUILD_OPTIONS = ["-cl-fp32-correctly-rounded-divide-sqrt"]
 PROGRAMS = {"overlap": ["overlap"], "colour": ["colour"], "overlap_colour": ["overlap_colour"],
             "edge": ["edge", "edge_dt"], "gather": ["gather"]}
-HEADERS = ("common.h", "contour.h")
+HEADERS = ("common.h", "vec16.h", "points16.h", "contour.h")
 
 i32, f32 = np.int32, np.float32
 _SCALARS = {
-    "overlap": [None] * 10 + [i32, i32, i32, i32, i32, f32],
-    "colour": [None] * 12 + [i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, i32],
-    "overlap_colour": [None] * 14 + [i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, f32, i32],
+    "overlap": [None] * 11 + [i32, i32, i32, i32, i32, f32],
+    "colour": [None] * 13 + [i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, i32],
+    "overlap_colour": [None] * 15 + [i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, f32, i32],
     "edge": [None] * 11 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
     "edge_dt": [None] * 11 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
     "gather": [None] * 3 + [i32, i32, i32],
@@ -130,7 +130,8 @@ class OpenCLBackend(CueBackend):
     def _upload_scene(self) -> None:
         s = self.scene
         b = {"cam_f": s.cameras.cam_f, "cam_i": s.cameras.cam_i, "grid": s.grid.grid,
-             "seg": s.grid.seg, "hsv": s.grid.hsv, "part_start": s.grid.part_start}
+             "block_seg": s.grid.block_seg, "valid": s.grid.valid, "hsv": s.grid.hsv,
+             "part_start": s.grid.part_start}
         if s.rings is not None:
             b.update(rings=s.rings.samples, ring_seg=s.rings.seg, ring_start=s.rings.part_start)
         self._scene_bufs = {k: self._buffer(v) for k, v in b.items()}
@@ -190,20 +191,21 @@ class OpenCLBackend(CueBackend):
         if want_o and want_c:
             outs = self._outputs("oc", n_oc, 4)
             self.kernels["overlap_colour"](
-                self.queue, g_oc, (ls,), tbuf, sb["grid"], sb["seg"], sb["hsv"], sb["part_start"], lbuf,
+                self.queue, g_oc, (ls,), tbuf, sb["grid"], sb["block_seg"], sb["valid"], sb["hsv"],
+                sb["part_start"], lbuf,
                 sb["cam_f"], sb["cam_i"], fb["pix"], occ, *outs, people, L, P, C, G, n_pix, use_occ,
                 margin, kc2, *colour_args)
             results["overlap"] = ("oc", outs[:2])
             results["colour"] = ("oc", outs[2:])
         elif want_o:
             outs = self._outputs("o", n_oc, 2)
-            self.kernels["overlap"](self.queue, g_oc, (ls,), tbuf, sb["grid"], sb["seg"], sb["part_start"],
-                                    lbuf, sb["cam_f"], sb["cam_i"], fb["bits"], *outs, people, L, P, C, G, kc2)
+            self.kernels["overlap"](self.queue, g_oc, (ls,), tbuf, sb["grid"], sb["block_seg"], sb["valid"],
+                                    sb["part_start"], lbuf, sb["cam_f"], sb["cam_i"], fb["bits"], *outs, people, L, P, C, G, kc2)
             results["overlap"] = ("oc", outs)
         elif want_c:
             outs = self._outputs("c", n_oc, 2)
-            self.kernels["colour"](self.queue, g_oc, (ls,), tbuf, sb["grid"], sb["seg"], sb["hsv"],
-                                   sb["part_start"], lbuf, sb["cam_f"], sb["cam_i"], fb["pix"], occ, *outs,
+            self.kernels["colour"](self.queue, g_oc, (ls,), tbuf, sb["grid"], sb["block_seg"], sb["valid"],
+                                   sb["hsv"], sb["part_start"], lbuf, sb["cam_f"], sb["cam_i"], fb["pix"], occ, *outs,
                                    people, L, P, C, G, n_pix, use_occ, margin, *colour_args)
             results["colour"] = ("oc", outs)
         n_e = people * L * C * P

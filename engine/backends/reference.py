@@ -42,11 +42,12 @@ class NumpyBackend(CueBackend):
     def _posed(self, transforms: np.ndarray, person: int, part: int):
         g = self.scene.grid
         s, e = int(g.part_start[5 * person + part]), int(g.part_start[5 * person + part + 1])
-        T = transforms[person][:, g.seg[s:e], :]  # (P, M, 12)
-        px, py, pz, nx, ny, nz = (g.grid[k, s:e] for k in range(6))
+        idx = s + np.nonzero(g.valid[s:e] > 0)[0]  # the padding of the 16-point blocks is not a point
+        T = transforms[person][:, g.seg[idx], :]  # (P, M, 12)
+        px, py, pz, nx, ny, nz = (g.grid[k, idx] for k in range(6))
         X, Y, Z = ops.pose(T, px, py, pz)
         NX, NY, NZ = ops.rotate(T, nx, ny, nz)
-        return (X, Y, Z, NX, NY, NZ), g.hsv[:, s:e]
+        return (X, Y, Z, NX, NY, NZ), g.hsv[:, idx]
 
     def _overlap_colour(self, transforms: np.ndarray, parts: Sequence[int], want_o: bool,
                         want_c: bool, st: CueSettings) -> tuple[CueSums | None, CueSums | None]:
