@@ -12,6 +12,7 @@ README)::
     resampler = "systematic"      # systematic | multinomial | residual
     compromise = "max"            # max | product | mean (method notes, step 5)
     lost_fitness = 0.1            # a part whose best fitness is below this is lost
+    lost_widen = 2.0              # a lost part's dynamics noise is multiplied by this
     occlusion = true              # occluder depth maps from the other people
     occlusion_margin = 0.03       # metres
     strict_plugins = false        # a broken third-party plugin is fatal
@@ -51,6 +52,7 @@ DEFAULTS: dict[str, Any] = {
         "resampler": "systematic",
         "compromise": "max",
         "lost_fitness": 0.1,
+        "lost_widen": 2.0,
         "occlusion": True,
         "occlusion_margin": 0.03,
         "strict_plugins": False,
@@ -137,6 +139,8 @@ def validate(cfg: dict[str, Any], source: str = "config") -> dict[str, Any]:
             problems.append(f"{source}: tracker.cues must name at least one cue")
         if not 0.0 <= t["lost_fitness"] <= 1.0:
             problems.append(f"{source}: tracker.lost_fitness must be in [0, 1], got {t['lost_fitness']}")
+        if t["lost_widen"] < 1:
+            problems.append(f"{source}: tracker.lost_widen must be >= 1, got {t['lost_widen']}")
         if t["occlusion_margin"] < 0:
             problems.append(f"{source}: tracker.occlusion_margin must be >= 0")
         for part, b in merged["beta"].items():

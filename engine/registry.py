@@ -30,7 +30,11 @@ from stratapose.records import RECORD_TYPES
 log = logging.getLogger(__name__)
 
 #: Built-in plugin modules, registered explicitly in this order.
-BUILTIN_PLUGINS: list[str] = []
+BUILTIN_PLUGINS: list[str] = [
+    "stratapose.plugins.cues",
+    "stratapose.plugins.dynamics",
+    "stratapose.plugins.body_models",
+]
 
 #: Distribution name reported for built-in plugins.
 BUILTIN = "stratapose"

@@ -1,0 +1,155 @@
+"""`stratapose track SCENE -o OUT`: track every person of a scene."""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from pathlib import Path
+
+from stratapose import __version__
+from stratapose.errors import InputError
+
+log = logging.getLogger("stratapose.track")
+
+#: run.json keys that must match for --resume.
+RESUME_KEYS = ("scene", "config", "seed", "version", "backend")
+
+
+def register(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser("track", help="track every person of a scene; writes OUT/poses.jsonl and OUT/run.json")
+    p.add_argument("scene", metavar="SCENE", help="scene folder")
+    p.add_argument("-o", "--out", required=True, metavar="OUT", help="output folder")
+    p.add_argument("--particles", type=int, default=None, metavar="N", help="particles per person (config: 500)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--config", default=None, metavar="FILE", help="tracker.toml")
+    p.add_argument("--preset", default="default", choices=("default", "paper"),
+                   help="paper: the paper's cues (overlap, edge, colour) with occlusion off")
+    p.add_argument("--frames", default=None, metavar="A:B", help="inclusive frame range; A must be init.json's frame")
+    p.add_argument("--backend", default="auto", choices=("auto", "opencl", "numpy"))
+    p.add_argument("--device", default=None, metavar="NAME", help="OpenCL device (substring of its name)")
+    p.add_argument("--threads", type=int, default=None, metavar="N", help="PoCL worker threads")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--resume", action="store_true", help="continue an interrupted run in OUT")
+    g.add_argument("--force", action="store_true", help="overwrite an existing OUT/poses.jsonl")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (also when stdout is not a terminal)")
+    p.add_argument("--log", default=None, metavar="FILE", help="also write the log to FILE")
+    return p
+
+
+def parse_frames(text: str | None, scene) -> range:
+    frames = scene.frames
+    first = scene.init_frame
+    if text is None:
+        return range(first, frames.stop)
+    try:
+        a, b = (int(x) for x in text.split(":"))
+    except ValueError:
+        raise InputError(f"--frames must be A:B (inclusive frame numbers), got {text!r}") from None
+    if a != first:
+        raise InputError(f"--frames {text}: A must be init.json's frame {first}")
+    if b < a or b >= frames.stop:
+        raise InputError(f"--frames {text}: B must be in {a}..{frames.stop - 1}")
+    return range(a, b + 1)
+
+
+def _versions() -> dict[str, str]:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = {"stratapose": __version__}
+    for name in ("numpy", "pyopencl", "opencv-python-headless"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = "not installed"
+    return out
+
+
+def run(args: argparse.Namespace) -> int:
+    from stratapose import output
+    from stratapose.config import load_config
+    from stratapose.scene import load_scene
+    from stratapose.tracker import Tracker
+
+    if args.log:
+        fh = logging.FileHandler(args.log)
+        fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
+        logging.getLogger().addHandler(fh)
+    scene = load_scene(args.scene)
+    cfg = load_config(args.config, preset=args.preset)
+    if args.particles is not None:
+        if args.particles < 2:
+            raise InputError(f"--particles must be at least 2, got {args.particles}")
+        cfg["tracker"]["particles"] = args.particles
+    frames = parse_frames(args.frames, scene)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    poses = out / output.POSES
+    run_path = out / output.RUN
+    ident = {"scene": str(scene.folder.resolve()), "config": cfg, "seed": args.seed, "version": __version__,
+             "backend": args.backend}
+    previous_runs: list = []
+    resume_from = None
+    if poses.exists() and not (args.resume or args.force):
+        raise InputError(f"{poses} exists: use --resume to continue it or --force to overwrite it")
+    if args.resume:
+        import json
+
+        try:
+            old = json.loads(run_path.read_text())
+        except (FileNotFoundError, ValueError) as exc:
+            raise InputError(f"{run_path}: cannot resume without a readable run.json ({exc})") from None
+        differ = [k for k in RESUME_KEYS if old.get(k) != ident[k]]
+        if differ:
+            raise InputError(f"--resume: {', '.join(differ)} differ from {run_path}; use --force to start again")
+        previous_runs = old.get("runs", [])
+        resume_from = output.load_checkpoint(out)
+
+    tracker = Tracker(scene, cfg, backend=args.backend, device=args.device, threads=args.threads, seed=args.seed)
+    tracker.setup()
+    todo = list(frames)
+    if resume_from is not None:
+        last, state, rng_state = resume_from
+        tracker.restore(state, rng_state)
+        output.truncate_to_frame(poses, last)
+        todo = [f for f in frames if f > last]
+    elif (out / output.CHECKPOINT).exists():
+        (out / output.CHECKPOINT).unlink()
+    record = {
+        "format_version": 1, **ident, "device": getattr(tracker.backend, "device", "cpu (numpy)"),
+        "backend_used": tracker.backend.name, "versions": _versions(), "people": tracker.ids,
+        "frames": [frames.start, frames.stop - 1], "runs": previous_runs + [{"started": time.time(), "frames_tracked": 0}],
+        "timings_s": {}, "complete": False,
+    }
+    output.write_json_atomic(run_path, record)
+    writer = output.PosesWriter(poses, append=resume_from is not None)
+    progress = None
+    if not args.no_progress and sys.stdout.isatty():
+        from tqdm import tqdm
+
+        progress = tqdm(total=len(frames), initial=len(frames) - len(todo), unit="frame", desc="tracking")
+    t_start = time.perf_counter()
+
+    def emit(frame: int, estimates: dict) -> None:
+        writer.write(output.frame_line(frame, estimates))
+        output.save_checkpoint(out, frame, tracker.state(), tracker.rng.bit_generator.state)
+        record["runs"][-1]["frames_tracked"] += 1
+        if progress is not None:
+            progress.update(1)
+
+    try:
+        tracker.run(todo, emit)
+    finally:
+        writer.close()
+        if progress is not None:
+            progress.close()
+        elapsed = time.perf_counter() - t_start
+        n = record["runs"][-1]["frames_tracked"]
+        record["timings_s"] = {k: round(v, 4) for k, v in tracker.timings.items()}
+        record["runs"][-1]["seconds"] = round(elapsed, 3)
+        record["runs"][-1]["fps"] = round(n / elapsed, 3) if elapsed > 0 else None
+        record["complete"] = n == len(todo)
+        output.write_json_atomic(run_path, record)
+    log.info("tracked %d frames in %.1f s (%.2f fps); wrote %s", n, elapsed, n / max(elapsed, 1e-9), poses)
+    return 0

@@ -1,0 +1,263 @@
+"""The tracker: every person of a scene, frame by frame, by hierarchical stochastic sampling.
+
+It wires the scene (cameras, frames, silhouettes), the registry's body model,
+dynamics and cues, and the fixed sampling driver (:mod:`stratapose.sampling`).
+Frames are decoded, segmented and packed in a background thread while the
+previous frame is tracked; the occluder depth maps, which need the previous
+frame's estimate, are added once it exists.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from collections.abc import Callable, Iterable
+from concurrent.futures import ThreadPoolExecutor
+from typing import Any
+
+import numpy as np
+
+from stratapose.backends.base import make_backend
+from stratapose.backends.depth import occluder_maps
+from stratapose.backends.frame import pack_frame
+from stratapose.backends.scene_inputs import build_scene_inputs
+from stratapose.backends.settings import CueSettings
+from stratapose.cue_protocol import CueContext, FrameData, ParticleBatch, check_cue_output
+from stratapose.errors import InputError
+from stratapose.estimate import mean_pose
+from stratapose.frames import FrameReader
+from stratapose.layout import PARTS
+from stratapose.particles import ParticleSet
+from stratapose.registry import Registry, load_registry
+from stratapose.resampling import get_resampler
+from stratapose.sampling import sample_frame
+from stratapose.scene import Scene
+from stratapose.segmentation import Silhouettes
+
+log = logging.getLogger(__name__)
+
+STAGES = ("decode", "segmentation", "maps", "kernels", "sampling", "output")
+EDGE_CUES = ("edge", "edge-dt")
+OCCLUDER_POINTS = 400  # surface points per part splatted into the occluder depth maps
+
+
+def cue_settings(cfg: dict[str, Any]) -> CueSettings:
+    """The built-in cues' thresholds from ``[cue.*]`` and ``tracker.occlusion_margin``."""
+    known = {
+        "overlap": {"k_contour"},
+        "edge": {"t_max"},
+        "edge-dt": {"t_max"},
+        "colour": {"reading", "k_black", "k_colour", "k_hue", "k_saturation"},
+    }
+    kw: dict[str, Any] = {"occlusion_margin": float(cfg["tracker"]["occlusion_margin"])}
+    for cue, keys in known.items():
+        sub = cfg["cue"].get(cue, {})
+        bad = set(sub) - keys
+        if bad:
+            raise InputError(f"config [cue.{cue}]: unknown keys {sorted(bad)}; expected some of {sorted(keys)}")
+        for k, v in sub.items():
+            kw["colour_reading" if k == "reading" else k] = v
+    return CueSettings(**kw)
+
+
+def cue_weight(cfg: dict[str, Any], cue: str) -> float:
+    key = "edge" if cue in EDGE_CUES else cue
+    return float(cfg["weights"].get(key, 1.0))
+
+
+class Tracker:
+    """Tracks every person of ``scene`` with the effective config ``cfg``.
+
+    Parameters
+    ----------
+    scene : a loaded scene.
+    cfg : the effective config (:func:`stratapose.config.load_config`).
+    backend, device, threads : cue backend selection (``auto``, ``opencl``, ``numpy``).
+    seed : the run's random seed (one ``numpy.random.Generator``).
+    registry : plugin registry (default: built-ins and entry points).
+    """
+
+    def __init__(self, scene: Scene, cfg: dict[str, Any], *, backend: str = "auto", device: str | None = None,
+                 threads: int | None = None, seed: int = 0, registry: Registry | None = None) -> None:
+        self.scene = scene
+        self.cfg = cfg
+        t = cfg["tracker"]
+        self.registry = registry or load_registry(strict=bool(t["strict_plugins"]))
+        self.n = int(t["particles"])
+        self.rng = np.random.default_rng(seed)
+        self.resampler = get_resampler(t["resampler"])
+        names = tuple(t["cues"])
+        if len(set(names)) != len(names):
+            raise InputError(f"config tracker.cues names a cue twice: {list(names)}")
+        if all(e in names for e in EDGE_CUES):
+            raise InputError("config tracker.cues: choose one of 'edge' and 'edge-dt', not both")
+        self.cue_records = [self.registry.cue(c) for c in names]
+        self.cue_names = names
+        body_rec = self.registry.body_model(t["body_model"])
+        self.persons = [sp.person for sp in scene.people]
+        self.ids = [sp.id for sp in scene.people]
+        self.bodies = [body_rec.factory(p) for p in self.persons]
+        dyn_rec = self.registry.dynamics(t["dynamics"])
+        self.dynamics = dyn_rec.factory(cfg["dynamics"].get(t["dynamics"], {}), fps=scene.fps)
+        self.settings = cue_settings(cfg)
+        self.backend = make_backend(backend, self.settings, device=device, threads=threads)
+        self.occlusion = bool(t["occlusion"]) and len(self.persons) > 1
+        self.weights = {c: cue_weight(cfg, c) for c in names}
+        self.timings = {s: 0.0 for s in STAGES}
+        self.reader = FrameReader(scene)
+        self.silhouettes = Silhouettes(scene, self.reader)
+        self.sets: list[ParticleSet] = []
+        self.estimates: list[np.ndarray] = []
+        self.lost = np.zeros((len(self.persons), 5), bool)
+        self.cues: list[Any] = []
+        self.evaluations = 0
+
+    # -- set-up -------------------------------------------------------------------------
+    def setup(self, colour_models: list | None = None) -> None:
+        """Key the init frame (chroma thresholds come from it), fit the init poses, build
+        the colour models (unless given) and the per-scene inputs, make the cues."""
+        f0 = self.scene.init_frame
+        images = self.reader.read(f0)
+        self.silhouettes.masks(f0, images)  # the keyer's thresholds are estimated here, once
+        joints = self.scene.init_joints()
+        self.init_params = [body.inverse(j) for body, j in zip(self.bodies, joints)]
+        if "colour" in self.cue_names and colour_models is None:
+            from stratapose.colour_model import build_colour_models
+
+            poses = [tuple(a[0] for a in body.segment_frames(p[None])) for body, p in zip(self.bodies, self.init_params)]
+            colour_models = build_colour_models(self.scene.rig, images, self.persons, poses)
+        edge = any(c in EDGE_CUES for c in self.cue_names)
+        inputs = build_scene_inputs(self.scene.rig, self.persons,
+                                    colour_models if "colour" in self.cue_names else None, rings=edge)
+        self.backend.set_scene(inputs)
+        ctx = CueContext(
+            rig=self.scene.rig, persons=self.persons, person_ids=self.ids, fps=self.scene.fps,
+            backend=self.backend, cl_context=getattr(self.backend, "ctx", None),
+            cl_queue=getattr(self.backend, "queue", None), cue_names=self.cue_names,
+        )
+        self.cues = [rec.factory(ctx, dict(self.cfg["cue"].get(rec.name, {}))) for rec in self.cue_records]
+        self.sets = [ParticleSet.at(p, self.n) for p in self.init_params]
+        self.estimates = [p.copy() for p in self.init_params]
+
+    # -- state for resume ---------------------------------------------------------------
+    def state(self) -> dict[str, np.ndarray]:
+        out = {"lost": self.lost.copy()}
+        for pid, s, e in zip(self.ids, self.sets, self.estimates):
+            for k, v in s.state().items():
+                out[f"{pid}/{k}"] = v
+            out[f"{pid}/estimate"] = e
+        return out
+
+    def restore(self, state: dict[str, np.ndarray], rng_state: dict) -> None:
+        self.lost = np.array(state["lost"], bool)
+        self.sets = [ParticleSet.from_state({k: state[f"{pid}/{k}"] for k in ("params", "velocity", "f_torso", "f_limbs")})
+                     for pid in self.ids]
+        self.estimates = [np.array(state[f"{pid}/estimate"], float) for pid in self.ids]
+        self.rng.bit_generator.state = rng_state
+
+    # -- per frame ------------------------------------------------------------------------
+    def _load(self, frame: int) -> tuple[int, list, list, Any, dict[str, float]]:
+        """Decode, segment and pack one frame (runs in the background thread)."""
+        t0 = time.perf_counter()
+        images = self.reader.read(frame)
+        t1 = time.perf_counter()
+        sils = self.silhouettes.masks(frame, images)
+        t2 = time.perf_counter()
+        want_colour = "colour" in self.cue_names
+        inputs = pack_frame(self.backend.scene.cameras, sils, images if want_colour else None,
+                            distance="edge-dt" in self.cue_names)
+        t3 = time.perf_counter()
+        return frame, images, sils, inputs, {"decode": t1 - t0, "segmentation": t2 - t1, "maps": t3 - t2}
+
+    def _occluders(self) -> list:
+        """Per person, per camera depth maps of the other people's previous estimates."""
+        pts = []
+        for body, est in zip(self.bodies, self.estimates):
+            R, t = body.segment_frames(est[None])
+            world = []
+            for surf in body.surface(OCCLUDER_POINTS):
+                g = surf.segment.astype(np.int64)
+                world.append(np.einsum("mij,mj->mi", R[0, g], surf.points) + t[0, g])
+            pts.append(np.concatenate(world))
+        return occluder_maps(self.scene.rig, pts, spacing=0.03)
+
+    def _evaluate(self, params_list, layer: str) -> np.ndarray:
+        parts = (0,) if layer == "A" else (1, 2, 3, 4)
+        t0 = time.perf_counter()
+        params = np.stack(params_list)
+        transforms = np.ascontiguousarray(np.stack([b.transforms(p) for b, p in zip(self.bodies, params_list)]),
+                                          np.float32)
+        batch = ParticleBatch(layer, parts, params, transforms)
+        total = None
+        C = len(self.scene.rig)
+        for cue, rec in zip(self.cues, self.cue_records):
+            s, c = check_cue_output(rec.name, cue.evaluate(batch), batch, rec.per_camera, C)
+            cost = np.ones_like(s)
+            np.divide(s, c, out=cost, where=c > 0)
+            term = self.weights[rec.name] * cost
+            total = term if total is None else total + term
+        beta = np.array([float(self.cfg["beta"][PARTS[p]]) for p in parts])
+        self.timings["kernels"] += time.perf_counter() - t0
+        self.evaluations += 1
+        return -np.square(beta[None, :, None] * total)
+
+    def track_frame(self, frame: int, images, sils, inputs) -> dict[str, dict[str, Any]]:
+        """Track one frame; returns the estimates per person id."""
+        t0 = time.perf_counter()
+        occ = None
+        if self.occlusion:
+            occ = self._occluders()
+            inputs = dataclasses.replace(inputs, occ=np.ascontiguousarray(
+                np.stack([np.concatenate([m.ravel() for m in row]) for row in occ]), np.float32))
+        self.timings["maps"] += time.perf_counter() - t0
+        data = FrameData(frame, images, sils, inputs, occ)
+        self.registry.hook.stratapose_frame_start(frame=frame, data=data)
+        for cue in self.cues:
+            cue.prepare_frame(data)
+        widen = float(self.cfg["tracker"]["lost_widen"])
+        scales = np.where(self.lost, widen, 1.0)
+        k0 = self.timings["kernels"]
+        t1 = time.perf_counter()
+        outcome = sample_frame(
+            self.sets, self._evaluate, self.dynamics, self.resampler, self.rng,
+            compromise_mode=self.cfg["tracker"]["compromise"], torso_scale=scales[:, 0],
+            limb_scale=scales[:, 1:], constrain=lambda p, x: self.bodies[p].clamp(x),
+        )
+        self.timings["sampling"] += (time.perf_counter() - t1) - (self.timings["kernels"] - k0)
+        self.sets = outcome.sets
+        lost_f = float(self.cfg["tracker"]["lost_fitness"])
+        self.lost = outcome.confidence < lost_f
+        result = {}
+        self.estimates = []
+        for p, (pid, body, s) in enumerate(zip(self.ids, self.bodies, self.sets)):
+            est = body.clamp(mean_pose(s))
+            self.estimates.append(est)
+            result[pid] = {
+                "joints": body.forward(est),
+                "params": est,
+                "confidence": outcome.confidence[p],
+                "lost": [PARTS[k] for k in range(5) if self.lost[p, k]],
+            }
+        self.registry.hook.stratapose_frame_end(frame=frame, estimates=result)
+        return result
+
+    def run(self, frames: Iterable[int], emit: Callable[[int, dict], None]) -> int:
+        """Track ``frames`` in order, calling ``emit(frame, estimates)`` after each; returns
+        the number of frames tracked. Decoding runs one frame ahead in a background thread."""
+        frames = list(frames)
+        done = 0
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="stratapose-frames") as pool:
+            future = pool.submit(self._load, frames[0]) if frames else None
+            for i, frame in enumerate(frames):
+                f, images, sils, inputs, times = future.result()
+                for k, v in times.items():
+                    self.timings[k] += v
+                if i + 1 < len(frames):
+                    future = pool.submit(self._load, frames[i + 1])
+                estimates = self.track_frame(f, images, sils, inputs)
+                t0 = time.perf_counter()
+                emit(f, estimates)
+                self.timings["output"] += time.perf_counter() - t0
+                done += 1
+        return done
