@@ -17,7 +17,7 @@ Choices where the conventions are silent:
   ``joints`` maps all 15 joints (conventions order) to their mean over
   frames, ``null`` for a joint with no truth at all.
 - A frame's error = mean of its measured joints; ``worst_frames`` = the 5
-  largest (fewer when fewer frames), largest first, ties by frame number;
+  largest (fewer when fewer frames), largest first, ties (equal to 1e-6 mm) by frame number;
   ``frames_over_150mm`` = how many frames have a frame error over 150 mm.
 - ``lost_parts`` lists all five parts, in part order (empty lists included);
   a part with no truth joint in a frame is not lost there.
@@ -223,9 +223,12 @@ class PersonEvaluation:
         return float(_masked_mean(self.joint_errors))
 
     def worst_frames(self, n: int = NUM_WORST) -> list[tuple[int, float]]:
-        """The ``n`` frames with the largest frame error, largest first (ties: earlier frame first)."""
+        """The ``n`` frames with the largest frame error, largest first.
+
+        Errors equal to 1e-6 mm (as the JSON shows them) count as ties, earlier frame first.
+        """
         ok = np.flatnonzero(~np.isnan(self.frame_errors))
-        order = ok[np.argsort(-self.frame_errors[ok], kind="stable")][:n]
+        order = ok[np.lexsort((self.frames[ok], -np.round(self.frame_errors[ok], 6)))][:n]
         return [(int(self.frames[i]), float(self.frame_errors[i])) for i in order]
 
     def longest_lost_runs(self) -> dict[str, int]:

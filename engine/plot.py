@@ -31,7 +31,7 @@ AXIS_COLOUR = (0, 0, 0)
 GRID_COLOUR = (225, 225, 225)
 FONT = cv2.FONT_HERSHEY_SIMPLEX
 SHIFT = 4                       # sub-pixel bits of cv2 drawing calls
-MARGIN = (78, 24, 40, 58)       # left, right, top, bottom
+MARGIN = (78, 24, 40, 58)       # left, right (plus the legend), top, bottom
 
 
 @dataclass(frozen=True)
@@ -125,7 +125,13 @@ def error_plot(series: Sequence[Series], size: tuple[int, int] = PLOT_SIZE, thre
     if width < 320 or height < 200:
         raise ValueError(f"plot size must be at least 320x200, got {width}x{height}")
     img = np.full((height, width, 3), BACKGROUND, np.uint8)
+    entries = [("line", PALETTE[k % len(PALETTE)], s.label) for k, s in enumerate(series)]
+    if threshold:
+        entries.append(("dash", THRESHOLD_COLOUR, threshold_label))
+    if any(s.marks is not None and np.any(s.marks) for s in series):
+        entries.append(("mark", AXIS_COLOUR, marks_label))
     left, right, top, bottom = MARGIN
+    right += min(_legend_width(entries), width // 3)               # the legend sits right of the axes
     x0, x1, y0, y1 = left, width - right, top, height - bottom      # plot area, pixels (y0 top)
     frames = np.concatenate([np.asarray(s.frames, float) for s in series]) if series else np.zeros(0)
     values = np.concatenate([np.asarray(s.values, float) for s in series]) if series else np.zeros(0)
@@ -177,22 +183,25 @@ def error_plot(series: Sequence[Series], size: tuple[int, int] = PLOT_SIZE, thre
             for p in np.round(pts[np.asarray(s.marks, bool) & np.isfinite(v)]).astype(int):
                 cv2.drawMarker(img, (int(p[0]), int(p[1])), colour, cv2.MARKER_TRIANGLE_DOWN, 11, 2, cv2.LINE_AA)
 
-    entries = [("line", PALETTE[k % len(PALETTE)], s.label) for k, s in enumerate(series)]
-    if threshold:
-        entries.append(("dash", THRESHOLD_COLOUR, threshold_label))
-    if any(s.marks is not None and np.any(s.marks) for s in series):
-        entries.append(("mark", AXIS_COLOUR, marks_label))
-    _legend(img, entries, (x1 - 10, y0 + 10))
+    _legend(img, entries, (width - 8, y0))
     return img
+
+
+LEGEND_FONT, LEGEND_ROW = 0.45, 20
+
+
+def _legend_width(entries: list[tuple[str, tuple[int, int, int], str]]) -> int:
+    if not entries:
+        return 0
+    return 44 + max(cv2.getTextSize(t, FONT, LEGEND_FONT, 1)[0][0] for _, _, t in entries) + 10 + 8
 
 
 def _legend(img: np.ndarray, entries: list[tuple[str, tuple[int, int, int], str]], corner: tuple[int, int]) -> None:
     """A boxed legend whose top-right corner is ``corner``."""
     if not entries:
         return
-    size, row = 0.45, 20
-    text_w = max(cv2.getTextSize(t, FONT, size, 1)[0][0] for _, _, t in entries)
-    w, h = 44 + text_w + 10, row * len(entries) + 8
+    size, row = LEGEND_FONT, LEGEND_ROW
+    w, h = _legend_width(entries) - 8, row * len(entries) + 8
     xa, ya = corner[0] - w, corner[1]
     cv2.rectangle(img, (xa, ya), (xa + w, ya + h), BACKGROUND, -1)
     cv2.rectangle(img, (xa, ya), (xa + w, ya + h), (160, 160, 160), 1)

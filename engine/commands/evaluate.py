@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
     if args.plot:
         series = [Series(p.id, p.frames, p.frame_errors, p.lost.any(axis=1)) for p in evaluation.people]
         write_png(error_plot(series, threshold_label=f"lost threshold ({LOST_MM:g} mm)", marks_label="a part lost",
-                             title=f"mean joint error per frame: {evaluation.poses_path}"), args.plot)
+                             title=f"mean joint error per frame: {evaluation.poses_path.parent.name}"), args.plot)
     if args.json:
         print(json.dumps(result, allow_nan=False))
         skipped = result["extra"]["frames_without_truth"]
