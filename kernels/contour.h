@@ -1,13 +1,16 @@
-/* Occluding-contour extraction from contour rings, shared by the edge kernels.
+/* Occluding-contour extraction from contour rings and the multi-view line search, 16 rings
+ * at a time (shared by the edge kernels).
  *
  * A contour ring is a closed loop of K surface samples (point, outward normal) in one
  * segment's frame, ordered around the segment axis, built once per scene on the host
- * (engine/backends/rings.py). For a camera with centre e (taken into the segment frame),
- * s_k = n_k . (p_k - e) changes sign where the ring crosses the occluding contour; each sign
- * change between samples k-1 and k gives one contour point by linear interpolation at
- * lam = s_{k-1} / (s_{k-1} - s_k), posed to the world, its normal made perpendicular to the
- * view ray and normalised. The whole loop is written out in edge.cl (no function pointers in
- * OpenCL C); this header holds the pieces.
+ * (engine/backends/rings.py). Rings come in blocks of 16 rings of one segment (lane l of a
+ * float16 = ring l of the block; padding rings have valid = 0); sample k of a block's rings is
+ * the float16 at ((block * K + k) * 16) of each sample row. For a camera with centre e (taken
+ * into the segment frame), s_k = n_k . (p_k - e) changes sign where a ring crosses the
+ * occluding contour. Pairs (k, k + 1 mod K) are scanned for k = 0..K-1; the first two sign
+ * changes of each ring give its (at most two) contour points, by linear interpolation at
+ * lam = s_k / (s_k - s_{k+1}), posed to the world, the normal made perpendicular to the view
+ * ray and normalised (edge search only).
  */
 
 /* Camera centre (cx, cy, cz) in the frame of segment transform T: R^T (c - t). */
@@ -15,81 +18,84 @@
 #define SP_INV_Y(T, ox, oy, oz) ((T)[1] * (ox) + (T)[4] * (oy) + (T)[7] * (oz))
 #define SP_INV_Z(T, ox, oy, oz) ((T)[2] * (ox) + (T)[5] * (oy) + (T)[8] * (oz))
 
-/* Membership of V (inside every silhouette) of the point whose shifted pixel in camera j is
- * (u0[j] + f du[j], v0[j] + f dv[j]); cameras with use[j] == 0, and cameras whose image the
- * point is outside, do not constrain it. Camera *first is tested first; on return it holds the
- * camera that put the point outside V (unchanged when inside), so that a walk outside V
- * usually needs one lookup a step. The order changes nothing but the time taken. */
-inline int sp_in_v(const float* u0, const float* v0, const float* du, const float* dv,
-                   const int* use, float f, __global const float* cams,
-                   __global const int* cami, __global const uint* sil_bits, int n_cameras,
-                   int* first)
+/* Membership of V (inside every silhouette) of the lanes' points whose shifted pixel in camera
+ * j is (u0[j] + f du[j], v0[j] + f dv[j]); lanes with use[j] == 0, and lanes outside camera j's
+ * image, are not constrained by camera j. Returns an int16 mask. */
+inline int16 sp_in_v16(const float16* u0, const float16* v0, const float16* du, const float16* dv,
+                       const int16* use, float16 f, __global const float* cams,
+                       __global const int* cami, __global const uint* sil_bits, int n_cameras)
 {
-    int j0 = *first;
-    for (int jj = 0; jj < n_cameras; ++jj) {
-        int j = jj == 0 ? j0 : (jj <= j0 ? jj - 1 : jj);
-        if (!use[j]) continue;
-        float pu = u0[j] + f * du[j];
-        float pv = v0[j] + f * dv[j];
+    int16 inside = -1;
+    for (int j = 0; j < n_cameras; ++j) {
+        float16 pu = u0[j] + f * du[j];
+        float16 pv = v0[j] + f * dv[j];
         __global const float* cam = cams + j * SP_CAM_STRIDE;
-        if (!sp_in_image(cam, pu, pv)) continue;
-        if (!sp_sil_bit(sil_bits, cami + j * SP_CAMI_STRIDE, (int)pu, (int)pv)) {
-            *first = j;
-            return 0;
-        }
+        __global const int* ci = cami + j * SP_CAMI_STRIDE;
+        int16 inimg = use[j] & sp_in_image16(cam, pu, pv);
+        int16 ix = convert_int16(inimg ? pu : 0.0f);
+        int16 iy = convert_int16(inimg ? pv : 0.0f);
+        int16 bit = sp_sil_bit16(sil_bits, ci, ix, iy);
+        inside &= ~inimg | (bit != 0);
+        if (!SP_ANY16(inside)) break; /* every lane outside V already */
     }
-    return 1;
+    return inside;
 }
 
-/* The paper's multi-view line search from contour point X along unit normal N, as a
- * linearised multi-view Bresenham walk: in every camera the pixel track of X + t N,
- * |t| <= t_max, is taken as the straight line through the projections at t = 0 and t = +t_max
+/* The paper's multi-view line search from contour points X along unit normals N (lanes where
+ * `ok`), as a linearised multi-view Bresenham walk: in every camera the pixel track of
+ * X + t N, |t| <= t_max, is the straight line through the projections at t = 0 and t = +t_max
  * (the -t side mirrored), ns steps per direction, ns = floor(S) + 1 with S the largest pixel
  * displacement (L-infinity, any camera) over t_max, capped at SP_MAX_STEPS, so the
  * fastest-moving projection advances at most one pixel a step. Steps alternate +t, -t; at
  * the first step k whose membership of V differs from X's the crossing is taken halfway back:
- * returns (k - 0.5) / ns = min(|t|, t_max) / t_max; 1 when there is no crossing. A camera
- * where X, X + t_max N or X - t_max N is behind it takes no part. */
-inline float sp_edge_search(float X, float Y, float Z, float NX, float NY, float NZ,
-                            float t_max, __global const float* cams, __global const int* cami,
-                            __global const uint* sil_bits, int n_cameras)
+ * (k - 0.5) / ns = min(|t|, t_max) / t_max; 1 when there is no crossing. A camera where X,
+ * X + t_max N or X - t_max N is behind it takes no part.
+ */
+inline float16 sp_edge_search16(float16 X, float16 Y, float16 Z, float16 NX, float16 NY, float16 NZ,
+                                int16 ok, float t_max, __global const float* cams,
+                                __global const int* cami, __global const uint* sil_bits,
+                                int n_cameras)
 {
-    float u0[SP_MAX_CAMERAS], v0[SP_MAX_CAMERAS], du[SP_MAX_CAMERAS], dv[SP_MAX_CAMERAS];
-    int use[SP_MAX_CAMERAS];
-    float S = 0.0f;
+    float16 u0[SP_MAX_CAMERAS], v0[SP_MAX_CAMERAS], du[SP_MAX_CAMERAS], dv[SP_MAX_CAMERAS];
+    int16 use[SP_MAX_CAMERAS];
+    float16 S = 0.0f;
     for (int j = 0; j < n_cameras; ++j) {
         __global const float* cam = cams + j * SP_CAM_STRIDE;
-        float xc = SP_CAM_X(cam, X, Y, Z);
-        float yc = SP_CAM_Y(cam, X, Y, Z);
-        float z = SP_CAM_Z(cam, X, Y, Z);
-        float ax = t_max * (cam[10] * NX + cam[11] * NY + cam[12] * NZ);
-        float ay = t_max * (cam[13] * NX + cam[14] * NY + cam[15] * NZ);
-        float az = t_max * (cam[16] * NX + cam[17] * NY + cam[18] * NZ);
-        use[j] = z > 0.0f && z + az > 0.0f && z - az > 0.0f;
-        if (!use[j]) continue;
-        float pu0, pv0, pup, pvp;
-        sp_pixel(cam, xc, yc, z, &pu0, &pv0);
-        sp_pixel(cam, xc + ax, yc + ay, z + az, &pup, &pvp);
-        u0[j] = pu0;
-        v0[j] = pv0;
-        du[j] = pup - pu0;
-        dv[j] = pvp - pv0;
-        float a;
-        a = du[j] < 0.0f ? -du[j] : du[j];
-        S = a > S ? a : S;
+        float16 xc = SP_CAM_X(cam, X, Y, Z);
+        float16 yc = SP_CAM_Y(cam, X, Y, Z);
+        float16 z = SP_CAM_Z(cam, X, Y, Z);
+        float16 ax = t_max * (cam[10] * NX + cam[11] * NY + cam[12] * NZ);
+        float16 ay = t_max * (cam[13] * NX + cam[14] * NY + cam[15] * NZ);
+        float16 az = t_max * (cam[16] * NX + cam[17] * NY + cam[18] * NZ);
+        int16 u = ok & (z > 0.0f) & (z + az > 0.0f) & (z - az > 0.0f);
+        float16 pu0, pv0, pup, pvp;
+        sp_pixel16(cam, xc, yc, z, &pu0, &pv0);
+        sp_pixel16(cam, xc + ax, yc + ay, z + az, &pup, &pvp);
+        use[j] = u;
+        u0[j] = u ? pu0 : 0.0f;
+        v0[j] = u ? pv0 : 0.0f;
+        du[j] = u ? pup - pu0 : 0.0f;
+        dv[j] = u ? pvp - pv0 : 0.0f;
+        float16 a = du[j] < 0.0f ? -du[j] : du[j];
+        S = (u & (a > S)) ? a : S;
         a = dv[j] < 0.0f ? -dv[j] : dv[j];
-        S = a > S ? a : S;
+        S = (u & (a > S)) ? a : S;
     }
-    int ns = S < (float)SP_MAX_STEPS ? (int)S + 1 : SP_MAX_STEPS;
+    int16 ns = S < (float)SP_MAX_STEPS ? convert_int16(S < (float)SP_MAX_STEPS ? S : 0.0f) + 1 : SP_MAX_STEPS;
     ns = ns > SP_MAX_STEPS ? SP_MAX_STEPS : ns;
-    float fns = (float)ns;
-    int first = 0;
-    int m0 = sp_in_v(u0, v0, du, dv, use, 0.0f, cams, cami, sil_bits, n_cameras, &first);
-    for (int k = 1; k <= ns; ++k) {
-        float f = (float)k / fns;
-        if (sp_in_v(u0, v0, du, dv, use, f, cams, cami, sil_bits, n_cameras, &first) != m0
-            || sp_in_v(u0, v0, du, dv, use, -f, cams, cami, sil_bits, n_cameras, &first) != m0)
-            return ((float)k - 0.5f) / fns;
+    float16 fns = convert_float16(ns);
+    int16 m0 = sp_in_v16(u0, v0, du, dv, use, 0.0f * fns, cams, cami, sil_bits, n_cameras);
+    float16 result = 1.0f;
+    int16 done = ~ok;
+    for (int k = 1; k <= SP_MAX_STEPS; ++k) {
+        int16 active = ~done & (k <= ns);
+        if (!SP_ANY16(active)) break;
+        float16 f = (float)k / fns;
+        int16 plus = sp_in_v16(u0, v0, du, dv, use, f, cams, cami, sil_bits, n_cameras);
+        int16 minus = sp_in_v16(u0, v0, du, dv, use, -f, cams, cami, sil_bits, n_cameras);
+        int16 hit = active & ((plus != m0) | (minus != m0));
+        result = hit ? ((float)k - 0.5f) / fns : result;
+        done |= hit;
     }
-    return 1.0f;
+    return result;
 }

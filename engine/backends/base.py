@@ -111,7 +111,8 @@ class CueBackend:
         if ("edge" in cues or "edge-dt" in cues) and self.scene.rings is None:
             raise InputError("edge cues: the scene inputs have no contour rings")
         if "edge-dt" in cues and self.frame.dist is None:
-            raise InputError("edge-dt cue: the frame was packed without distance transforms (distance=True)")
+            raise InputError("edge-dt cue: the frame was packed without boundary distances (pack_frame(..., "
+                             "distance=True))")
         return self._evaluate(cues, transforms, parts, settings or self.settings)
 
     def _upload_scene(self) -> None:

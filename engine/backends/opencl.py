@@ -36,8 +36,8 @@ _SCALARS = {
     "overlap": [None] * 11 + [i32, i32, i32, i32, i32, f32],
     "colour": [None] * 13 + [i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, i32],
     "overlap_colour": [None] * 15 + [i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, f32, i32],
-    "edge": [None] * 11 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
-    "edge_dt": [None] * 11 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
+    "edge": [None] * 12 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
+    "edge_dt": [None] * 12 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
     "gather": [None] * 3 + [i32, i32, i32],
 }
 
@@ -133,7 +133,9 @@ class OpenCLBackend(CueBackend):
              "block_seg": s.grid.block_seg, "valid": s.grid.valid, "hsv": s.grid.hsv,
              "part_start": s.grid.part_start}
         if s.rings is not None:
-            b.update(rings=s.rings.samples, ring_seg=s.rings.seg, ring_start=s.rings.part_start)
+            rb = s.rings.blocked()
+            self._ring_total = int(rb.samples.shape[1])
+            b.update(rings=rb.samples, ring_seg=rb.seg, ring_valid=rb.valid, ring_block=rb.part_block)
         self._scene_bufs = {k: self._buffer(v) for k, v in b.items()}
         self._frame_bufs = {}
 
@@ -209,15 +211,16 @@ class OpenCLBackend(CueBackend):
                                    people, L, P, C, G, n_pix, use_occ, margin, *colour_args)
             results["colour"] = ("oc", outs)
         n_e = people * L * C * P
-        for cue, kname, img in (("edge", "edge", "bits"), ("edge-dt", "edge_dt", "dist")):
+        dist = fb.get("dist", self._dummy)
+        for cue, kname, imgs, extra in (("edge", "edge", (fb["bits"],), ()), ("edge-dt", "edge_dt", (dist,), ())):
             if cue not in cues:
                 continue
             r = self.scene.rings
             outs = self._outputs(kname, n_e, 2)
             self.kernels[kname](self.queue, (_round_up(n_e, ls),), (ls,), tbuf, sb["rings"], sb["ring_seg"],
-                                sb["ring_start"], lbuf, sb["cam_f"], sb["cam_i"], fb[img], occ, *outs,
-                                people, L, P, C, r.ring_samples, r.samples.shape[1], n_pix, use_occ,
-                                margin, float(st.t_max))
+                                sb["ring_valid"], sb["ring_block"], lbuf, sb["cam_f"], sb["cam_i"],
+                                *imgs, occ, *outs, people, L, P, C, r.ring_samples, self._ring_total, n_pix,
+                                use_occ, margin, float(st.t_max), *extra)
             results[cue] = ("e", outs)
         out: dict[str, CueSums] = {}
         for cue in cues:

@@ -46,6 +46,12 @@ def contour_points(scene: SceneInputs, T_person: np.ndarray, person: int, part: 
     s = nx * (px - ex) + ny * (py - ey) + nz * (pz - ez)  # (P, nr, K)
     sb = np.roll(s, -1, axis=2)
     pi, ri, ai = np.nonzero((s < F(0.0)) != (sb < F(0.0)))
+    # at most the first two sign changes of every ring (rows come sorted by particle, ring)
+    key = pi * max(nr, 1) + ri
+    first = np.r_[True, key[1:] != key[:-1]] if len(key) else np.zeros(0, bool)
+    start = np.maximum.accumulate(np.where(first, np.arange(len(key)), 0)) if len(key) else key
+    keep = (np.arange(len(key)) - start) < 2
+    pi, ri, ai = pi[keep], ri[keep], ai[keep]
     bi = (ai + 1) % K
     sa_, sb_ = s[pi, ri, ai], s[pi, ri, bi]
     lam = sa_ / (sa_ - sb_)

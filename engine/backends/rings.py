@@ -18,6 +18,10 @@ per slab along the axis, points are ordered by angle about the slab centroid and
 K samples by nearest angle (points whose normal runs along the axis, such as flat caps, are
 left out first). Slabs with too few points or an angular gap over ``max_gap_deg``
 (a surface interrupted by another primitive of the union) give no ring.
+
+Each ring gives at most two contour points: the first two sign changes in sample order (a
+convex cross-section has exactly two; a concave one, as a carved torso may have, loses the
+others). The kernels take rings 16 at a time (:meth:`ContourRings.blocked`).
 """
 
 from __future__ import annotations
@@ -31,6 +35,33 @@ from stratapose.errors import InputError
 
 N_PARTS = 5
 TORSO_SEGMENT = 0
+LANES = 16  # rings per block (kernels/vec16.h)
+
+
+@dataclass(frozen=True)
+class RingBlocks:
+    """Rings in the kernels' layout: blocks of 16 rings of one segment, padded.
+
+    Attributes
+    ----------
+    samples : (6, NB * K * 16) float32
+        Sample k of ring l of block b at index ``(b * K + k) * 16 + l`` of each row
+        (px, py, pz, nx, ny, nz).
+    seg : (NB,) int32
+        Segment of each block.
+    valid : (NB * 16,) float32
+        1 for a ring, 0 for padding.
+    part_block : (people * 5 + 1,) int32
+        Blocks of (person, part) are ``part_block[5 * person + part]`` up to the next entry.
+    ring_samples : int
+        K.
+    """
+
+    samples: np.ndarray
+    seg: np.ndarray
+    valid: np.ndarray
+    part_block: np.ndarray
+    ring_samples: int
 
 
 @dataclass(frozen=True)
@@ -61,6 +92,34 @@ class ContourRings:
     @property
     def n_rings(self) -> int:
         return int(self.seg.shape[0])
+
+    def blocked(self) -> RingBlocks:
+        """The kernels' layout: blocks of 16 rings of one segment (see :class:`RingBlocks`)."""
+        K = self.ring_samples
+        smp = self.samples.reshape(6, -1, K)  # (6, R, K)
+        order, seg, valid, part_block = [], [], [], [0]
+        for pp in range(len(self.part_start) - 1):
+            r0, r1 = int(self.part_start[pp]), int(self.part_start[pp + 1])
+            segs = self.seg[r0:r1]
+            for sg in dict.fromkeys(segs.tolist()):  # segments in order of appearance
+                idx = r0 + np.nonzero(segs == sg)[0]
+                nb = -(-len(idx) // LANES)
+                pad = np.full(nb * LANES, idx[0])
+                pad[:len(idx)] = idx
+                v = np.zeros(nb * LANES, np.float32)
+                v[:len(idx)] = 1.0
+                order.append(pad)
+                valid.append(v)
+                seg += [sg] * nb
+            part_block.append(len(seg))
+        order = np.concatenate(order) if order else np.zeros(0, np.int64)
+        NB = len(seg)
+        # (6, NB, 16, K) -> (6, NB, K, 16): sample k of a block's 16 rings is contiguous
+        blk = smp[:, order].reshape(6, NB, LANES, K).transpose(0, 1, 3, 2)
+        return RingBlocks(np.ascontiguousarray(blk.reshape(6, -1), np.float32),
+                          np.asarray(seg, np.int32), np.ascontiguousarray(np.concatenate(valid) if valid else
+                                                                          np.zeros(0, np.float32)),
+                          np.asarray(part_block, np.int32), K)
 
     @classmethod
     def from_rings(cls, rings: Sequence[Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]]) -> ContourRings:
