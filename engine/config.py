@@ -12,7 +12,9 @@ README)::
     resampler = "systematic"      # systematic | multinomial | residual
     compromise = "max"            # max | product | mean (method notes, step 5)
     lost_fitness = 0.1            # a part whose best fitness is below this is lost
-    lost_widen = 2.0              # a lost part's dynamics noise is multiplied by this
+    lost_widen = 3.0              # recovery: once a part has been lost lost_patience frames
+    lost_patience = 3             # in a row, lost_fraction of its particles get lost_widen
+    lost_fraction = 0.25          # times the dynamics noise until it is found again
     occlusion = true              # occluder depth maps from the other people
     occlusion_margin = 0.03       # metres
     strict_plugins = false        # a broken third-party plugin is fatal
@@ -24,7 +26,7 @@ README)::
     colour = 0.5
 
     [beta]                        # per part, in the fitness exp(-(beta C)^2)
-    torso = 4.0
+    torso = 2.5
     ...
 
     [cue.<name>]                  # settings passed to that cue's factory
@@ -52,20 +54,23 @@ DEFAULTS: dict[str, Any] = {
         "resampler": "systematic",
         "compromise": "max",
         "lost_fitness": 0.1,
-        "lost_widen": 2.0,
+        "lost_widen": 3.0,
+        "lost_patience": 3,
+        "lost_fraction": 0.25,
         "occlusion": True,
         "occlusion_margin": 0.03,
         "strict_plugins": False,
     },
     "weights": {"overlap": 1.0, "edge": 1.0, "colour": 0.5},
-    "beta": {"torso": 4.0, "l_arm": 4.0, "r_arm": 4.0, "l_leg": 4.0, "r_leg": 4.0},
+    "beta": {"torso": 2.5, "l_arm": 2.5, "r_arm": 2.5, "l_leg": 2.5, "r_leg": 2.5},
     "cue": {},
     "dynamics": {},
 }
 
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
-    "paper": {"tracker": {"cues": ["overlap", "edge", "colour"], "occlusion": False}},
+    "paper": {"tracker": {"cues": ["overlap", "edge", "colour"], "occlusion": False},
+              "dynamics": {"paper": {"torso_velocity_damping": 0.0}}},
 }
 
 _CHOICES = {
@@ -139,6 +144,10 @@ def validate(cfg: dict[str, Any], source: str = "config") -> dict[str, Any]:
             problems.append(f"{source}: tracker.cues must name at least one cue")
         if not 0.0 <= t["lost_fitness"] <= 1.0:
             problems.append(f"{source}: tracker.lost_fitness must be in [0, 1], got {t['lost_fitness']}")
+        if not (isinstance(t["lost_patience"], int) and t["lost_patience"] >= 1):
+            problems.append(f"{source}: tracker.lost_patience must be an integer >= 1, got {t['lost_patience']!r}")
+        if not 0 <= t["lost_fraction"] <= 1:
+            problems.append(f"{source}: tracker.lost_fraction must be in [0, 1], got {t['lost_fraction']}")
         if t["lost_widen"] < 1:
             problems.append(f"{source}: tracker.lost_widen must be >= 1, got {t['lost_widen']}")
         if t["occlusion_margin"] < 0:

@@ -15,6 +15,7 @@ import numpy as np
 from stratapose.layout import NUM_PARAMS
 
 N_LIMBS = 4
+STATE_KEYS = ("params", "velocity", "f_torso", "f_limbs", "torso_velocity")
 
 
 @dataclass
@@ -27,6 +28,9 @@ class ParticleSet:
         Pose parameters (conventions' layout).
     velocity : (N, 4, 3) float64
         Per limb, the end effector's velocity in the torso frame (metres per frame).
+    torso_velocity : (N, 3) float64
+        The torso centre's velocity (world, metres per frame); zero unless the dynamics
+        model uses one.
     f_torso : (N,) float64
         The torso fitness each particle carries (step 2 / 5 of the method notes).
     f_limbs : (N, 4) float64
@@ -37,6 +41,7 @@ class ParticleSet:
     velocity: np.ndarray
     f_torso: np.ndarray
     f_limbs: np.ndarray
+    torso_velocity: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         n = self.params.shape[0]
@@ -44,6 +49,10 @@ class ParticleSet:
             raise ValueError(f"params: expected (N, {NUM_PARAMS}), got {self.params.shape}")
         if self.velocity.shape != (n, N_LIMBS, 3):
             raise ValueError(f"velocity: expected ({n}, 4, 3), got {self.velocity.shape}")
+        if self.torso_velocity is None:
+            self.torso_velocity = np.zeros((n, 3))
+        if self.torso_velocity.shape != (n, 3):
+            raise ValueError(f"torso_velocity: expected ({n}, 3), got {self.torso_velocity.shape}")
         if self.f_torso.shape != (n,) or self.f_limbs.shape != (n, N_LIMBS):
             raise ValueError("fitness arrays do not match the particle count")
 
@@ -63,12 +72,14 @@ class ParticleSet:
         )
 
     def copy(self) -> ParticleSet:
-        return ParticleSet(self.params.copy(), self.velocity.copy(), self.f_torso.copy(), self.f_limbs.copy())
+        return ParticleSet(self.params.copy(), self.velocity.copy(), self.f_torso.copy(), self.f_limbs.copy(),
+                           self.torso_velocity.copy())
 
     def state(self) -> dict[str, np.ndarray]:
         """Arrays for a checkpoint (see :meth:`from_state`)."""
-        return {"params": self.params, "velocity": self.velocity, "f_torso": self.f_torso, "f_limbs": self.f_limbs}
+        return {"params": self.params, "velocity": self.velocity, "f_torso": self.f_torso, "f_limbs": self.f_limbs,
+                "torso_velocity": self.torso_velocity}
 
     @classmethod
     def from_state(cls, state: dict[str, np.ndarray]) -> ParticleSet:
-        return cls(*(np.array(state[k], np.float64) for k in ("params", "velocity", "f_torso", "f_limbs")))
+        return cls(*(np.array(state[k], np.float64) for k in STATE_KEYS))

@@ -139,22 +139,22 @@ def sample_frame(
         with L = 1 for A and 4 for B.
     dynamics
         Object with ``propagate_torso``, ``propagate_limbs``, ``update_velocity``.
-    torso_scale, limb_scale : (people,), (people, 4) or None
-        Noise multipliers (a lost part's dynamics are widened).
+    torso_scale, limb_scale : per person (N,) and (N, 4) arrays, or None
+        Noise multipliers per particle (a lost part's dynamics are widened for some).
     constrain
         ``constrain(person, params (N, 22)) -> params``, applied after step 3 (the body
         model clamps hand and foot targets into reach).
     """
     people = len(sets)
-    ts = np.ones(people) if torso_scale is None else np.asarray(torso_scale, float)
-    ls = np.ones((people, N_LIMBS)) if limb_scale is None else np.asarray(limb_scale, float)
+    ts = [1.0] * people if torso_scale is None else torso_scale
+    ls = [None] * people if limb_scale is None else limb_scale
 
     # 1. propagate A
-    prop_a = [dynamics.propagate_torso(s.params, rng, ts[p]) for p, s in enumerate(sets)]
+    prop_a = [dynamics.propagate_torso(s.params, rng, ts[p], s.torso_velocity) for p, s in enumerate(sets)]
     # 2. weight A, resample A
     log_fa = evaluate(prop_a, "A")  # (people, 1, N)
     conf = np.zeros((people, 5))
-    b_input, a_fit = [], []
+    b_input, a_fit, a_vel = [], [], []
     for p, s in enumerate(sets):
         conf[p, 0] = np.exp(log_fa[p, 0].max())
         idx = resample(log_fa[p, 0], resampler, rng)
@@ -162,6 +162,7 @@ def sample_frame(
         combined[:, 0:6] = prop_a[p][idx, 0:6]
         b_input.append(combined)
         a_fit.append(log_fa[p, 0, idx])
+        a_vel.append(dynamics.update_torso_velocity(s.params, prop_a[p])[idx])
     # 3. propagate B driven by slot i's A transition
     prop_b = [dynamics.propagate_limbs(b_input[p], s.velocity, rng, ls[p]) for p, s in enumerate(sets)]
     if constrain is not None:
@@ -188,5 +189,5 @@ def sample_frame(
             params[:, cols] = prop_b[p][src][:, cols]
             velocity[:, k] = new_vel[src, k]
             f_limbs[:, k] = np.exp(log_fb[p, k, src])
-        new_sets.append(ParticleSet(params, velocity, f_torso, f_limbs))
+        new_sets.append(ParticleSet(params, velocity, f_torso, f_limbs, a_vel[p][a5]))
     return FrameOutcome(new_sets, conf)

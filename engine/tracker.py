@@ -28,7 +28,7 @@ from stratapose.errors import InputError
 from stratapose.estimate import mean_pose
 from stratapose.frames import FrameReader
 from stratapose.layout import PARTS
-from stratapose.particles import ParticleSet
+from stratapose.particles import STATE_KEYS, ParticleSet
 from stratapose.registry import Registry, load_registry
 from stratapose.resampling import get_resampler
 from stratapose.sampling import sample_frame
@@ -110,6 +110,7 @@ class Tracker:
         self.sets: list[ParticleSet] = []
         self.estimates: list[np.ndarray] = []
         self.lost = np.zeros((len(self.persons), 5), bool)
+        self.lost_run = np.zeros((len(self.persons), 5), np.int64)  # consecutive frames lost
         self.cues: list[Any] = []
         self.evaluations = 0
 
@@ -142,7 +143,7 @@ class Tracker:
 
     # -- state for resume ---------------------------------------------------------------
     def state(self) -> dict[str, np.ndarray]:
-        out = {"lost": self.lost.copy()}
+        out = {"lost": self.lost.copy(), "lost_run": self.lost_run.copy()}
         for pid, s, e in zip(self.ids, self.sets, self.estimates):
             for k, v in s.state().items():
                 out[f"{pid}/{k}"] = v
@@ -151,8 +152,8 @@ class Tracker:
 
     def restore(self, state: dict[str, np.ndarray], rng_state: dict) -> None:
         self.lost = np.array(state["lost"], bool)
-        self.sets = [ParticleSet.from_state({k: state[f"{pid}/{k}"] for k in ("params", "velocity", "f_torso", "f_limbs")})
-                     for pid in self.ids]
+        self.lost_run = np.array(state["lost_run"], np.int64)
+        self.sets = [ParticleSet.from_state({k: state[f"{pid}/{k}"] for k in STATE_KEYS}) for pid in self.ids]
         self.estimates = [np.array(state[f"{pid}/estimate"], float) for pid in self.ids]
         self.rng.bit_generator.state = rng_state
 
@@ -202,6 +203,21 @@ class Tracker:
         self.evaluations += 1
         return -np.square(beta[None, :, None] * total)
 
+    def _recovery_scales(self) -> list[np.ndarray]:
+        """Per person (N, 5) dynamics multipliers: a part lost for ``lost_patience`` frames in
+        a row has a random ``lost_fraction`` of its particles propagated with ``lost_widen``
+        times the noise, so it can be found again while the rest keep tracking."""
+        t = self.cfg["tracker"]
+        out = []
+        for p, s in enumerate(self.sets):
+            scale = np.ones((s.n, 5))
+            wide = self.lost_run[p] >= int(t["lost_patience"])
+            if wide.any():
+                pick = self.rng.random((s.n, 5)) < float(t["lost_fraction"])
+                scale = np.where(pick & wide[None, :], float(t["lost_widen"]), 1.0)
+            out.append(scale)
+        return out
+
     def track_frame(self, frame: int, images, sils, inputs) -> dict[str, dict[str, Any]]:
         """Track one frame; returns the estimates per person id."""
         t0 = time.perf_counter()
@@ -215,19 +231,19 @@ class Tracker:
         self.registry.hook.stratapose_frame_start(frame=frame, data=data)
         for cue in self.cues:
             cue.prepare_frame(data)
-        widen = float(self.cfg["tracker"]["lost_widen"])
-        scales = np.where(self.lost, widen, 1.0)
+        scales = self._recovery_scales()
         k0 = self.timings["kernels"]
         t1 = time.perf_counter()
         outcome = sample_frame(
             self.sets, self._evaluate, self.dynamics, self.resampler, self.rng,
-            compromise_mode=self.cfg["tracker"]["compromise"], torso_scale=scales[:, 0],
-            limb_scale=scales[:, 1:], constrain=lambda p, x: self.bodies[p].clamp(x),
+            compromise_mode=self.cfg["tracker"]["compromise"], torso_scale=[s[:, 0] for s in scales],
+            limb_scale=[s[:, 1:] for s in scales], constrain=lambda p, x: self.bodies[p].clamp(x),
         )
         self.timings["sampling"] += (time.perf_counter() - t1) - (self.timings["kernels"] - k0)
         self.sets = outcome.sets
         lost_f = float(self.cfg["tracker"]["lost_fitness"])
         self.lost = outcome.confidence < lost_f
+        self.lost_run = np.where(self.lost, self.lost_run + 1, 0)
         result = {}
         self.estimates = []
         for p, (pid, body, s) in enumerate(zip(self.ids, self.bodies, self.sets)):

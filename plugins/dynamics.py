@@ -26,7 +26,7 @@ from stratapose.layout import LIMB_PARTS
 from stratapose.records import DynamicsRecord
 from stratapose.rotation import matrix_to_rotvec, rotvec_to_matrix
 
-LIMB_DEFAULT_SD = {"l_arm": 0.04, "r_arm": 0.04, "l_leg": 0.035, "r_leg": 0.035}
+LIMB_DEFAULT_SD = {"l_arm": 0.03, "r_arm": 0.03, "l_leg": 0.03, "r_leg": 0.03}
 
 
 @dataclass
@@ -36,25 +36,29 @@ class PaperDynamics:
     Parameters (settings, per frame at 25 fps)
     ------------------------------------------
     torso_translation_sd : float
-        Per axis, metres (0.03).
+        Per axis, metres (0.015).
     torso_rotation_sd : float
         Per torso axis, radians (0.06).
     limb_sd : dict
-        Per limb part, metres per axis of the hand/foot position (arms 0.04, legs 0.035).
+        Per limb part, metres per axis of the hand/foot position (0.03).
     swivel_sd : float
         Radians (0.15).
     velocity_damping : float
         The limb velocity kept from frame to frame, in [0, 1] (0.7); 0 turns the
         constant-velocity term off.
+    torso_velocity_damping : float
+        The same for the torso centre (0.8; stratapose's addition: the paper's torso
+        translation is a pure Gaussian, which ``--preset paper`` restores with 0).
     fps : float
         The scene's frame rate (set by the tracker).
     """
 
-    torso_translation_sd: float = 0.03
+    torso_translation_sd: float = 0.015
     torso_rotation_sd: float = 0.06
     limb_sd: dict[str, float] = field(default_factory=lambda: dict(LIMB_DEFAULT_SD))
     swivel_sd: float = 0.15
     velocity_damping: float = 0.7
+    torso_velocity_damping: float = 0.8
     fps: float = 25.0
 
     def __post_init__(self) -> None:
@@ -66,8 +70,10 @@ class PaperDynamics:
         if unknown:
             raise InputError(f"dynamics.paper.limb_sd: unknown parts {sorted(unknown)}; expected {list(LIMB_PARTS)}")
         self.limb_sd = {**LIMB_DEFAULT_SD, **self.limb_sd}
-        if not 0 <= self.velocity_damping <= 1:
-            raise InputError(f"dynamics.paper.velocity_damping: expected a value in [0, 1], got {self.velocity_damping}")
+        for key in ("velocity_damping", "torso_velocity_damping"):
+            v = getattr(self, key)
+            if not (isinstance(v, (int, float)) and 0 <= v <= 1):
+                raise InputError(f"dynamics.paper.{key}: expected a value in [0, 1], got {v!r}")
         if not self.fps > 0:
             raise InputError(f"dynamics.paper: fps must be > 0, got {self.fps}")
 
@@ -75,21 +81,26 @@ class PaperDynamics:
     def _time_scale(self) -> float:
         return 25.0 / float(self.fps)
 
-    def propagate_torso(self, params: np.ndarray, rng: np.random.Generator, scale: float = 1.0) -> np.ndarray:
+    def propagate_torso(self, params: np.ndarray, rng: np.random.Generator, scale: float = 1.0,
+                        torso_velocity: np.ndarray | None = None) -> np.ndarray:
         """Step 1 (h_a): new (N, 22) parameters with the torso moved; limbs untouched.
 
         Parameters
         ----------
         params : (N, 22)
         rng : numpy.random.Generator
-        scale : float
-            Multiplies every torso standard deviation.
+        scale : float or (N,)
+            Multiplies every torso standard deviation (per particle when an array).
+        torso_velocity : (N, 3) or None
+            Added to the torso centre before the noise.
         """
         n = params.shape[0]
-        s = scale * self._time_scale
+        s = (np.broadcast_to(np.asarray(scale, float), (n,)) * self._time_scale)[:, None]
         out = params.copy()
-        out[:, 0:3] += rng.normal(0.0, self.torso_translation_sd * s, size=(n, 3))
-        w = rng.normal(0.0, self.torso_rotation_sd * s, size=(n, 3))
+        if torso_velocity is not None:
+            out[:, 0:3] += torso_velocity
+        out[:, 0:3] += rng.standard_normal((n, 3)) * (self.torso_translation_sd * s)
+        w = rng.standard_normal((n, 3)) * (self.torso_rotation_sd * s)
         R = rotvec_to_matrix(params[:, 3:6]) @ rotvec_to_matrix(w)  # noise in torso axes
         out[:, 3:6] = matrix_to_rotvec(R)
         return out
@@ -104,18 +115,22 @@ class PaperDynamics:
             Torso already propagated and resampled (step 2); limbs as before.
         velocity : (N, 4, 3)
             Per limb end-effector velocity, torso frame.
-        scale : (4,) or None
-            Multiplies each limb's standard deviations.
+        scale : (4,), (N, 4) or None
+            Multiplies each limb's standard deviations (per particle when (N, 4)).
         """
         n = params.shape[0]
         out = params.copy()
         ts = self._time_scale
-        sc = np.ones(4) if scale is None else np.asarray(scale, float)
+        sc = np.broadcast_to(np.ones(4) if scale is None else np.asarray(scale, float), (n, 4))
         for k, part in enumerate(LIMB_PARTS):
             sl = slice(6 + 4 * k, 9 + 4 * k)
-            out[:, sl] += velocity[:, k] + rng.normal(0.0, self.limb_sd[part] * ts * sc[k], size=(n, 3))
-            out[:, 9 + 4 * k] += rng.normal(0.0, self.swivel_sd * ts * sc[k], size=n)
+            out[:, sl] += velocity[:, k] + rng.standard_normal((n, 3)) * (self.limb_sd[part] * ts * sc[:, k:k + 1])
+            out[:, 9 + 4 * k] += rng.standard_normal(n) * (self.swivel_sd * ts * sc[:, k])
         return out
+
+    def update_torso_velocity(self, before: np.ndarray, after: np.ndarray) -> np.ndarray:
+        """Torso centre velocities (N, 3) from the centres before and after step 1."""
+        return self.torso_velocity_damping * (after[:, 0:3] - before[:, 0:3])
 
     def update_velocity(self, before: np.ndarray, after: np.ndarray) -> np.ndarray:
         """Limb velocities (N, 4, 3) from the end effectors before and after a frame (torso frame)."""
@@ -126,7 +141,8 @@ class PaperDynamics:
 def make_paper_dynamics(settings: dict[str, Any] | None = None, fps: float = 25.0) -> PaperDynamics:
     """Factory of the ``paper`` dynamics from its ``[dynamics.paper]`` settings."""
     settings = dict(settings or {})
-    known = {"torso_translation_sd", "torso_rotation_sd", "limb_sd", "swivel_sd", "velocity_damping"}
+    known = {"torso_translation_sd", "torso_rotation_sd", "limb_sd", "swivel_sd", "velocity_damping",
+             "torso_velocity_damping"}
     unknown = set(settings) - known
     if unknown:
         raise InputError(f"[dynamics.paper]: unknown keys {sorted(unknown)}; expected some of {sorted(known)}")
