@@ -54,3 +54,17 @@ def test_boundary_distance_against_brute_force():
         brute[src] = dist
     np.testing.assert_allclose(d.ravel(), brute - 0.5, atol=0.03 * brute.max(), rtol=0.03)
     assert boundary_distance(np.zeros((5, 6))).min() > 1e6  # empty silhouette: beyond any cap
+
+
+def test_boundary_distance_far_from_the_silhouette_is_a_lower_bound():
+    sil = np.zeros((300, 400), np.uint8)
+    sil[140:160, 190:210] = 1
+    d = boundary_distance(sil, margin=20)
+    yy, xx = np.mgrid[:300, :400]
+    dy = np.maximum(np.maximum(140 - yy, yy - 159), 0)
+    dx = np.maximum(np.maximum(190 - xx, xx - 209), 0)
+    true = np.sqrt(dx**2 + dy**2) - 0.5  # outside a rectangle, distance to its nearest pixel
+    out = sil == 0
+    assert (d[out] <= true[out] * 1.03 + 1e-3).all()  # never more than the truth (+ mask error)
+    near = out & (true < 20)
+    np.testing.assert_allclose(d[near], true[near], rtol=0.03, atol=0.03)

@@ -11,6 +11,7 @@ Layouts in ``kernels/common.h``.
 
 from __future__ import annotations
 
+import threading
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
@@ -63,14 +64,34 @@ def pack_hsv(hsv: np.ndarray, silhouette: np.ndarray) -> np.ndarray:
     return qh | (qs << 8) | (qv << 16) | (silhouette.astype(np.uint32) << 31)
 
 
-def pack_bgr(image: np.ndarray, silhouette: np.ndarray) -> np.ndarray:
+def pack_bgr(image: np.ndarray, silhouette: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
     """:func:`pack_hsv` of an 8-bit BGR image with OpenCV's 8-bit conversion (hue over the full
-    circle in 256 levels, ``COLOR_BGR2HSV_FULL``): (h, w) uint32. About 10x faster than the
-    float conversion, and within one level of it."""
-    hsv = cv2.cvtColor(image, cv2.COLOR_BGR2HSV_FULL)
-    rgba = cv2.cvtColor(hsv, cv2.COLOR_RGB2RGBA)  # H, S, V, 255 in bytes 0..3
-    packed = rgba.view("<u4")[..., 0].astype(np.uint32) & np.uint32(0x00FFFFFF)
-    return packed | (silhouette.astype(np.uint32) << np.uint32(31))
+    circle in 256 levels, ``COLOR_BGR2HSV_FULL``): (h, w) uint32 (written into ``out`` when
+    given). About 10x faster than the float conversion, and within one level of it."""
+    h, w = silhouette.shape
+    hsv, rgba, s32 = _scratch((h, w))
+    cv2.cvtColor(image, cv2.COLOR_BGR2HSV_FULL, dst=hsv)
+    cv2.cvtColor(hsv, cv2.COLOR_RGB2RGBA, dst=rgba)  # H, S, V, 255 in bytes 0..3
+    if out is None:
+        out = np.empty((h, w), np.uint32)
+    np.bitwise_and(rgba.view("<u4")[..., 0], np.uint32(0x00FFFFFF), out=out)
+    np.left_shift(silhouette, np.uint32(31), out=s32, dtype=np.uint32, casting="unsafe")
+    out |= s32
+    return out
+
+
+_local = threading.local()
+
+
+def _scratch(shape: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-thread scratch buffers of one image size (fresh arrays cost page faults each frame)."""
+    cache = getattr(_local, "buffers", None)
+    if cache is None:
+        cache = _local.buffers = {}
+    if shape not in cache:
+        h, w = shape
+        cache[shape] = (np.empty((h, w, 3), np.uint8), np.empty((h, w, 4), np.uint8), np.empty((h, w), np.uint32))
+    return cache[shape]
 
 
 def unpack_hsv(pix: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -90,27 +111,45 @@ def pack_bits(silhouette: np.ndarray) -> np.ndarray:
     return np.packbits(padded, axis=1, bitorder="little").view("<u4").astype(np.uint32)
 
 
-def boundary_distance(silhouette: np.ndarray) -> np.ndarray:
+#: Boundary distances are computed within this many pixels of the silhouette's bounding box;
+#: farther pixels get DIST_MARGIN + 1 (a lower bound). edge-dt caps at t_max f / z pixels,
+#: under 64 for t_max = 5 cm unless a camera is closer than f / 1280 metres.
+DIST_MARGIN = 64
+
+
+def boundary_distance(silhouette: np.ndarray, margin: int = DIST_MARGIN, out: np.ndarray | None = None) -> np.ndarray:
     """Pixels from each pixel centre to the silhouette boundary, (h, w) float32.
 
     Inside: distance to the nearest background pixel; outside: to the nearest silhouette
     pixel (OpenCV's 5x5-mask approximation of the Euclidean distance, within about 2 %, three
-    times faster than the exact transform); minus half a pixel (the boundary lies between pixel centres). With an
-    empty silhouette every pixel gets a distance far beyond any cap."""
-    sil = (silhouette != 0).astype(np.uint8)
-    if not sil.any():
-        return np.full(sil.shape, 1e9, np.float32)
-    if sil.all():
-        return np.full(sil.shape, 1e9, np.float32)
-    inside = cv2.distanceTransform(sil, cv2.DIST_L2, cv2.DIST_MASK_5)
-    outside = cv2.distanceTransform(1 - sil, cv2.DIST_L2, cv2.DIST_MASK_5)
-    return (np.where(sil != 0, inside, outside) - np.float32(0.5)).astype(np.float32)
+    times faster than the exact transform); minus half a pixel (the boundary lies between
+    pixel centres). Computed within ``margin`` pixels of the silhouette's bounding box; other
+    pixels get ``margin + 1``. With an empty (or full) silhouette every pixel gets a distance
+    far beyond any cap. Written into ``out`` (h, w) float32 when given."""
+    sil = (np.asarray(silhouette) != 0).astype(np.uint8)
+    h, w = sil.shape
+    if out is None:
+        out = np.empty(sil.shape, np.float32)
+    rows, cols = np.flatnonzero(sil.any(1)), np.flatnonzero(sil.any(0))
+    if not len(rows) or sil.all():
+        out[...] = 1e9
+        return out
+    y0, y1 = max(rows[0] - margin, 0), min(rows[-1] + margin + 1, h)
+    x0, x1 = max(cols[0] - margin, 0), min(cols[-1] + margin + 1, w)
+    out[...] = np.float32(margin + 1 - 0.5)
+    crop = sil[y0:y1, x0:x1]
+    inside = cv2.distanceTransform(crop, cv2.DIST_L2, cv2.DIST_MASK_5)
+    outside = cv2.distanceTransform(1 - crop, cv2.DIST_L2, cv2.DIST_MASK_5)
+    np.copyto(inside, outside, where=crop == 0)
+    inside -= np.float32(0.5)
+    out[y0:y1, x0:x1] = inside
+    return out
 
 
 def pack_frame(cameras: CameraPack, silhouettes: Sequence[np.ndarray],
                images: Sequence[np.ndarray] | None = None, hsv: Sequence[np.ndarray] | None = None,
                distance: bool = False, occluders: Sequence[Sequence[np.ndarray]] | np.ndarray | None = None,
-               threads: int = 2) -> FrameInputs:
+               threads: int = 1) -> FrameInputs:
     """Pack one frame.
 
     Parameters
@@ -123,7 +162,10 @@ def pack_frame(cameras: CameraPack, silhouettes: Sequence[np.ndarray],
         Per camera (h, w, 3) uint8 BGR; or give ``hsv`` directly, per camera (h, w, 3) float
         (hue degrees, s, v in [0, 1]). Neither: no colour cue this frame.
     distance
-        Build the boundary distance transforms (needed by ``edge-dt``), in a thread pool.
+        Build the boundary distance transforms (needed by ``edge-dt``).
+    threads
+        Build them in a pool of this many threads (1: in this thread, the fastest here since
+        the transforms only cover the silhouettes' surroundings).
     occluders
         Per person, per camera (h, w) float32 camera depth in metres of the other people,
         +inf where none; None for no occlusion between people.
@@ -147,7 +189,10 @@ def pack_frame(cameras: CameraPack, silhouettes: Sequence[np.ndarray],
             for c, (im, (w, h)) in enumerate(zip(images, sizes)):
                 if im.shape != (h, w, 3) or im.dtype != np.uint8:
                     raise InputError(f"images[{c}]: expected ({h}, {w}, 3) uint8 BGR, got {im.shape} {im.dtype}")
-            pix = np.concatenate([pack_bgr(im, s).ravel() for im, s in zip(images, sils)])
+            pix = np.empty(cameras.n_pix, np.uint32)
+            for c, (im, s) in enumerate(zip(images, sils)):
+                off, (w, h) = int(cameras.cam_i[c, 2]), sizes[c]
+                pack_bgr(im, s, out=pix[off:off + w * h].reshape(h, w))
         else:
             hsvs = list(hsv)
             if len(hsvs) != C:
@@ -158,8 +203,15 @@ def pack_frame(cameras: CameraPack, silhouettes: Sequence[np.ndarray],
             pix = np.concatenate([pack_hsv(np.asarray(x), s).ravel() for x, s in zip(hsvs, sils)])
     dist = None
     if distance:
-        with ThreadPoolExecutor(max_workers=max(1, threads)) as pool:
-            dist = np.concatenate([d.ravel() for d in pool.map(boundary_distance, sils)])
+        dist = np.empty(cameras.n_pix, np.float32)
+        views = [dist[int(cameras.cam_i[c, 2]):int(cameras.cam_i[c, 2]) + w * h].reshape(h, w)
+                 for c, (w, h) in enumerate(sizes)]
+        if threads > 1:
+            with ThreadPoolExecutor(max_workers=threads) as pool:
+                list(pool.map(lambda sv: boundary_distance(sv[0], out=sv[1]), zip(sils, views)))
+        else:
+            for s, v in zip(sils, views):
+                boundary_distance(s, out=v)
     occ = None
     if occluders is not None:
         occ_rows = []
