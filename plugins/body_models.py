@@ -30,6 +30,7 @@ class Paper22:
         if not isinstance(person, Person):
             raise TypeError(f"paper-22: expected a Person, got {type(person).__name__}")
         self.person = person
+        self._surfaces: dict[int | None, list] = {}
 
     def forward(self, params: np.ndarray) -> np.ndarray:
         """Joints (..., 15, 3) of parameters (..., 22)."""
@@ -53,8 +54,11 @@ class Paper22:
         return kinematics.segment_transforms(params, self.person)
 
     def surface(self, points_per_part: int | None = None):
-        """The five parts' surface grids (``shapes.surface_grid``)."""
-        return shapes.surface_grid(self.person, points_per_part) if points_per_part else shapes.surface_grid(self.person)
+        """The five parts' surface grids (``shapes.surface_grid``), computed once per size."""
+        if points_per_part not in self._surfaces:
+            self._surfaces[points_per_part] = (shapes.surface_grid(self.person, points_per_part) if points_per_part
+                                               else shapes.surface_grid(self.person))
+        return self._surfaces[points_per_part]
 
 
 @hookimpl

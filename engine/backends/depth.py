@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import cv2
 import numpy as np
 
 
@@ -23,33 +24,40 @@ def splat_depth(camera, points: np.ndarray, spacing: float, max_radius: int = 6)
         World points on the surfaces (float64).
     spacing
         Typical distance between neighbouring points (metres): each point covers a square of
-        half-side ``ceil(0.75 spacing f / z)`` pixels (at most ``max_radius``), so that the
-        splats close up into a surface.
+        half-side ``ceil(0.75 spacing f / z)`` pixels at the points' median depth z (at most
+        ``max_radius``), so that the splats close up into a surface.
 
     Returns
     -------
     (h, w) float32 camera depth in metres, +inf where no point lands.
+
+    Points are written far to near (so the nearest wins where several land on one pixel),
+    then spread by a minimum filter (``cv2.erode``) of the splat size.
     """
     w, h = camera.size
-    out = np.full(h * w, np.inf)
+    out = np.full(h * w, np.inf, np.float32)
     points = np.asarray(points, float).reshape(-1, 3)
     z = camera.depth(points)
     front = z > 1e-6
     if not front.any():
-        return out.reshape(h, w).astype(np.float32)
+        return out.reshape(h, w)
     P, z = points[front], z[front]
     uv = camera.project(P)
+    cu = np.floor(uv[:, 0] + 0.5)
+    cv = np.floor(uv[:, 1] + 0.5)
+    inside = (cu >= 0) & (cu < w) & (cv >= 0) & (cv < h)
+    if not inside.any():
+        return out.reshape(h, w)
+    cu, cv, z = cu[inside].astype(np.int64), cv[inside].astype(np.int64), z[inside]
+    order = np.argsort(-z, kind="stable")  # far first: the nearest is written last
+    out[(cv * w + cu)[order]] = z[order]
+    img = out.reshape(h, w)
     f = 0.5 * (camera.K[0, 0] + camera.K[1, 1])
-    r = np.minimum(np.ceil(0.75 * spacing * f / z), max_radius).astype(np.int64)
-    cu = np.floor(uv[:, 0] + 0.5).astype(np.int64)
-    cv = np.floor(uv[:, 1] + 0.5).astype(np.int64)
-    rmax = int(r.max())
-    for dy in range(-rmax, rmax + 1):  # one pass per offset, vectorised over points
-        for dx in range(-rmax, rmax + 1):
-            u, v = cu + dx, cv + dy
-            ok = (np.abs(dx) <= r) & (np.abs(dy) <= r) & (u >= 0) & (u < w) & (v >= 0) & (v < h)
-            np.minimum.at(out, v[ok] * w + u[ok], z[ok])
-    return out.reshape(h, w).astype(np.float32)
+    r = int(min(np.ceil(0.75 * spacing * f / np.median(z)), max_radius))
+    if r > 0:
+        img = cv2.erode(img, np.ones((2 * r + 1, 2 * r + 1), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                        borderValue=float("inf"))
+    return np.ascontiguousarray(img, np.float32)
 
 
 def occluder_maps(rig, people_points: Sequence[np.ndarray], spacing: float) -> list[list[np.ndarray]]:
