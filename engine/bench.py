@@ -246,10 +246,15 @@ def run_bench(cases: Sequence[Case], backend: CueBackend, reference: CueBackend 
                 heaviest.case.people * heaviest.case.particles * heaviest.case.cameras):
             heaviest = prep
     lookups = int(nominal_lookups(heaviest, "overlap", {}))
+    limits = []
     for b in [backend] + ([reference] if reference is not None and reference is not backend else []):
         log(f"limit: {lookups} random gathers on {b.name}")
-        records.append(gather_limit(b, heaviest, lookups, repeats if b is backend else reference_repeats, rng))
-    return records
+        limits.append(gather_limit(b, heaviest, lookups, repeats if b is backend else reference_repeats, rng))
+    if reference is not None:
+        ref = limits[-1]
+        for rec in limits:
+            rec["speedup_vs_numpy"] = ref["median_ms"] / rec["median_ms"]
+    return records + limits
 
 
 def format_table(records: Sequence[dict]) -> str:

@@ -234,18 +234,18 @@ class OpenCLBackend(CueBackend):
         return out
 
     def warm_up(self) -> None:
-        """Launch every kernel once on the current scene and frame with one particle so that
-        PoCL compiles them (it compiles per kernel and local size at the first launch)."""
+        """Launch every kernel the scene and frame allow once, with one particle, so that PoCL
+        compiles them now (it compiles per kernel and local size at the first launch)."""
         if self.scene is None or self.frame is None:
             return
         T = np.zeros((self.scene.n_people, 1, 13, 12), np.float32)
         T[..., [0, 4, 8]] = 1.0
-        cues = ["overlap"]
+        runs = [["overlap"]]
         if self.scene.grid.has_colour and self.frame.pix is not None:
-            cues = ["overlap", "colour"]
-            self.evaluate(["colour"], T, (0,))
+            runs += [["colour"], ["overlap", "colour"]]
         if self.scene.rings is not None:
-            cues.append("edge")
+            runs.append(["edge"])
             if self.frame.dist is not None:
-                self.evaluate(["edge-dt"], T, (0,))
-        self.evaluate(cues, T, (0,))
+                runs.append(["edge-dt"])
+        for cues in runs:
+            self.evaluate(cues, T, (0,))
