@@ -1,8 +1,10 @@
 """`stratapose demo`: the built-in demo on a synthetic two-person studio take.
 
-Until the tracker exists this synthesises the demo scene (two people bumping,
-seen by five cameras), validates it and writes its contact sheet; later issues
-make it track and evaluate as well.
+Synthesises a short two-person bump scene (five cameras, 640x480), tracks both
+people, evaluates the result against the ground truth, and writes a contact
+sheet with the tracked model. With OpenCL it finishes in about a minute here;
+when only the NumPy backend is available it shrinks the take and the particle
+count (and says so).
 """
 
 from __future__ import annotations
@@ -20,13 +22,15 @@ MARKER = ".stratapose-demo"
 def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "demo",
-        help="synthesise the two-person demo scene and write its contact sheet",
-        description="Synthesise a short two-person bump take (5 cameras, 640x480), validate it "
-        "and write a contact sheet with the ground-truth skeletons.",
+        help="synthesise a two-person scene, track it, evaluate it, write a contact sheet",
+        description="Synthesise a short two-person bump take (5 cameras, 640x480), track both people, "
+        "evaluate against the ground truth and write a contact sheet with the tracked model.",
     )
     p.add_argument("-o", "--out", default="stratapose-demo", metavar="DIR",
                    help="output folder (default ./stratapose-demo; a previous demo there is replaced)")
-    p.add_argument("--num-frames", type=int, default=40, metavar="F", help="frames to synthesise (default 40)")
+    p.add_argument("--num-frames", type=int, default=50, metavar="F", help="frames to synthesise (default 50)")
+    p.add_argument("--particles", type=int, default=500, metavar="N", help="particles per person (default 500)")
+    p.add_argument("--backend", default="auto", choices=("auto", "opencl", "numpy"))
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     return p
@@ -44,13 +48,27 @@ def _prepare(out: Path) -> None:
     (out / MARKER).write_text("written by stratapose demo; replaced by the next demo run\n")
 
 
+def _opencl_available() -> bool:
+    try:
+        from stratapose.backends.base import make_backend
+
+        return make_backend("opencl").name == "opencl"
+    except Exception:
+        return False
+
+
 def run(args: argparse.Namespace) -> int:
+    import json
+
     from stratapose.cli import build_parser
+    from stratapose.evaluate import evaluate_run
 
     out = Path(args.out)
     _prepare(out)
     scene = out / "scene"
+    track = out / "track"
     sheet = out / "sheet.png"
+    plot = out / "error.png"
     parser = build_parser()
 
     def call(argv: list[str]) -> None:
@@ -59,18 +77,42 @@ def run(args: argparse.Namespace) -> int:
         if code:
             raise InputError(f"'stratapose {' '.join(argv)}' exited with {code}")
 
+    frames, particles, backend = args.num_frames, args.particles, args.backend
+    note = ""
+    if backend == "numpy" or (backend == "auto" and not _opencl_available()):
+        frames, particles, backend = min(frames, 20), min(particles, 150), "numpy"
+        note = (f"  (no OpenCL device: the NumPy backend is slow, so the demo is shrunk to {frames} frames "
+                f"and {particles} particles per person)")
+        print(note.strip())
     progress = ["--no-progress"] if args.no_progress else []
     t0 = time.perf_counter()
-    call(["synth", str(scene), "--people", "2", "--motion", "bump", "--num-frames", str(args.num_frames),
+    call(["synth", str(scene), "--people", "2", "--motion", "bump", "--num-frames", str(frames),
           "--seed", str(args.seed), "--force", *progress])
     t1 = time.perf_counter()
     call(["validate", str(scene)])
-    mid = args.num_frames // 2
-    call(["show", str(scene), "--frame", str(mid), "-o", str(sheet)])
+    call(["track", str(scene), "-o", str(track), "--particles", str(particles), "--seed", str(args.seed),
+          "--backend", backend, "--force", *progress])
     t2 = time.perf_counter()
+    result = evaluate_run(track, scene)
+    (out / "evaluation.json").write_text(json.dumps(result.to_json(), indent=2) + "\n")
+    call(["evaluate", str(track), str(scene), "--plot", str(plot)])
+    mid = frames // 2
+    call(["show", str(scene), "--frame", str(mid), "-o", str(sheet), "--poses", str(track / "poses.jsonl")])
+    t3 = time.perf_counter()
+    run_info = json.loads((track / "run.json").read_text())
+    fps = run_info["runs"][-1].get("fps")
+    ev = result.to_json()
     print()
-    print("stratapose demo")
-    print(f"  scene:         {scene}  ({args.num_frames} frames, 2 people, 5 cameras; synthesised in {t1 - t0:.1f} s)")
-    print(f"  contact sheet: {sheet}  (frame {mid}, ground-truth skeletons; {t2 - t1:.1f} s)")
-    print("  tracking is not built yet: the demo will track and evaluate this scene once it is")
+    print("stratapose demo: two people bumping, 5 cameras, 640x480")
+    print(f"  scene:        {scene}  ({frames} frames, synthesised in {t1 - t0:.1f} s)")
+    print(f"  tracking:     {track / 'poses.jsonl'}  ({particles} particles per person, backend "
+          f"{run_info['backend_used']}, {t2 - t1:.1f} s, {fps} frames/s)")
+    print(f"  mean joint error: {ev['overall_mm']:.1f} mm")
+    for pid, per in ev["people"].items():
+        print(f"    {pid}: {per['mean_mm']:.1f} mm, PCK@50 {per['pck_50']:.2f}, PCK@100 {per['pck_100']:.2f}, "
+              f"longest lost run {per['longest_lost_run']} frames")
+    print(f"  evaluation:   {out / 'evaluation.json'}, error plot {plot}")
+    print(f"  contact sheet: {sheet}  (frame {mid}: truth skeletons and tracked outlines; {t3 - t2:.1f} s)")
+    if note:
+        print(note)
     return 0
