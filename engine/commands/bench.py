@@ -12,8 +12,9 @@ from stratapose.errors import InputError
 
 
 def register(sub) -> argparse.ArgumentParser:
-    p = sub.add_parser("bench", help="benchmarks (bench kernels: the cue kernels)",
-                       description="Benchmarks. `stratapose bench kernels` times the cue kernels.")
+    p = sub.add_parser("bench", help="benchmarks (bench kernels: the cue kernels; bench track: end to end)",
+                       description="Benchmarks. `stratapose bench kernels` times the cue kernels; "
+                       "`stratapose bench track` times whole-frame tracking.")
     bsub = p.add_subparsers(dest="bench_what", metavar="WHAT")
     k = bsub.add_parser(
         "kernels", help="time the cue kernels on synth scenes",
@@ -37,7 +38,42 @@ def register(sub) -> argparse.ArgumentParser:
     k.add_argument("--no-reference", action="store_true", help="skip the NumPy reference (speedup null)")
     k.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the scenes and particles (0)")
     k.add_argument("--json", action="store_true", help="print one JSON array on stdout (text goes to stderr)")
+    tr = bsub.add_parser(
+        "track", help="time end-to-end tracking on synth scenes",
+        description=("Frames per second of whole-frame tracking (decode, segmentation, maps, kernels, "
+                     "sampling) for the light (1 person walking, 3 cameras, 500 particles) and heavy (2 "
+                     "people bumping, 5 cameras, 1000 particles each) cases at 640x480, median of repeated "
+                     "runs, with the per-stage breakdown and a NumPy-backend baseline in the same process."))
+    tr.add_argument("--case", choices=("light", "heavy", "all"), default="all", help="cases to run (all)")
+    tr.add_argument("--frames", type=int, default=30, metavar="N", help="frames tracked per run (30)")
+    tr.add_argument("--repeats", type=int, default=3, metavar="N", help="timed runs per case (3)")
+    tr.add_argument("--backend", choices=("auto", "opencl", "numpy"), default="auto")
+    tr.add_argument("--device", metavar="NAME", help="OpenCL device (substring of its name)")
+    tr.add_argument("--threads", type=int, metavar="N", help="PoCL worker threads")
+    tr.add_argument("--preset", choices=("default", "paper"), default="default")
+    tr.add_argument("--config", metavar="FILE", help="tracker.toml")
+    tr.add_argument("--reference-frames", type=int, default=3, metavar="N",
+                    help="frames of the NumPy baseline run (3; 0 skips it)")
+    tr.add_argument("--seed", type=int, default=0, metavar="S")
+    tr.add_argument("--json", action="store_true", help="print one JSON array on stdout (text goes to stderr)")
     return p
+
+
+def _run_track(args: argparse.Namespace) -> int:
+    from stratapose.bench_track import HEAVY, LIGHT, format_records, run_track_bench
+
+    if args.frames < 2 or args.repeats < 1 or args.reference_frames < 0:
+        raise InputError("--frames must be >= 2, --repeats >= 1, --reference-frames >= 0")
+    cases = {"light": [LIGHT], "heavy": [HEAVY], "all": [LIGHT, HEAVY]}[args.case]
+    records = run_track_bench(cases, frames=args.frames, repeats=args.repeats, backend=args.backend,
+                              device=args.device, threads=args.threads, seed=args.seed,
+                              reference_frames=args.reference_frames, preset=args.preset, config=args.config,
+                              log=lambda m: print(m, file=sys.stderr, flush=True))
+    if args.json:
+        print(json.dumps(records, indent=1))
+    else:
+        print(format_records(records))
+    return 0
 
 
 def _cases(args):
@@ -59,8 +95,12 @@ def _cases(args):
 
 
 def run(args: argparse.Namespace) -> int:
-    if getattr(args, "bench_what", None) != "kernels":
-        print("stratapose bench: say what to benchmark: `stratapose bench kernels`", file=sys.stderr)
+    what = getattr(args, "bench_what", None)
+    if what == "track":
+        return _run_track(args)
+    if what != "kernels":
+        print("stratapose bench: say what to benchmark: `stratapose bench kernels` or `stratapose bench track`",
+              file=sys.stderr)
         return 2
     if args.repeats < 1 or args.reference_repeats < 1:
         raise InputError("--repeats and --reference-repeats must be at least 1")
