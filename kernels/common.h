@@ -4,7 +4,8 @@
  * conventions: no contraction of a*b+c into fma, no fast-math; arithmetic is + - * / and
  * sqrt only, so the NumPy reference (engine/backends/reference*.py) computes the very same
  * float32 values in the same order of operations. Keep the two in step: every expression
- * here has a twin there, written with the same parentheses.
+ * here and in vec16.h, points16.h and contour.h has a twin there, written with the same
+ * parentheses. The macros below are type-generic (float or float16 operands).
  *
  * Data layouts (all float32 unless said, structure of arrays, C order):
  *   camera float record, SP_CAM_STRIDE floats per camera:
@@ -44,77 +45,9 @@
 #define SP_CAM_Y(cam, X, Y, Z) ((cam)[13] * (X) + (cam)[14] * (Y) + (cam)[15] * (Z) + (cam)[20])
 #define SP_CAM_Z(cam, X, Y, Z) ((cam)[16] * (X) + (cam)[17] * (Y) + (cam)[18] * (Z) + (cam)[21])
 
-/* Camera coordinates (z > 0) to shifted pixel coordinates pu = u + 0.5, pv = v + 0.5 with the
- * OpenCV model (distortion k1 k2 p1 p2 k3). */
-inline void sp_pixel(__global const float* cam, float xc, float yc, float z, float* pu, float* pv)
-{
-    float iz = 1.0f / z;
-    float xn = xc * iz;
-    float yn = yc * iz;
-    float r2 = xn * xn + yn * yn;
-    float radial = 1.0f + r2 * (cam[5] + r2 * (cam[6] + r2 * cam[9]));
-    float a1 = 2.0f * xn * yn;
-    float xd = xn * radial + cam[7] * a1 + cam[8] * (r2 + 2.0f * xn * xn);
-    float yd = yn * radial + cam[7] * (r2 + 2.0f * yn * yn) + cam[8] * a1;
-    *pu = cam[0] * xd + cam[1] * yd + cam[2] + 0.5f;
-    *pv = cam[3] * yd + cam[4] + 0.5f;
-}
-
-/* Project a world point into camera `cam`. Returns 1 when the point is in front of the camera
- * (z > 0), writing the shifted pixel coordinates and the camera depth z; 0 otherwise. No
- * image test. */
-inline int sp_project_raw(__global const float* cam, float X, float Y, float Z,
-                          float* pu, float* pv, float* zc)
-{
-    float z = SP_CAM_Z(cam, X, Y, Z);
-    if (!(z > 0.0f)) return 0;
-    sp_pixel(cam, SP_CAM_X(cam, X, Y, Z), SP_CAM_Y(cam, X, Y, Z), z, pu, pv);
-    *zc = z;
-    return 1;
-}
-
-/* In-image test of shifted pixel coordinates: 0 <= pu < w and 0 <= pv < h (false for NaN). */
-inline int sp_in_image(__global const float* cam, float pu, float pv)
-{
-    return pu >= 0.0f && pu < cam[25] && pv >= 0.0f && pv < cam[26];
-}
-
-/* Project and test: 1 when in front and in the image, with the pixel (ix, iy) and depth. */
-inline int sp_project(__global const float* cam, float X, float Y, float Z,
-                      int* ix, int* iy, float* zc)
-{
-    float pu, pv;
-    if (!sp_project_raw(cam, X, Y, Z, &pu, &pv, zc)) return 0;
-    if (!sp_in_image(cam, pu, pv)) return 0;
-    *ix = (int)pu; /* truncation after the >= 0 test */
-    *iy = (int)pv;
-    return 1;
-}
-
 /* Silhouette bit of pixel (ix, iy) of camera record `cami` in the bit-packed silhouettes. */
 inline uint sp_sil_bit(__global const uint* bits, __global const int* cami, int ix, int iy)
 {
     uint word = bits[cami[3] + iy * cami[4] + (ix >> 5)];
     return (word >> (ix & 31)) & 1u;
-}
-
-/* Colour match of an image pixel (h, s, v) with a model colour (mh, ms, mv): 1 when any of the
- * three conditions holds. Hue in degrees, s and v in [0, 1]. printed = 0 is stratapose's
- * corrected reading of the paper; printed = 1 the conditions as printed (saturation tests of
- * conditions 2 and 3 swapped). */
-inline int sp_colour_match(float h, float s, float v, float mh, float ms, float mv,
-                           float k_black, float k_colour, float k_hue, float k_sat, int printed)
-{
-    if (v < k_black && mv < k_black) return 1;
-    if (!(v > k_black && mv > k_black)) return 0;
-    float dh = h - mh;
-    dh = dh < 0.0f ? -dh : dh;
-    dh = dh > 180.0f ? 360.0f - dh : dh;
-    float ds = s - ms;
-    ds = ds < 0.0f ? -ds : ds;
-    int grey = s < k_colour && ms < k_colour;
-    int sat = s > k_colour && ms > k_colour;
-    int close = dh < k_hue && ds < k_sat;
-    if (printed) return sat || (grey && close);
-    return grey || (sat && close);
 }
