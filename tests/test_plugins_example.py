@@ -87,7 +87,7 @@ def test_registry_finds_the_example_and_reports_the_broken_plugin(plugins_on_pat
     assert len(info["broken"]) == 1 and "kaputt" in info["broken"][0]
 
 
-def _brute_force(cue_module, rig, person, transforms, images, sils, parts, n_points, min_redness):
+def _brute_force(rig, person, transforms, images, sils, parts, n_points, min_redness):
     """Per (particle, part, camera): loops over points, cv2.projectPoints, per-pixel tests."""
     from stratapose.shapes import surface_grid
 
@@ -145,7 +145,7 @@ def test_cue_matches_a_brute_force_count(scene, plugins_on_path):
         batch = ParticleBatch(layer, parts, params[None], transforms)
         sums, counts = cue.evaluate(batch)
         check_cue_output("redness", (sums, counts), batch, True, len(rig))
-        want_s, want_c = _brute_force(sr, rig, person, transforms[0], images, sils, parts, 16, -20)
+        want_s, want_c = _brute_force(rig, person, transforms[0], images, sils, parts, 16, -20)
         assert counts.sum() > 0 and 0 < sums.sum() < counts.sum()
         np.testing.assert_array_equal(counts[0], want_c)
         np.testing.assert_array_equal(sums[0], want_s)
