@@ -3,7 +3,8 @@
 Cases (conventions, bench section): ``light`` (one person walking, 3 cameras, 500 particles)
 and ``heavy`` (two people bumping, 5 cameras, 1000 particles), 640x480, or one ``custom``
 case. Each runs on a synth scene written to a temporary folder, keyed with the chroma keyer,
-with a colour model built at the frame and particles drawn around the true poses. Per cue,
+with a colour model built at the frame and particles drawn around the true poses with one
+frame of the default dynamics noise (:func:`dynamics_sd`). Per cue,
 and for the three cues together, it times repeated evaluations of both layers (torso; the four
 limbs) for every person, including the particle upload, readback and the reduction to
 per-part costs; the ``all:*`` records also include the per-frame work (HSV conversion, bit
@@ -62,6 +63,21 @@ class Prepared:
     points_per_part: int
 
 
+def dynamics_sd() -> np.ndarray | None:
+    """Standard deviations (22,) of one frame of the default dynamics (``paper`` plugin defaults:
+    torso centre, torso rotation vector, then per limb hand/foot x y z and swivel); None when
+    the plugin is not importable. The rotation noise is added to the rotation vector (the
+    plugin applies it in torso axes: the same spread for small angles)."""
+    try:
+        from stratapose.layout import LIMB_PARTS
+        from stratapose.plugins.dynamics import PaperDynamics
+    except ImportError:  # pragma: no cover
+        return None
+    d = PaperDynamics()
+    limbs = [[d.limb_sd[p]] * 3 + [d.swivel_sd] for p in LIMB_PARTS]
+    return np.r_[[d.torso_translation_sd] * 3, [d.torso_rotation_sd] * 3, np.ravel(limbs)]
+
+
 def prepare(case: Case, rng: np.random.Generator, seed: int = 0, log: Callable[[str], None] = print) -> Prepared:
     """Write a synth scene for ``case``, key it, build the colour model and the particles."""
     from stratapose.backends.scene_inputs import build_scene_inputs
@@ -91,7 +107,7 @@ def prepare(case: Case, rng: np.random.Generator, seed: int = 0, log: Callable[[
     inputs = build_scene_inputs(scene.rig, persons, models)
     T = []
     for i, person in enumerate(persons):
-        params = perturb_params(inverse(joints[i], person), case.particles, rng)
+        params = perturb_params(inverse(joints[i], person), case.particles, rng, sd=dynamics_sd())
         R, t = segment_transforms(params, person)
         T.append(packed_transforms(R, t))
     ppp = int(np.diff(inputs.grid.part_start).min())

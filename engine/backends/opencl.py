@@ -128,6 +128,7 @@ class OpenCLBackend(CueBackend):
         return buf
 
     def _upload_scene(self) -> None:
+        self.queue.finish()  # old scene buffers may still be bound to queued kernels
         s = self.scene
         b = {"cam_f": s.cameras.cam_f, "cam_i": s.cameras.cam_i, "grid": s.grid.grid,
              "block_seg": s.grid.block_seg, "valid": s.grid.valid, "hsv": s.grid.hsv,

@@ -208,10 +208,14 @@ class BodyCase:
     images: list
 
 
-def perturb_params(params: np.ndarray, n: int, rng: np.random.Generator, scale: float = 1.0) -> np.ndarray:
-    """n parameter vectors around ``params`` (22,): torso 3 cm / 0.05 rad, hands and feet 4 cm,
-    swivels 0.2 rad, times ``scale``; row 0 is ``params`` itself. (n, 22)."""
-    sd = np.r_[[0.03] * 3, [0.05] * 3, np.tile([0.04, 0.04, 0.04, 0.2], 4)] * scale
+def perturb_params(params: np.ndarray, n: int, rng: np.random.Generator, scale: float = 1.0,
+                   sd: np.ndarray | None = None) -> np.ndarray:
+    """n parameter vectors around ``params`` (22,): Gaussian noise of standard deviations ``sd``
+    (22,) (default: torso 3 cm / 0.05 rad, hands and feet 4 cm, swivels 0.2 rad), times
+    ``scale``; row 0 is ``params`` itself. (n, 22)."""
+    if sd is None:
+        sd = np.r_[[0.03] * 3, [0.05] * 3, np.tile([0.04, 0.04, 0.04, 0.2], 4)]
+    sd = np.asarray(sd, float) * scale
     out = params[None] + rng.normal(0.0, 1.0, (n, 22)) * sd
     out[0] = params
     return out
