@@ -87,6 +87,30 @@ def bad_pixels(image: np.ndarray, silhouette: np.ndarray, min_redness: float) ->
     return (silhouette == 0) | (redness < min_redness)
 
 
+def pose(R: np.ndarray, t: np.ndarray, points: np.ndarray, normals: np.ndarray,
+         segment: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """World points and normals of one part for every particle.
+
+    Parameters
+    ----------
+    R : (N, 13, 3, 3), t : (N, 13, 3)
+        Segment-to-world frames.
+    points, normals : (M, 3) in the frames of their segments; segment : (M,) segment indices.
+
+    Returns
+    -------
+    X, normal : (N, M, 3) float64
+    """
+    n, m = R.shape[0], len(points)
+    X = np.empty((n, m, 3))
+    normal = np.empty((n, m, 3))
+    for s in np.unique(segment):  # a part has at most three segments
+        sel = segment == s
+        X[:, sel] = np.matmul(R[:, s], points[sel].T).transpose(0, 2, 1) + t[:, s, None, :]
+        normal[:, sel] = np.matmul(R[:, s], normals[sel].T).transpose(0, 2, 1)
+    return X, normal
+
+
 class RednessCue:
     """Per camera, the fraction of camera-facing surface points on bad pixels (:func:`bad_pixels`).
 
@@ -163,11 +187,10 @@ class RednessCue:
         for p in range(people):
             for j, part in enumerate(batch.parts):
                 g = self.grids[p][part]
-                seg = g.segment.astype(np.int64)
-                Rs = R[p][:, seg]  # (N, M, 3, 3)
-                X = np.einsum("nmij,mj->nmi", Rs, g.points) + t[p][:, seg]  # (N, M, 3) world
-                normal = np.einsum("nmij,mj->nmi", Rs, g.normals)
+                X, normal = pose(R[p], t[p], g.points, g.normals, g.segment)  # (N, M, 3) world
                 for c, cam in enumerate(self.rig):
+                    # (N, M, 3) rather than flattened: a (N*M, 3) @ (3, 3) product goes to
+                    # multi-threaded BLAS, which is many times slower on a busy machine
                     uv = cam.project(X)  # (N, M, 2)
                     ok = (cam.depth(X) > 0) & cam.in_image(uv)
                     if self.settings["facing_only"]:
