@@ -25,7 +25,7 @@ The cue follows the protocol of ``docs/plugins.md``: ``prepare_frame`` once per
 frame, ``evaluate`` once per layer with every person's particles at once, and
 float32 ``(sums, counts)`` shaped (people, particles, parts, cameras). It is NumPy
 throughout, vectorised over particles and points (loops run over people, the
-layer's parts and cameras only).
+layer's parts, their segments and the cameras only).
 """
 
 from __future__ import annotations
