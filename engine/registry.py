@@ -183,12 +183,13 @@ def load_registry(
         for ep in entry_points(group=PROJECT):
             dist = ep.dist.name if ep.dist is not None else "unknown distribution"
             label = f"{ep.name} ({dist})"
+            name = f"{dist}:{ep.name}"  # unique even when two distributions share an entry-point name
             try:
                 plugin = ep.load()
                 if pm.is_registered(plugin):
                     continue
-                _register_checked(pm, plugin, ep.name)
-                dists[ep.name] = dist
+                _register_checked(pm, plugin, name)
+                dists[name] = dist
             except Exception as exc:
                 msg = f"plugin {label} from entry point {ep.value!r} could not be loaded: {type(exc).__name__}: {exc}"
                 if strict:

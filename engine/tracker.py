@@ -24,7 +24,7 @@ from stratapose.backends.frame import pack_frame
 from stratapose.backends.scene_inputs import build_scene_inputs
 from stratapose.backends.settings import CueSettings
 from stratapose.cue_protocol import CueContext, FrameData, ParticleBatch, check_cue_output
-from stratapose.errors import InputError
+from stratapose.errors import InputError, PluginError, StrataposeError
 from stratapose.estimate import mean_pose
 from stratapose.frames import FrameReader
 from stratapose.layout import PARTS
@@ -93,6 +93,13 @@ class Tracker:
         if all(e in names for e in EDGE_CUES):
             raise InputError("config tracker.cues: choose one of 'edge' and 'edge-dt', not both")
         self.cue_records = [self.registry.cue(c) for c in names]
+        weight_keys = {"edge" if c in EDGE_CUES else c for c in names}
+        for key in cfg["cue"]:
+            if key not in names:
+                log.warning("config [cue.%s]: %r is not in tracker.cues %s; ignored", key, key, list(names))
+        for key in cfg["weights"]:
+            if key not in weight_keys and key not in ("overlap", "edge", "colour"):
+                log.warning("config [weights] %s: %r is not in tracker.cues %s; ignored", key, key, list(names))
         self.cue_names = names
         body_rec = self.registry.body_model(t["body_model"])
         self.persons = [sp.person for sp in scene.people]
@@ -137,9 +144,21 @@ class Tracker:
             backend=self.backend, cl_context=getattr(self.backend, "ctx", None),
             cl_queue=getattr(self.backend, "queue", None), cue_names=self.cue_names,
         )
-        self.cues = [rec.factory(ctx, dict(self.cfg["cue"].get(rec.name, {}))) for rec in self.cue_records]
+        self.cues = []
+        for rec in self.cue_records:
+            try:
+                self.cues.append(rec.factory(ctx, dict(self.cfg["cue"].get(rec.name, {}))))
+            except StrataposeError:
+                raise
+            except Exception as exc:
+                raise PluginError(f"cue {rec.name!r} ({self._dist('cues', rec.name)}): its factory failed: "
+                                  f"{type(exc).__name__}: {exc}") from exc
         self.sets = [ParticleSet.at(p, self.n) for p in self.init_params]
         self.estimates = [p.copy() for p in self.init_params]
+
+    def _dist(self, kind: str, name: str) -> str:
+        reg = self.registry.kinds.get(kind, {}).get(name)
+        return f"distribution {reg.distribution}" if reg else "unknown distribution"
 
     # -- state for resume ---------------------------------------------------------------
     def state(self) -> dict[str, np.ndarray]:
@@ -193,7 +212,14 @@ class Tracker:
         total = None
         C = len(self.scene.rig)
         for cue, rec in zip(self.cues, self.cue_records):
-            s, c = check_cue_output(rec.name, cue.evaluate(batch), batch, rec.per_camera, C)
+            try:
+                out = cue.evaluate(batch)
+            except StrataposeError:
+                raise
+            except Exception as exc:
+                raise PluginError(f"cue {rec.name!r} ({self._dist('cues', rec.name)}): evaluate failed on layer "
+                                  f"{layer}: {type(exc).__name__}: {exc}") from exc
+            s, c = check_cue_output(rec.name, out, batch, rec.per_camera, C)
             cost = np.ones_like(s)
             np.divide(s, c, out=cost, where=c > 0)
             term = self.weights[rec.name] * cost

@@ -28,17 +28,17 @@ class _BackendGroup:
     def __init__(self, context: CueContext) -> None:
         self.backend = context.backend
         self.names = tuple(n for n in context.cue_names if n in BUILTIN_CUES)
-        self._batch_id = None
+        self._batch: ParticleBatch | None = None
         self._result = None
 
     def prepare_frame(self, data: FrameData) -> None:
         self.backend.set_frame(data.inputs)
-        self._batch_id = None
+        self._batch = None
 
     def get(self, batch: ParticleBatch, name: str):
-        if self._batch_id is not id(batch):
+        if self._batch is not batch:  # one backend call per layer serves every built-in cue
             self._result = self.backend.evaluate(self.names, batch.transforms, batch.parts)
-            self._batch_id = id(batch)
+            self._batch = batch
         sums = self._result[name]
         return (np.ascontiguousarray(np.moveaxis(sums.sum, 1, 2), np.float32),
                 np.ascontiguousarray(np.moveaxis(sums.count, 1, 2), np.float32))

@@ -133,7 +133,7 @@ def test_broken_plugins_are_reported_and_strict_fails(site, capsys):
     assert code == 0
     info = json.loads(out)
     assert len(info["broken"]) == 2
-    assert {"name": "tinted", "distribution": "sp-cmd-good", "plugin": "good",
+    assert {"name": "tinted", "distribution": "sp-cmd-good", "plugin": "sp-cmd-good:good",
             "description": "a cue for the test", "per_camera": True} in info["cues"]
 
     code, out, _ = _run(capsys, "--strict")

@@ -82,7 +82,7 @@ def test_registry_finds_the_example_and_reports_the_broken_plugin(plugins_on_pat
     # the command shows the same
     assert main(["plugins", "--json"]) == 0
     info = json.loads(capsys.readouterr().out)
-    assert {"name": "redness", "distribution": DIST, "plugin": "redness", "description": rec.description,
+    assert {"name": "redness", "distribution": DIST, "plugin": "stratapose-redness:redness", "description": rec.description,
             "per_camera": True} in info["cues"]
     assert len(info["broken"]) == 1 and "kaputt" in info["broken"][0]
 
