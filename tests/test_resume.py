@@ -1,0 +1,237 @@
+"""Resume (conventions, "Tracker output"): kill `stratapose track` with SIGKILL after some
+frames, `--resume`, and poses.jsonl is byte-identical to an uninterrupted run; run.json
+records what each run tracked; a trailing incomplete line is dropped; a changed seed,
+config, scene or backend is refused, naming the keys.
+
+One 12-frame scene (3 cameras, 160x120, 40 particles, NumPy backend so that a frame takes
+long enough to be interrupted) is tracked once without interruption (the reference) and
+once in a subprocess killed after a few lines; every test works on a copy of the killed
+output.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from stratapose.cli import main
+
+N_FRAMES = 12
+K_MIN = 6  # kill once at least this many lines are complete (6 frames left at most)
+ARGS = ["--particles", "40", "--backend", "numpy", "--no-progress"]
+
+
+def count_lines(out: Path) -> int:
+    try:
+        return (out / "poses.jsonl").read_bytes().count(b"\n")
+    except FileNotFoundError:
+        return 0
+
+
+def checkpoint_frame(out: Path) -> int:
+    with np.load(out / "checkpoint.npz") as z:
+        return int(z["frame"])
+
+
+def command(scene: Path, out: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "stratapose", "track", str(scene), "-o", str(out), *ARGS, *extra]
+
+
+def kill_after_lines(scene: Path, out: Path, timeout: float = 180.0) -> int:
+    """Run track in a subprocess and SIGKILL it once K_MIN lines are complete.
+
+    Returns the number of complete lines left, or N_FRAMES when the run finished first.
+    """
+    log = out.parent / (out.name + ".stderr")
+    with open(log, "wb") as err:
+        proc = subprocess.Popen(command(scene, out), stdout=subprocess.DEVNULL, stderr=err)
+        try:
+            deadline = time.monotonic() + timeout
+            while True:
+                if count_lines(out) >= K_MIN:
+                    proc.send_signal(signal.SIGKILL)
+                    break
+                if proc.poll() is not None:
+                    break
+                if time.monotonic() > deadline:
+                    proc.kill()
+                    pytest.fail(f"no {K_MIN} lines within {timeout} s; stderr: {log.read_text()}")
+                time.sleep(0.003)
+        finally:
+            proc.wait()
+    if proc.returncode not in (0, -signal.SIGKILL):
+        pytest.fail(f"track failed with {proc.returncode}: {log.read_text()}")
+    return count_lines(out)
+
+
+@pytest.fixture(scope="module")
+def scene(tmp_path_factory) -> Path:
+    s = tmp_path_factory.mktemp("resume") / "s"
+    assert main(["synth", str(s), "--num-frames", str(N_FRAMES), "--cameras", "3", "--size", "160x120",
+                 "--no-progress"]) == 0
+    return s
+
+
+@pytest.fixture(scope="module")
+def reference(scene) -> bytes:
+    out = scene.parent / "ref"
+    assert main(["track", str(scene), "-o", str(out), *ARGS]) == 0
+    data = (out / "poses.jsonl").read_bytes()
+    assert data.count(b"\n") == N_FRAMES
+    return data
+
+
+@pytest.fixture(scope="module")
+def killed(scene) -> tuple[Path, int, int]:
+    """(output folder, complete lines, checkpoint frame) of a run killed with SIGKILL,
+    with at least K_MIN lines written and at least one frame left to track."""
+    for attempt in range(3):
+        out = scene.parent / f"killed{attempt}"
+        n = kill_after_lines(scene, out)
+        if n < N_FRAMES:
+            break
+    else:
+        pytest.fail("the run finished three times before it could be killed")
+    assert K_MIN <= n < N_FRAMES
+    c = checkpoint_frame(out)
+    # the checkpoint belongs to the last complete line, or to the one before it when the
+    # kill fell between writing the line and saving the checkpoint
+    assert c in (n - 1, n - 2), (n, c)
+    return out, n, c
+
+
+def copy_of(killed, folder: Path, name: str = "o") -> Path:
+    dst = folder / name
+    shutil.copytree(killed[0], dst)
+    return dst
+
+
+def runs_of(out: Path) -> list[dict]:
+    return json.loads((out / "run.json").read_text())["runs"]
+
+
+# ----------------------------------------------------------------------------------------
+def test_killed_output_is_a_prefix_of_the_reference(killed, reference):
+    out, n, _ = killed
+    data = (out / "poses.jsonl").read_bytes()
+    assert data.count(b"\n") == n and reference.startswith(data)
+
+
+@pytest.fixture(scope="module")
+def resumed(scene, killed, tmp_path_factory) -> tuple[Path, str]:
+    """A copy of the killed output resumed by a new process: (folder, its stderr)."""
+    out = copy_of(killed, tmp_path_factory.mktemp("resumed"))
+    done = subprocess.run(command(scene, out, "--resume"), capture_output=True, timeout=300)
+    assert done.returncode == 0, done.stderr.decode()
+    return out, done.stderr.decode()
+
+
+def test_sigkill_then_resume_is_byte_identical(killed, resumed, reference):
+    out, stderr = resumed
+    _, n, c = killed
+    assert (out / "poses.jsonl").read_bytes() == reference
+    runs = runs_of(out)
+    assert len(runs) == 2
+    # the resumed process loaded the checkpoint and tracked only the later frames
+    assert runs[1]["frames_tracked"] == N_FRAMES - (c + 1)
+    assert f"tracked {N_FRAMES - (c + 1)} frames" in stderr
+    assert json.loads((out / "run.json").read_text())["complete"] is True
+
+
+@pytest.mark.xfail(strict=True, reason="run.json is only rewritten when a run ends, so a SIGKILLed run keeps "
+                   "frames_tracked = 0 and the resumed run does not correct it (commands/track.py)")
+def test_run_json_counts_the_killed_runs_frames(killed, resumed):
+    _, n, c = killed
+    runs = runs_of(resumed[0])
+    assert [r["frames_tracked"] for r in runs] == [c + 1, N_FRAMES - (c + 1)]
+
+
+def test_trailing_incomplete_line_is_dropped(scene, killed, reference, tmp_path):
+    """A kill while line c+1 was being written: the lines up to the checkpoint's, then half
+    a line without its newline."""
+    out = copy_of(killed, tmp_path)
+    _, n, c = killed
+    lines = reference.splitlines(keepends=True)
+    nxt = lines[c + 1]
+    (out / "poses.jsonl").write_bytes(b"".join(lines[:c + 1]) + nxt[: len(nxt) // 2])
+    assert main(["track", str(scene), "-o", str(out), *ARGS, "--resume"]) == 0
+    assert (out / "poses.jsonl").read_bytes() == reference
+    assert runs_of(out)[-1]["frames_tracked"] == N_FRAMES - (c + 1)
+
+
+def test_lines_newer_than_the_checkpoint_are_tracked_again(scene, killed, reference, tmp_path):
+    """A kill between writing line c+1 and saving its checkpoint: the line is dropped and
+    its frame tracked again from the checkpoint."""
+    out = copy_of(killed, tmp_path)
+    _, n, c = killed
+    lines = reference.splitlines(keepends=True)
+    (out / "poses.jsonl").write_bytes(b"".join(lines[:c + 2]))
+    assert main(["track", str(scene), "-o", str(out), *ARGS, "--resume"]) == 0
+    assert (out / "poses.jsonl").read_bytes() == reference
+    assert runs_of(out)[-1]["frames_tracked"] == N_FRAMES - (c + 1)
+
+
+@pytest.mark.parametrize("extra, keys", [
+    (["--seed", "1"], ["seed"]),
+    (["--particles", "41"], ["config"]),
+    (["--seed", "2", "--particles", "41"], ["config", "seed"]),
+    (["--preset", "paper"], ["config"]),
+])
+def test_resume_refuses_a_different_run_naming_the_keys(scene, killed, tmp_path, capsys, extra, keys):
+    out = copy_of(killed, tmp_path)
+    before = {f: (out / f).read_bytes() for f in ("poses.jsonl", "run.json", "checkpoint.npz")}
+    argv = ["track", str(scene), "-o", str(out), *ARGS, *extra, "--resume"]
+    assert main(argv) == 2
+    msg = capsys.readouterr().err.replace(str(tmp_path), "<tmp>")
+    for k in keys:
+        assert k in msg, msg
+    for other in {"seed", "config", "scene", "backend", "version"} - set(keys):
+        assert other not in msg, msg
+    assert "--resume" in msg
+    assert {f: (out / f).read_bytes() for f in before} == before, "a refused resume must not touch OUT"
+
+
+def test_resume_refuses_another_backend_or_scene(scene, killed, tmp_path, capsys):
+    out = copy_of(killed, tmp_path)
+    argv = ["track", str(scene), "-o", str(out), "--particles", "40", "--backend", "auto", "--no-progress",
+            "--resume"]
+    assert main(argv) == 2
+    msg = capsys.readouterr().err.replace(str(tmp_path), "<tmp>")
+    assert "backend" in msg and "seed" not in msg and "config" not in msg, msg
+    other = tmp_path / "copy"
+    shutil.copytree(scene, other)
+    assert main(["track", str(other), "-o", str(out), *ARGS, "--resume"]) == 2
+    msg = capsys.readouterr().err.replace(str(tmp_path), "<tmp>")
+    assert "scene" in msg and "backend" not in msg, msg
+
+
+def test_resume_needs_run_json_and_checkpoint(scene, killed, tmp_path, capsys):
+    out = copy_of(killed, tmp_path)
+    (out / "checkpoint.npz").unlink()
+    assert main(["track", str(scene), "-o", str(out), *ARGS, "--resume"]) == 2
+    assert "checkpoint" in capsys.readouterr().err
+    (out / "run.json").unlink()
+    assert main(["track", str(scene), "-o", str(out), *ARGS, "--resume"]) == 2
+    assert "run.json" in capsys.readouterr().err
+
+
+def test_resume_and_force_are_exclusive(scene, tmp_path):
+    with pytest.raises(SystemExit) as exc:
+        main(["track", str(scene), "-o", str(tmp_path / "o"), *ARGS, "--resume", "--force"])
+    assert exc.value.code == 2
+
+
+def test_resume_of_a_finished_run_tracks_nothing(scene, reference, tmp_path):
+    out = tmp_path / "o"
+    shutil.copytree(scene.parent / "ref", out)  # the uninterrupted run's folder
+    assert main(["track", str(scene), "-o", str(out), *ARGS, "--resume"]) == 0
+    assert (out / "poses.jsonl").read_bytes() == reference
+    assert runs_of(out)[-1]["frames_tracked"] == 0
