@@ -62,7 +62,7 @@ def time_tracking(scene_path: Path, cfg: dict, frames: int, backend: str, device
     from stratapose.scene import load_scene
     from stratapose.tracker import Tracker
 
-    scene = load_scene(scene_path)
+    scene = load_scene(scene_path, truth=False)
     t0 = time.perf_counter()
     tracker = Tracker(scene, cfg, backend=backend, device=device, threads=threads, seed=seed)
     tracker.setup()

@@ -481,8 +481,16 @@ def _sources(cfg: dict, folder: Path, rig: CameraRig | None, top: dict[str, Any]
     return sources, padded
 
 
-def load_scene(folder: str | Path) -> Scene:
+def load_scene(folder: str | Path, truth: bool = True) -> Scene:
     """Read and validate a scene folder.
+
+    Parameters
+    ----------
+    folder
+        The scene folder.
+    truth
+        Validate ``groundtruth.jsonl`` too (False for the tracker, which never opens it:
+        then ``groundtruth_path`` is None).
 
     Raises
     ------
@@ -539,7 +547,8 @@ def load_scene(folder: str | Path) -> Scene:
                 problems.append(f"{init_path}: frame: {f} is outside the scene's frames "
                                 f"{frames.start}-{frames.stop - 1}")
     gt_path = folder / "groundtruth.jsonl"
-    if gt_path.is_file():
+    has_truth = truth and gt_path.is_file()
+    if has_truth:
         _frame_objects(gt_path, ids, problems)
 
     if problems:
@@ -550,7 +559,7 @@ def load_scene(folder: str | Path) -> Scene:
     return Scene(
         folder=folder, config=cfg, name=top["name"], fps=top["fps"], up=top["up"], rig=rig,
         people=tuple(people), frames=frames, sources=sources, segmentation=seg,
-        size_policy=top["size_policy"], init=init, groundtruth_path=gt_path if gt_path.is_file() else None,
+        size_policy=top["size_policy"], init=init, groundtruth_path=gt_path if has_truth else None,
         padded_cameras=tuple(padded),
     )
 

@@ -272,11 +272,61 @@ def test_track_never_opens_groundtruth(scene, reference, tmp_path):
     assert not [p for p in _OPENED if p.endswith("groundtruth.jsonl")]
 
 
-@pytest.mark.xfail(strict=True, reason="load_scene() validates groundtruth.jsonl, so a broken truth file stops "
-                   "`track` with exit 2 although the tracker must never read it")
 def test_broken_truth_file_does_not_matter(scene, reference, tmp_path):
     bad = tmp_path / "bad"
     shutil.copytree(scene, bad)
     (bad / "groundtruth.jsonl").write_text("this is not json\n")
     assert track(bad, tmp_path / "o") == 0
     assert (tmp_path / "o" / "poses.jsonl").read_bytes() == (reference / "poses.jsonl").read_bytes()
+
+
+# ----------------------------------------------------------------------------------------
+# more bad input, --log
+# ----------------------------------------------------------------------------------------
+def test_bad_particles_or_scene_exits_2(scene, tmp_path, capsys):
+    assert main(["track", str(scene), "-o", str(tmp_path / "o"), "--particles", "1", "--no-progress"]) == 2
+    assert "--particles" in capsys.readouterr().err
+    missing = tmp_path / "no-such-scene"
+    assert track(missing, tmp_path / "o") == 2
+    assert str(missing) in capsys.readouterr().err
+
+
+def test_unknown_device_is_an_error_naming_it(scene, reference, tmp_path, capsys):
+    if not opencl_available(reference):
+        pytest.skip("no OpenCL device")
+    rc = track(scene, tmp_path / "o", "--backend", "opencl", "--device", "no-such-device-xyz")
+    assert rc != 0
+    assert "no-such-device-xyz" in capsys.readouterr().err
+    assert not (tmp_path / "o" / "poses.jsonl").exists()
+
+
+def _drop_file_handlers(path: Path) -> None:
+    import logging
+
+    root = logging.getLogger()
+    for h in list(root.handlers):
+        if isinstance(h, logging.FileHandler) and Path(h.baseFilename) == path.resolve():
+            root.removeHandler(h)
+            h.close()
+
+
+def test_log_file_gets_the_log(scene, tmp_path):
+    log = tmp_path / "track.log"
+    try:
+        assert track(scene, tmp_path / "o", "--frames", "0:1", "--log", str(log)) == 0
+    finally:
+        _drop_file_handlers(log)
+    assert "tracked 2 frames" in log.read_text()
+
+
+@pytest.mark.xfail(strict=True, reason="commands/track.py adds a logging.FileHandler for --log to the root logger "
+                   "and never removes or closes it: later in-process runs keep writing to that file")
+def test_log_file_is_released_after_the_run(scene, tmp_path):
+    log = tmp_path / "track.log"
+    try:
+        assert track(scene, tmp_path / "o1", "--frames", "0:1", "--log", str(log)) == 0
+        first = log.read_text()
+        assert track(scene, tmp_path / "o2", "--frames", "0:1") == 0
+        assert log.read_text() == first, "a run without --log wrote to the previous run's log file"
+    finally:
+        _drop_file_handlers(log)

@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         fh = logging.FileHandler(args.log)
         fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
         logging.getLogger().addHandler(fh)
-    scene = load_scene(args.scene)
+    scene = load_scene(args.scene, truth=False)  # the tracker never opens groundtruth.jsonl
     cfg = load_config(args.config, preset=args.preset)
     if args.particles is not None:
         if args.particles < 2:
