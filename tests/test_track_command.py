@@ -255,8 +255,6 @@ def _audit(event: str, args) -> None:  # installed once; inert unless _RECORD[0]
         _OPENED.append(str(args[0]))
 
 
-@pytest.mark.xfail(strict=True, reason="load_scene() parses groundtruth.jsonl to validate it, and track calls "
-                   "load_scene(); conventions: 'The tracker never opens it'")
 def test_track_never_opens_groundtruth(scene, reference, tmp_path):
     if _audit not in getattr(sys, "_stratapose_audit", []):
         sys.addaudithook(_audit)
