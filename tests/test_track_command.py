@@ -317,8 +317,6 @@ def test_log_file_gets_the_log(scene, tmp_path):
     assert "tracked 2 frames" in log.read_text()
 
 
-@pytest.mark.xfail(strict=True, reason="commands/track.py adds a logging.FileHandler for --log to the root logger "
-                   "and never removes or closes it: later in-process runs keep writing to that file")
 def test_log_file_is_released_after_the_run(scene, tmp_path):
     log = tmp_path / "track.log"
     try:

@@ -73,9 +73,29 @@ def run(args: argparse.Namespace) -> int:
     from stratapose.tracker import Tracker
 
     if args.log:
-        fh = logging.FileHandler(args.log)
+        try:
+            fh = logging.FileHandler(args.log)
+        except OSError as exc:
+            raise InputError(f"--log {args.log}: cannot write the log file ({exc})") from None
         fh.setFormatter(logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s"))
-        logging.getLogger().addHandler(fh)
+        fh.setLevel(logging.INFO)
+        logger = logging.getLogger("stratapose")
+        logger.setLevel(logging.INFO)
+        logger.addHandler(fh)
+        try:
+            return _run(args)
+        finally:
+            logger.removeHandler(fh)
+            fh.close()
+    return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from stratapose import output
+    from stratapose.config import load_config
+    from stratapose.scene import load_scene
+    from stratapose.tracker import Tracker
+
     scene = load_scene(args.scene, truth=False)  # the tracker never opens groundtruth.jsonl
     cfg = load_config(args.config, preset=args.preset)
     if args.particles is not None:
