@@ -132,6 +132,10 @@ def _run(args: argparse.Namespace) -> int:
     if resume_from is not None:
         last, state, rng_state = resume_from
         tracker.restore(state, rng_state)
+        if previous_runs:  # the killed run tracked up to the checkpoint, whatever run.json last said
+            done_before = sum(int(r.get("frames_tracked", 0)) for r in previous_runs[:-1])
+            previous_runs[-1]["frames_tracked"] = (last - frames.start + 1) - done_before
+            previous_runs[-1]["last_frame"] = last
         output.truncate_to_frame(poses, last)
         todo = [f for f in frames if f > last]
     elif (out / output.CHECKPOINT).exists():
@@ -155,6 +159,8 @@ def _run(args: argparse.Namespace) -> int:
         writer.write(output.frame_line(frame, estimates))
         output.save_checkpoint(out, frame, tracker.state(), tracker.rng.bit_generator.state)
         record["runs"][-1]["frames_tracked"] += 1
+        record["runs"][-1]["last_frame"] = frame
+        output.write_json_atomic(run_path, record)  # a killed run still says how far it got
         if progress is not None:
             progress.update(1)
 
