@@ -70,7 +70,7 @@ DEFAULTS: dict[str, Any] = {
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
     "paper": {"tracker": {"cues": ["overlap", "edge", "colour"], "occlusion": False},
-              "dynamics": {"paper": {"torso_velocity_damping": 0.0}}},
+              "dynamics": {"paper": {"torso_velocity_damping": 0.0, "torso_translation_sd": 0.04}}},
 }
 
 _CHOICES = {
