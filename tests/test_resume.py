@@ -125,6 +125,14 @@ def test_killed_output_is_a_prefix_of_the_reference(killed, reference):
     assert data.count(b"\n") == n and reference.startswith(data)
 
 
+def test_killed_run_json_says_how_far_it_got(killed):
+    out, n, c = killed
+    runs = runs_of(out)
+    assert len(runs) == 1
+    # updated after every frame: at worst the kill fell between checkpoint and run.json
+    assert runs[0]["frames_tracked"] in (c, c + 1)
+
+
 @pytest.fixture(scope="module")
 def resumed(scene, killed, tmp_path_factory) -> tuple[Path, str]:
     """A copy of the killed output resumed by a new process: (folder, its stderr)."""
@@ -146,9 +154,9 @@ def test_sigkill_then_resume_is_byte_identical(killed, resumed, reference):
     assert json.loads((out / "run.json").read_text())["complete"] is True
 
 
-@pytest.mark.xfail(strict=True, reason="run.json is only rewritten when a run ends, so a SIGKILLed run keeps "
-                   "frames_tracked = 0 and the resumed run does not correct it (commands/track.py)")
 def test_run_json_counts_the_killed_runs_frames(killed, resumed):
+    """Each run's frames_tracked counts the frames it contributed to poses.jsonl: the
+    killed run up to its checkpoint, the resumed one the rest."""
     _, n, c = killed
     runs = runs_of(resumed[0])
     assert [r["frames_tracked"] for r in runs] == [c + 1, N_FRAMES - (c + 1)]

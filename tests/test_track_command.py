@@ -301,11 +301,11 @@ def test_unknown_device_is_an_error_naming_it(scene, reference, tmp_path, capsys
 def _drop_file_handlers(path: Path) -> None:
     import logging
 
-    root = logging.getLogger()
-    for h in list(root.handlers):
-        if isinstance(h, logging.FileHandler) and Path(h.baseFilename) == path.resolve():
-            root.removeHandler(h)
-            h.close()
+    for logger in (logging.getLogger(), logging.getLogger("stratapose")):  # clean up after a leak
+        for h in list(logger.handlers):
+            if isinstance(h, logging.FileHandler) and Path(h.baseFilename) == path.resolve():
+                logger.removeHandler(h)
+                h.close()
 
 
 def test_log_file_gets_the_log(scene, tmp_path):
