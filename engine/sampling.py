@@ -133,7 +133,7 @@ def sample_frame(
     Parameters
     ----------
     sets
-        One particle set per person (N may differ between people).
+        One particle set per person, all with the same particle count N.
     evaluate
         Layer evaluator: ``evaluate(params list, "A" | "B") -> log fitness (people, L, N)``
         with L = 1 for A and 4 for B.

@@ -9,12 +9,12 @@ import time
 from pathlib import Path
 
 from stratapose import __version__
-from stratapose.errors import InputError
+from stratapose.errors import BackendError, InputError
 
 log = logging.getLogger("stratapose.track")
 
 #: run.json keys that must match for --resume.
-RESUME_KEYS = ("scene", "config", "seed", "version", "backend")
+RESUME_KEYS = ("scene", "config", "seed", "version", "backend", "frames")
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -104,11 +104,12 @@ def _run(args: argparse.Namespace) -> int:
         cfg["tracker"]["particles"] = args.particles
     frames = parse_frames(args.frames, scene)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder")
     poses = out / output.POSES
     run_path = out / output.RUN
     ident = {"scene": str(scene.folder.resolve()), "config": cfg, "seed": args.seed, "version": __version__,
-             "backend": args.backend}
+             "backend": args.backend, "frames": [frames.start, frames.stop - 1]}
     previous_runs: list = []
     resume_from = None
     if poses.exists() and not (args.resume or args.force):
@@ -126,8 +127,14 @@ def _run(args: argparse.Namespace) -> int:
         previous_runs = old.get("runs", [])
         resume_from = output.load_checkpoint(out)
 
-    tracker = Tracker(scene, cfg, backend=args.backend, device=args.device, threads=args.threads, seed=args.seed)
+    try:
+        tracker = Tracker(scene, cfg, backend=args.backend, device=args.device, threads=args.threads, seed=args.seed)
+    except BackendError as exc:
+        if args.device is not None and "no OpenCL device matching" in str(exc):
+            raise InputError(f"--device {args.device}: {exc}") from None
+        raise
     tracker.setup()
+    out.mkdir(parents=True, exist_ok=True)  # only once the tracker could be built
     todo = list(frames)
     if resume_from is not None:
         last, state, rng_state = resume_from
@@ -143,7 +150,7 @@ def _run(args: argparse.Namespace) -> int:
     record = {
         "format_version": 1, **ident, "device": getattr(tracker.backend, "device", "cpu (numpy)"),
         "backend_used": tracker.backend.name, "versions": _versions(), "people": tracker.ids,
-        "frames": [frames.start, frames.stop - 1], "runs": previous_runs + [{"started": time.time(), "frames_tracked": 0}],
+        "runs": previous_runs + [{"started": time.time(), "frames_tracked": 0}],
         "timings_s": {}, "complete": False,
     }
     output.write_json_atomic(run_path, record)
