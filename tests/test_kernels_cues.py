@@ -24,8 +24,9 @@ def _backends(settings=None):
     out = [NumpyBackend(settings)]
     try:
         out.append(OpenCLBackend(settings))
-    except BackendError:  # pragma: no cover
-        pass
+    except BackendError as exc:  # pragma: no cover - machines without OpenCL
+        if "no OpenCL" not in str(exc):
+            raise
     return out
 
 

@@ -27,6 +27,8 @@ def _opencl(**kw):
     try:
         return OpenCLBackend(**kw)
     except BackendError as exc:  # pragma: no cover
+        if "no OpenCL" not in str(exc):
+            raise  # a device exists but the kernels do not build: a failure, not a skip
         pytest.skip(f"no OpenCL device: {exc}")
 
 

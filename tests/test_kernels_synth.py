@@ -76,8 +76,9 @@ def _backends():
     out = [NumpyBackend()]
     try:
         out.append(OpenCLBackend())
-    except BackendError:  # pragma: no cover
-        pass
+    except BackendError as exc:  # pragma: no cover - machines without OpenCL
+        if "no OpenCL" not in str(exc):
+            raise
     return out
 
 
