@@ -131,10 +131,7 @@ class Tracker:
         joints = self.scene.init_joints()
         self.init_params = [body.inverse(j) for body, j in zip(self.bodies, joints)]
         if "colour" in self.cue_names and colour_models is None:
-            from stratapose.colour_model import build_colour_models
-
-            poses = [tuple(a[0] for a in body.segment_frames(p[None])) for body, p in zip(self.bodies, self.init_params)]
-            colour_models = build_colour_models(self.scene.rig, images, self.persons, poses)
+            colour_models = self._colour_models(images)
         edge = any(c in EDGE_CUES for c in self.cue_names)
         inputs = build_scene_inputs(self.scene.rig, self.persons,
                                     colour_models if "colour" in self.cue_names else None, rings=edge)
@@ -159,6 +156,34 @@ class Tracker:
     def _dist(self, kind: str, name: str) -> str:
         reg = self.registry.kinds.get(kind, {}).get(name)
         return f"distribution {reg.distribution}" if reg else "unknown distribution"
+
+    def colour_path(self, pid: str):
+        """``people/<id>.colour.npz`` in the scene folder (conventions, person file)."""
+        return self.scene.folder / "people" / f"{pid}.colour.npz"
+
+    def _colour_models(self, images) -> list:
+        """Each person's colour model from ``people/<id>.colour.npz`` when present, else built
+        from the init frame's images and poses (a z-buffer of every person's posed body)."""
+        from stratapose.colour_model import ColourModel, build_colour_models
+
+        models = [ColourModel.load(self.colour_path(pid)) if self.colour_path(pid).is_file() else None
+                  for pid in self.ids]
+        self.built_colour = [m is None for m in models]
+        if any(self.built_colour):
+            poses = [tuple(a[0] for a in body.segment_frames(p[None])) for body, p in zip(self.bodies, self.init_params)]
+            built = build_colour_models(self.scene.rig, images, self.persons, poses)
+            models = [b if m is None else m for m, b in zip(models, built)]
+        self.colour_models = models
+        return models
+
+    def save_colour_models(self) -> list:
+        """Write the colour models built at the init frame as ``people/<id>.colour.npz``;
+        returns the paths written (a file that was read is not rewritten)."""
+        written = []
+        for pid, model, built in zip(self.ids, getattr(self, "colour_models", []), getattr(self, "built_colour", [])):
+            if built:
+                written.append(model.save(self.colour_path(pid)))
+        return written
 
     # -- state for resume ---------------------------------------------------------------
     def state(self) -> dict[str, np.ndarray]:

@@ -33,6 +33,8 @@ def register(sub) -> argparse.ArgumentParser:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--resume", action="store_true", help="continue an interrupted run in OUT")
     g.add_argument("--force", action="store_true", help="overwrite an existing OUT/poses.jsonl")
+    p.add_argument("--save-colour", action="store_true",
+                   help="save the colour models built at the init frame as SCENE/people/<id>.colour.npz")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (also when stdout is not a terminal)")
     p.add_argument("--log", default=None, metavar="FILE", help="also write the log to FILE")
     return p
@@ -135,6 +137,9 @@ def _run(args: argparse.Namespace) -> int:
         raise
     tracker.setup()
     out.mkdir(parents=True, exist_ok=True)  # only once the tracker could be built
+    if args.save_colour:
+        for path in tracker.save_colour_models():
+            log.info("wrote colour model %s", path)
     todo = list(frames)
     if resume_from is not None:
         last, state, rng_state = resume_from
