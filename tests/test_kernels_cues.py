@@ -199,14 +199,14 @@ def test_edge_cost_measures_a_sideways_shift(cue):
 
 # -- contour rings against the analytic contours ----------------------------------------------
 def test_ring_contours_lie_on_the_analytic_contours():
-    from stratapose import kinematics, shapes
+    from stratapose import contours, kinematics
     from stratapose.backends.reference_edge import contour_points
 
     case = body_case(1, cameras=3, particles=1, size=(161, 121), rng=np.random.default_rng(2), colour=False)
     person = case.persons[0]
     R, t = kinematics.segment_transforms(case.params[0][None], person)
     centres = np.stack([c.centre for c in case.rig])
-    batch = shapes.contour_batch(person, R, t, centres, spacing=0.004)
+    batch = contours.contour_batch(person, R, t, centres, spacing=0.004)
     for c in range(len(case.rig)):
         for part in range(5):
             pi, X, Y, Z, *_ = contour_points(case.scene, case.true_transforms[0][None], 0, part, c)

@@ -7,6 +7,7 @@ import pytest
 
 from stratapose import kinematics as K
 from stratapose import shapes as S
+from stratapose import contours as C
 from stratapose.layout import LIMBS, PART_SEGMENTS, PARTS, SEGMENT_INDEX
 from stratapose.person import Person
 
@@ -258,7 +259,7 @@ def test_occluding_contour_is_tangent_and_on_the_silhouette_boundary():
         R, t = R[0], t[0]
         v = rng.normal(size=3)
         cam = 3.5 * v / np.linalg.norm(v)
-        pts, nrm, part = S.occluding_contour(PERSON, R, t, cam)
+        pts, nrm, part = C.occluding_contour(PERSON, R, t, cam)
         assert len(pts) > 200 and part.dtype == np.int8
         view = pts - cam
         view /= np.linalg.norm(view, axis=1, keepdims=True)
@@ -313,18 +314,18 @@ def test_contour_batch_matches_single_calls_and_is_fixed_size():
     params = np.stack([_pose(rng) for _ in range(3)])
     R, t = K.segment_transforms(params, PERSON)
     cams = np.array([[3.0, 0.5, 0.2], [-0.5, 0.3, 3.5]])
-    b = S.contour_batch(PERSON, R, t, cams)
+    b = C.contour_batch(PERSON, R, t, cams)
     K_ = len(b.segment)
     assert b.points.shape == (3, 2, K_, 3) and b.valid.shape == (3, 2, K_)
     assert np.all(np.diff(b.part) >= 0)
     assert [s.stop - s.start for s in b.part_slices] == [int((b.part == k).sum()) for k in range(5)]
     for i in range(3):
         for c in range(2):
-            pts, nrm, part = S.occluding_contour(PERSON, R[i], t[i], cams[c])
+            pts, nrm, part = C.occluding_contour(PERSON, R[i], t[i], cams[c])
             v = b.valid[i, c]
             np.testing.assert_allclose(b.points[i, c][v], pts, atol=1e-12)
             np.testing.assert_array_equal(b.part[v], part)
-    b2 = S.contour_batch(PERSON, R[:1], t[:1], cams[:1])
+    b2 = C.contour_batch(PERSON, R[:1], t[:1], cams[:1])
     assert len(b2.segment) == K_  # the size depends on the person and spacing only
 
 
