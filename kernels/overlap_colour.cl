@@ -4,9 +4,13 @@
  * the local size (16-64); work item i = (person * n_layer + l) * n_particles + particle, items
  * past the end return at once; 16 points at a time.
  *
- * The same rules as overlap.cl and colour.cl, on the packed pixels (silhouette in bit 31),
- * so the outputs equal theirs exactly: out_osum/out_ocount are overlap's, out_csum/out_ccount
- * colour's.
+ * The same rules as overlap.cl and colour.cl on the same inputs (overlap reads the bit-packed
+ * silhouettes, colour the packed pixels), so the outputs equal theirs exactly: out_osum/
+ * out_ocount are overlap's, out_csum/out_ccount colour's. Shared per (point, camera): the pose
+ * and the projection. Each cue gathers only what it needs: a silhouette bit for every counted
+ * point (a 40 KB-per-camera table that stays in cache), a packed pixel only where a colour
+ * sample is taken (lanes not sampled read pixel 0). Gathering packed pixels for every counted
+ * point instead (one gather serving both) was measured slower here than the two kernels apart.
  */
 #include "common.h"
 #include "vec16.h"
@@ -21,6 +25,7 @@ __kernel void overlap_colour(__global const float* restrict transforms,
                              __global const int* restrict layer_parts,
                              __global const float* restrict cams,
                              __global const int* restrict cami,
+                             __global const uint* restrict sil_bits,
                              __global const uint* restrict pix,
                              __global const float* restrict occ,
                              __global float* restrict out_osum,
@@ -57,7 +62,6 @@ __kernel void overlap_colour(__global const float* restrict transforms,
             int16 ok = okp & sp_view16(cam, X, Y, Z, NX, NY, NZ, &nd, &dd, &z, &pu, &pv);
             int16 ix, iy;
             int16 q = sp_pixel_index16(ci, ok, pu, pv, &ix, &iy);
-            uint16 w = SP_GATHER_U16(pix, q);
             int16 want_o = ok & ~(nd * nd < kc2 * dd);
             int16 want_c = ok & has_colour & (nd < 0.0f);
             if (use_occ) {
@@ -65,9 +69,10 @@ __kernel void overlap_colour(__global const float* restrict transforms,
                 want_c &= ~(z > SP_GATHER_F16(occ, qo) + margin);
             }
             tested |= want_o;
-            out |= want_o & (as_int16(w >> 31) == 0);
+            out |= want_o & (sp_sil_bit16(sil_bits, ci, ix, iy) == 0);
+            int16 qc = want_c ? q : 0;
             float16 h, s, v;
-            sp_unpack16(w, &h, &s, &v);
+            sp_unpack16(SP_GATHER_U16(pix, qc), &h, &s, &v);
             int16 match = sp_colour_match16(h, s, v, mh, ms, mv, k_black, k_colour, k_hue, k_sat, printed);
             sampled -= want_c;
             bad -= want_c & ~match;

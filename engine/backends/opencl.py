@@ -35,7 +35,7 @@ i32, f32 = np.int32, np.float32
 _SCALARS = {
     "overlap": [None] * 11 + [i32, i32, i32, i32, i32, f32],
     "colour": [None] * 13 + [i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, i32],
-    "overlap_colour": [None] * 15 + [i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, f32, i32],
+    "overlap_colour": [None] * 16 + [i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, f32, i32],
     "edge": [None] * 12 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
     "edge_dt": [None] * 12 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
     "gather": [None] * 3 + [i32, i32, i32],
@@ -196,7 +196,7 @@ class OpenCLBackend(CueBackend):
             self.kernels["overlap_colour"](
                 self.queue, g_oc, (ls,), tbuf, sb["grid"], sb["block_seg"], sb["valid"], sb["hsv"],
                 sb["part_start"], lbuf,
-                sb["cam_f"], sb["cam_i"], fb["pix"], occ, *outs, people, L, P, C, G, n_pix, use_occ,
+                sb["cam_f"], sb["cam_i"], fb["bits"], fb["pix"], occ, *outs, people, L, P, C, G, n_pix, use_occ,
                 margin, kc2, *colour_args)
             results["overlap"] = ("oc", outs[:2])
             results["colour"] = ("oc", outs[2:])
