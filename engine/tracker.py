@@ -120,6 +120,7 @@ class Tracker:
         self.lost_run = np.zeros((len(self.persons), 5), np.int64)  # consecutive frames lost
         self.cues: list[Any] = []
         self.evaluations = 0
+        self._occluder_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
 
     # -- set-up -------------------------------------------------------------------------
     def setup(self, colour_models: list | None = None) -> None:
@@ -220,12 +221,19 @@ class Tracker:
         pts = []
         for body, est in zip(self.bodies, self.estimates):
             R, t = body.segment_frames(est[None])
-            world = []
-            for surf in body.surface(OCCLUDER_POINTS):
-                g = surf.segment.astype(np.int64)
-                world.append(np.einsum("mij,mj->mi", R[0, g], surf.points) + t[0, g])
-            pts.append(np.concatenate(world))
+            points, g = self._occluder_surface(body)
+            pts.append(np.einsum("mij,mj->mi", R[0, g], points) + t[0, g])
         return occluder_maps(self.scene.rig, pts, spacing=0.03)
+
+    def _occluder_surface(self, body) -> tuple[np.ndarray, np.ndarray]:
+        """The body's occluder surface points (M, 3) in segment coordinates and their segment
+        indices (M,) int64, all parts concatenated; computed once per body."""
+        cache = self._occluder_cache
+        if id(body) not in cache:
+            surf = body.surface(OCCLUDER_POINTS)
+            cache[id(body)] = (np.concatenate([s.points for s in surf]),
+                               np.concatenate([s.segment.astype(np.int64) for s in surf]))
+        return cache[id(body)]
 
     def _evaluate(self, params_list, layer: str) -> np.ndarray:
         parts = (0,) if layer == "A" else (1, 2, 3, 4)
@@ -275,8 +283,13 @@ class Tracker:
         occ = None
         if self.occlusion:
             occ = self._occluders()
-            inputs = dataclasses.replace(inputs, occ=np.ascontiguousarray(
-                np.stack([np.concatenate([m.ravel() for m in row]) for row in occ]), np.float32))
+            flat = np.empty((len(occ), sum(m.size for m in occ[0])), np.float32)
+            for p, row in enumerate(occ):
+                o = 0
+                for m in row:
+                    flat[p, o:o + m.size] = m.ravel()
+                    o += m.size
+            inputs = dataclasses.replace(inputs, occ=flat)
         self.timings["maps"] += time.perf_counter() - t0
         data = FrameData(frame, images, sils, inputs, occ)
         self.registry.hook.stratapose_frame_start(frame=frame, data=data)

@@ -55,9 +55,13 @@ def splat_depth(camera, points: np.ndarray, spacing: float, max_radius: int = 6)
     f = 0.5 * (camera.K[0, 0] + camera.K[1, 1])
     r = int(min(np.ceil(0.75 * spacing * f / np.median(z)), max_radius))
     if r > 0:
-        img = cv2.erode(img, np.ones((2 * r + 1, 2 * r + 1), np.uint8), borderType=cv2.BORDER_CONSTANT,
-                        borderValue=float("inf"))
-    return np.ascontiguousarray(img, np.float32)
+        # only the splats' bounding box grown by r can change: everything else stays +inf
+        u0, u1 = max(int(cu.min()) - r, 0), min(int(cu.max()) + r + 1, w)
+        v0, v1 = max(int(cv.min()) - r, 0), min(int(cv.max()) + r + 1, h)
+        box = img[v0:v1, u0:u1]
+        img[v0:v1, u0:u1] = cv2.erode(box, np.ones((2 * r + 1, 2 * r + 1), np.uint8),
+                                      borderType=cv2.BORDER_CONSTANT, borderValue=float("inf"))
+    return img
 
 
 def occluder_maps(rig, people_points: Sequence[np.ndarray], spacing: float) -> list[list[np.ndarray]]:
@@ -84,6 +88,9 @@ def occluder_maps(rig, people_points: Sequence[np.ndarray], spacing: float) -> l
         for c, cam in enumerate(cams):
             others = [maps[j][c] for j in range(len(people_points)) if j != i]
             w, h = cam.size
-            row.append(np.minimum.reduce(others) if others else np.full((h, w), np.inf, np.float32))
+            if not others:
+                row.append(np.full((h, w), np.inf, np.float32))
+            else:
+                row.append(others[0] if len(others) == 1 else np.minimum.reduce(others))
         out.append(row)
     return out
