@@ -44,8 +44,8 @@ __kernel void colour(__global const float* restrict transforms,   /* (people, P,
     int occ_base = use_occ ? person * n_pix : 0;
     int16 bad = 0, sampled = 0;
     for (int j = start; j < end; j += SP_LANES) {
-        float16 mh = vload16(0, grid_hsv + j), ms = vload16(0, grid_hsv + n_grid + j);
-        float16 mv = vload16(0, grid_hsv + 2 * n_grid + j);
+        float16 mh = SP_LOAD16(grid_hsv + j), ms = SP_LOAD16(grid_hsv + n_grid + j);
+        float16 mv = SP_LOAD16(grid_hsv + 2 * n_grid + j);
         if (!SP_ANY16(mv >= 0.0f)) continue;
         __global const float* T = Tp + block_seg[j / SP_LANES] * SP_TRANSFORM_STRIDE;
         SP_POSE_BLOCK16(grid, n_grid, valid, T, j)

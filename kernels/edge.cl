@@ -52,22 +52,22 @@ inline void sp_edge_item(int mode, int i,
         int base = b * K * SP_LANES;
         /* scan the pairs (k, k + 1 mod K): the first two sign changes of every ring; keep their
          * sample values and positions (selects, no division or gather in the loop) */
-        float16 pax = vload16(0, rings + base), pay = vload16(0, rings + NT + base);
-        float16 paz = vload16(0, rings + 2 * NT + base);
-        float16 sa = vload16(0, rings + 3 * NT + base) * (pax - ex)
-                   + vload16(0, rings + 4 * NT + base) * (pay - ey)
-                   + vload16(0, rings + 5 * NT + base) * (paz - ez);
+        float16 pax = SP_LOAD16(rings + base), pay = SP_LOAD16(rings + NT + base);
+        float16 paz = SP_LOAD16(rings + 2 * NT + base);
+        float16 sa = SP_LOAD16(rings + 3 * NT + base) * (pax - ex)
+                   + SP_LOAD16(rings + 4 * NT + base) * (pay - ey)
+                   + SP_LOAD16(rings + 5 * NT + base) * (paz - ez);
         int16 cnt = 0, k1 = 0, k2 = 0;
         float16 sa1 = 0.0f, sb1 = 1.0f, sa2 = 0.0f, sb2 = 1.0f;
         float16 a1x = 0.0f, a1y = 0.0f, a1z = 0.0f, b1x = 0.0f, b1y = 0.0f, b1z = 0.0f;
         float16 a2x = 0.0f, a2y = 0.0f, a2z = 0.0f, b2x = 0.0f, b2y = 0.0f, b2z = 0.0f;
         for (int k = 0; k < K; ++k) {
             int o = base + (k + 1 < K ? k + 1 : 0) * SP_LANES;
-            float16 pbx = vload16(0, rings + o), pby = vload16(0, rings + NT + o);
-            float16 pbz = vload16(0, rings + 2 * NT + o);
-            float16 sb = vload16(0, rings + 3 * NT + o) * (pbx - ex)
-                       + vload16(0, rings + 4 * NT + o) * (pby - ey)
-                       + vload16(0, rings + 5 * NT + o) * (pbz - ez);
+            float16 pbx = SP_LOAD16(rings + o), pby = SP_LOAD16(rings + NT + o);
+            float16 pbz = SP_LOAD16(rings + 2 * NT + o);
+            float16 sb = SP_LOAD16(rings + 3 * NT + o) * (pbx - ex)
+                       + SP_LOAD16(rings + 4 * NT + o) * (pby - ey)
+                       + SP_LOAD16(rings + 5 * NT + o) * (pbz - ez);
             int16 cross = (sa < 0.0f) ^ (sb < 0.0f);
             int16 to1 = cross & (cnt == 0), to2 = cross & (cnt == 1);
             k1 = to1 ? k : k1;
@@ -84,7 +84,7 @@ inline void sp_edge_item(int mode, int i,
             sa = sb;
             pax = pbx; pay = pby; paz = pbz;
         }
-        int16 rvalid = vload16(0, ring_valid + b * SP_LANES) > 0.5f;
+        int16 rvalid = SP_LOAD16(ring_valid + b * SP_LANES) > 0.5f;
         for (int slot = 0; slot < 2; ++slot) {
             int16 ok = rvalid & (cnt > slot);
             if (!SP_ANY16(ok)) continue;

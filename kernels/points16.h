@@ -7,11 +7,11 @@
 /* Load and pose block starting at point j: X, Y, Z world points, NX, NY, NZ world normals,
  * okp the valid mask. */
 #define SP_POSE_BLOCK16(grid, n_grid, valid, T, j)                                               \
-    float16 px = vload16(0, (grid) + (j)), py = vload16(0, (grid) + (n_grid) + (j));             \
-    float16 pz = vload16(0, (grid) + 2 * (n_grid) + (j));                                         \
-    float16 nx = vload16(0, (grid) + 3 * (n_grid) + (j)), ny = vload16(0, (grid) + 4 * (n_grid) + (j)); \
-    float16 nz = vload16(0, (grid) + 5 * (n_grid) + (j));                                         \
-    int16 okp = vload16(0, (valid) + (j)) > 0.5f;                                                 \
+    float16 px = SP_LOAD16((grid) + (j)), py = SP_LOAD16((grid) + (n_grid) + (j));             \
+    float16 pz = SP_LOAD16((grid) + 2 * (n_grid) + (j));                                         \
+    float16 nx = SP_LOAD16((grid) + 3 * (n_grid) + (j)), ny = SP_LOAD16((grid) + 4 * (n_grid) + (j)); \
+    float16 nz = SP_LOAD16((grid) + 5 * (n_grid) + (j));                                         \
+    int16 okp = SP_LOAD16((valid) + (j)) > 0.5f;                                                 \
     float16 X = SP_POSE_X(T, px, py, pz);                                                         \
     float16 Y = SP_POSE_Y(T, px, py, pz);                                                         \
     float16 Z = SP_POSE_Z(T, px, py, pz);                                                         \

@@ -16,6 +16,11 @@
 #define SP_GATHER_F16(buf, idx) ((float16)((buf)[(idx).s0], (buf)[(idx).s1], (buf)[(idx).s2], (buf)[(idx).s3], \
     (buf)[(idx).s4], (buf)[(idx).s5], (buf)[(idx).s6], (buf)[(idx).s7], (buf)[(idx).s8], (buf)[(idx).s9], \
     (buf)[(idx).sa], (buf)[(idx).sb], (buf)[(idx).sc], (buf)[(idx).sd], (buf)[(idx).se], (buf)[(idx).sf]))
+/* The 16 consecutive floats at p, as 16 scalar loads that the compiler merges into one vector
+ * load. PoCL's vload16 is an out-of-line call here, and every call spilled all live vector
+ * registers to the stack (measured: the edge kernels spent most of their time so). */
+#define SP_LOAD16(p) ((float16)((p)[0], (p)[1], (p)[2], (p)[3], (p)[4], (p)[5], (p)[6], (p)[7], \
+    (p)[8], (p)[9], (p)[10], (p)[11], (p)[12], (p)[13], (p)[14], (p)[15]))
 /* Sum of the 16 lanes (in lane order). */
 #define SP_HSUM16(v) ((v).s0 + (v).s1 + (v).s2 + (v).s3 + (v).s4 + (v).s5 + (v).s6 + (v).s7 + \
     (v).s8 + (v).s9 + (v).sa + (v).sb + (v).sc + (v).sd + (v).se + (v).sf)
