@@ -300,14 +300,31 @@ def _foot_axes(torso_x: np.ndarray, torso_y: np.ndarray, torso_z: np.ndarray) ->
     return _frame(torso_x, torso_y, torso_z)
 
 
-def _limb_frames(root, mid, end, axis, u):
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of (..., 3) vectors with the same arithmetic (a1 b2 - a2 b1, ...), faster."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    np.subtract(a1 * b2, a2 * b1, out=out[..., 0])
+    np.subtract(a2 * b0, a0 * b2, out=out[..., 1])
+    np.subtract(a0 * b1, a1 * b0, out=out[..., 2])
+    return out
+
+
+def _limb_frames(root, mid, end, axis, u, out_up=None, out_lo=None):
     """Rotations (..., 3, 3) of the upper and lower bone; hinge y = u x axis (u: unit elbow/knee
-    direction normal to the axis), z along the bone, x = y x z. The hand uses the lower's."""
-    y = np.cross(u, axis)
+    direction normal to the axis), z along the bone, x = y x z. The hand uses the lower's.
+    ``out_up``, ``out_lo``: (..., 3, 3) arrays to write into (new ones when None)."""
+    y = _cross(u, axis)
     z_up, _ = _unit(mid - root, axis)
     z_lo, _ = _unit(end - mid, axis)
-    r_up = _frame(np.cross(y, z_up), y, z_up)
-    r_lo = _frame(np.cross(y, z_lo), y, z_lo)
+    lead = y.shape[:-1]
+    r_up = np.empty(lead + (3, 3)) if out_up is None else out_up
+    r_lo = np.empty(lead + (3, 3)) if out_lo is None else out_lo
+    for r, z in ((r_up, z_up), (r_lo, z_lo)):
+        r[..., 0] = _cross(y, z)
+        r[..., 1] = y
+        r[..., 2] = z
     return r_up, r_lo
 
 
@@ -330,14 +347,10 @@ def segment_transforms(params: np.ndarray, person: Person) -> tuple[np.ndarray, 
     tl = np.empty(lead + (NUM_SEGMENTS, 3))
     Rl[..., 0, :, :] = np.eye(3)
     tl[..., 0, :] = 0.0
-    tx = np.broadcast_to(np.array([1.0, 0.0, 0.0]), lead + (3,))
-    ty = np.broadcast_to(np.array([0.0, 1.0, 0.0]), lead + (3,))
-    tz = np.broadcast_to(np.array([0.0, 0.0, 1.0]), lead + (3,))
     for limb, (root, mid, end, axis, u) in zip(LIMBS, chains):
-        r_up, r_lo = _limb_frames(root, mid, end, axis, u)
-        Rl[..., limb.upper, :, :] = r_up
-        Rl[..., limb.lower, :, :] = r_lo
-        Rl[..., limb.extremity, :, :] = _foot_axes(tx, ty, tz) if limb.is_leg else r_lo
+        _, r_lo = _limb_frames(root, mid, end, axis, u, Rl[..., limb.upper, :, :], Rl[..., limb.lower, :, :])
+        # the foot keeps the torso's axes (see _foot_axes): the identity in the torso frame
+        Rl[..., limb.extremity, :, :] = np.eye(3) if limb.is_leg else r_lo
         tl[..., limb.upper, :] = root
         tl[..., limb.lower, :] = mid
         tl[..., limb.extremity, :] = end
@@ -409,8 +422,11 @@ def packed_transforms(R: np.ndarray, t: np.ndarray) -> np.ndarray:
     """
     R = np.asarray(R)
     t = np.asarray(t)
-    flat = np.concatenate([R.reshape(R.shape[:-2] + (9,)), t], axis=-1)
-    return np.ascontiguousarray(flat, dtype=np.float32)
+    lead = np.broadcast_shapes(R.shape[:-2], t.shape[:-1])
+    flat = np.empty(lead + (12,), np.float32)
+    flat[..., :9] = R.reshape(R.shape[:-2] + (9,))
+    flat[..., 9:] = t
+    return flat
 
 
 def invert_transforms(R: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
