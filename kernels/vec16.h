@@ -24,9 +24,16 @@
 /* Sum of the 16 lanes (in lane order). */
 #define SP_HSUM16(v) ((v).s0 + (v).s1 + (v).s2 + (v).s3 + (v).s4 + (v).s5 + (v).s6 + (v).s7 + \
     (v).s8 + (v).s9 + (v).sa + (v).sb + (v).sc + (v).sd + (v).se + (v).sf)
-/* Any lane set in an int16 mask. */
-#define SP_ANY16(m) (((m).s0 | (m).s1 | (m).s2 | (m).s3 | (m).s4 | (m).s5 | (m).s6 | (m).s7 | \
-    (m).s8 | (m).s9 | (m).sa | (m).sb | (m).sc | (m).sd | (m).se | (m).sf) != 0)
+/* Any lane set in an int16 mask: an OR tree of halves (4 vector ops; the OR of the 16 lanes
+ * one by one compiled to some 30 extracts). */
+inline int sp_any16(int16 m)
+{
+    int8 a = m.lo | m.hi;
+    int4 b = a.lo | a.hi;
+    int2 c = b.lo | b.hi;
+    return (c.x | c.y) != 0;
+}
+#define SP_ANY16(m) sp_any16(m)
 
 /* sp_pixel on 16 lanes. */
 inline void sp_pixel16(__global const float* cam, float16 xc, float16 yc, float16 z, float16* pu, float16* pv)
