@@ -146,8 +146,16 @@ class OpenCLBackend(CueBackend):
         for k in ("pix", "dist", "occ"):
             if getattr(f, k) is not None:
                 b[k] = getattr(f, k)
-        self.queue.finish()  # old frame buffers may still be bound to queued kernels
-        self._frame_bufs = {k: self._buffer(np.ascontiguousarray(v)) for k, v in b.items()}
+        self.queue.finish()  # the frame buffers may still be bound to queued kernels
+        # device buffers reused from frame to frame (fresh 6 MB allocations cost page faults
+        # every frame); the host arrays stay referenced by self.frame until the copies are done
+        bufs = {}
+        for k in list(b):
+            v = b[k] = np.ascontiguousarray(b[k])
+            bufs[k] = self._scratch(f"frame:{k}", v.nbytes)
+            self.cl.enqueue_copy(self.queue, bufs[k], v, is_blocking=False)
+        self._frame_host = b
+        self._frame_bufs = bufs
 
     def _outputs(self, name: str, n: int, k: int):
         """``k`` output buffers of n float32, pre-filled with NaN (unwritten elements show)."""
