@@ -63,10 +63,15 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _unit(v: np.ndarray, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(v / |v|, |v|); where |v| is ~0, ``fallback`` (broadcast) instead."""
+    """(v / |v|, |v|); where |v| is ~0, ``fallback`` (broadcast; or a function returning it,
+    called only then) instead."""
     n = np.linalg.norm(v, axis=-1)
     bad = n < _TINY
+    if not bad.any():
+        return v / n[..., None], n
     safe = np.where(bad, 1.0, n)
+    if callable(fallback):
+        fallback = fallback()
     u = np.where(bad[..., None], fallback, v / safe[..., None])
     return u, n
 
@@ -104,7 +109,7 @@ def swivel_basis(
     use_fb = np.abs(_dot(axis, ref)) > _COS_FALLBACK
     r = np.where(use_fb[..., None], fb, ref)
     p = r - _dot(r, axis)[..., None] * axis
-    e0, _ = _unit(p, _perpendicular(axis))
+    e0, _ = _unit(p, lambda: _perpendicular(axis))
     e1 = np.cross(axis, e0)
     return e0, e1
 
@@ -198,21 +203,35 @@ def _limb_refs(limb) -> tuple[np.ndarray, np.ndarray]:
     return (LEG_REFERENCE if limb.is_leg else ARM_REFERENCE), FALLBACK_REFERENCE
 
 
-def _local_chains(params: np.ndarray, person: Person):
-    """Torso-frame joints (..., 15, 3) and per limb (root, mid, end, axis, u)."""
+_ROOTS = [limb.root for limb in LIMBS]
+_MIDS = [limb.mid for limb in LIMBS]
+_ENDS = [limb.end for limb in LIMBS]
+_TARGETS = [i for limb in LIMBS for i in range(limb.target.start, limb.target.stop)]
+_SWIVELS = [limb.swivel for limb in LIMBS]
+_REFS = np.stack([_limb_refs(limb)[0] for limb in LIMBS])  # (4, 3)
+
+
+def _local_chains_batched(params: np.ndarray, person: Person):
+    """Torso-frame joints (..., 15, 3) and the four limbs' (root, mid, end, axis, u), each
+    (..., 4, 3) in limb order: the IK of every limb in one vectorised pass."""
     lead = params.shape[:-1]
     local = np.empty(lead + (NUM_JOINTS, 3))
     for name, p in person.torso_joints().items():
         local[..., JOINT_INDEX[name], :] = p
-    chains = []
-    for limb in LIMBS:
-        l1, l2 = person.limb_lengths(limb.index)
-        root = np.broadcast_to(local[..., limb.root, :], lead + (3,))
-        ref, fb = _limb_refs(limb)
-        mid, end, axis, u = _ik(root, params[..., limb.target], l1, l2, params[..., limb.swivel], ref, fb)
-        local[..., limb.mid, :] = mid
-        local[..., limb.end, :] = end
-        chains.append((root, mid, end, axis, u))
+    lengths = np.array([person.limb_lengths(k) for k in range(len(LIMBS))], dtype=float)  # (4, 2)
+    root = local[..., _ROOTS, :]
+    target = params[..., _TARGETS].reshape(lead + (len(LIMBS), 3))
+    mid, end, axis, u = _ik(root, target, lengths[:, 0], lengths[:, 1], params[..., _SWIVELS], _REFS,
+                            FALLBACK_REFERENCE)
+    local[..., _MIDS, :] = mid
+    local[..., _ENDS, :] = end
+    return local, (root, mid, end, axis, u)
+
+
+def _local_chains(params: np.ndarray, person: Person):
+    """Torso-frame joints (..., 15, 3) and per limb (root, mid, end, axis, u)."""
+    local, batched = _local_chains_batched(params, person)
+    chains = [tuple(a[..., k, :] for a in batched) for k in range(len(LIMBS))]
     return local, chains
 
 
@@ -328,6 +347,12 @@ def _limb_frames(root, mid, end, axis, u, out_up=None, out_lo=None):
     return r_up, r_lo
 
 
+_UPPERS = [limb.upper for limb in LIMBS]
+_LOWERS = [limb.lower for limb in LIMBS]
+_EXTREMITIES = [limb.extremity for limb in LIMBS]
+_IS_LEG = np.array([limb.is_leg for limb in LIMBS])
+
+
 def segment_transforms(params: np.ndarray, person: Person) -> tuple[np.ndarray, np.ndarray]:
     """Segment frames from parameters.
 
@@ -342,18 +367,19 @@ def segment_transforms(params: np.ndarray, person: Person) -> tuple[np.ndarray, 
     """
     params = _check_params(params)
     lead = params.shape[:-1]
-    _, chains = _local_chains(params, person)
+    _, (root, mid, end, axis, u) = _local_chains_batched(params, person)
     Rl = np.empty(lead + (NUM_SEGMENTS, 3, 3))
     tl = np.empty(lead + (NUM_SEGMENTS, 3))
     Rl[..., 0, :, :] = np.eye(3)
     tl[..., 0, :] = 0.0
-    for limb, (root, mid, end, axis, u) in zip(LIMBS, chains):
-        _, r_lo = _limb_frames(root, mid, end, axis, u, Rl[..., limb.upper, :, :], Rl[..., limb.lower, :, :])
-        # the foot keeps the torso's axes (see _foot_axes): the identity in the torso frame
-        Rl[..., limb.extremity, :, :] = np.eye(3) if limb.is_leg else r_lo
-        tl[..., limb.upper, :] = root
-        tl[..., limb.lower, :] = mid
-        tl[..., limb.extremity, :] = end
+    r_up, r_lo = _limb_frames(root, mid, end, axis, u)  # (..., 4, 3, 3)
+    Rl[..., _UPPERS, :, :] = r_up
+    Rl[..., _LOWERS, :, :] = r_lo
+    # the hand has the forearm's axes; the foot keeps the torso's (see _foot_axes): the identity
+    Rl[..., _EXTREMITIES, :, :] = np.where(_IS_LEG[:, None, None], np.eye(3), r_lo)
+    tl[..., _UPPERS, :] = root
+    tl[..., _LOWERS, :] = mid
+    tl[..., _EXTREMITIES, :] = end
     Rt = rotvec_to_matrix(params[..., 3:6])[..., None, :, :]
     R = Rt @ Rl
     t = np.einsum("...ij,...sj->...si", Rt[..., 0, :, :], tl) + params[..., None, 0:3]
