@@ -216,14 +216,17 @@ class Tracker:
         t3 = time.perf_counter()
         return frame, images, sils, inputs, {"decode": t1 - t0, "segmentation": t2 - t1, "maps": t3 - t2}
 
-    def _occluders(self) -> list:
-        """Per person, per camera depth maps of the other people's previous estimates."""
+    def _occluders(self) -> tuple[list, np.ndarray]:
+        """Per person, per camera depth maps of the other people's previous estimates, and
+        the same maps packed as ``FrameInputs.occ`` (people, sum over cameras of h w) float32
+        (the maps are views of it)."""
         pts = []
         for body, est in zip(self.bodies, self.estimates):
             R, t = body.segment_frames(est[None])
             points, g = self._occluder_surface(body)
             pts.append(np.einsum("mij,mj->mi", R[0, g], points) + t[0, g])
-        return occluder_maps(self.scene.rig, pts, spacing=0.03)
+        packed = np.empty((len(pts), sum(cam.size[0] * cam.size[1] for cam in self.scene.rig)), np.float32)
+        return occluder_maps(self.scene.rig, pts, spacing=0.03, out=packed), packed
 
     def _occluder_surface(self, body) -> tuple[np.ndarray, np.ndarray]:
         """The body's occluder surface points (M, 3) in segment coordinates and their segment
@@ -282,14 +285,8 @@ class Tracker:
         t0 = time.perf_counter()
         occ = None
         if self.occlusion:
-            occ = self._occluders()
-            flat = np.empty((len(occ), sum(m.size for m in occ[0])), np.float32)
-            for p, row in enumerate(occ):
-                o = 0
-                for m in row:
-                    flat[p, o:o + m.size] = m.ravel()
-                    o += m.size
-            inputs = dataclasses.replace(inputs, occ=flat)
+            occ, packed = self._occluders()
+            inputs = dataclasses.replace(inputs, occ=packed)
         self.timings["maps"] += time.perf_counter() - t0
         data = FrameData(frame, images, sils, inputs, occ)
         self.registry.hook.stratapose_frame_start(frame=frame, data=data)

@@ -13,7 +13,8 @@ import cv2
 import numpy as np
 
 
-def splat_depth(camera, points: np.ndarray, spacing: float, max_radius: int = 6) -> np.ndarray:
+def splat_depth(camera, points: np.ndarray, spacing: float, max_radius: int = 6,
+                out: np.ndarray | None = None) -> np.ndarray:
     """Nearest camera depth per pixel of world points splatted as small squares.
 
     Parameters
@@ -26,6 +27,8 @@ def splat_depth(camera, points: np.ndarray, spacing: float, max_radius: int = 6)
         Typical distance between neighbouring points (metres): each point covers a square of
         half-side ``ceil(0.75 spacing f / z)`` pixels at the points' median depth z (at most
         ``max_radius``), so that the splats close up into a surface.
+    out : (h, w) float32, C-contiguous, optional
+        Written in place and returned (a new array when None).
 
     Returns
     -------
@@ -35,7 +38,13 @@ def splat_depth(camera, points: np.ndarray, spacing: float, max_radius: int = 6)
     then spread by a minimum filter (``cv2.erode``) of the splat size.
     """
     w, h = camera.size
-    out = np.full(h * w, np.inf, np.float32)
+    if out is None:
+        out = np.empty(h * w, np.float32)
+    elif out.shape != (h, w) or out.dtype != np.float32 or not out.flags.c_contiguous:
+        raise ValueError(f"splat_depth: out must be C-contiguous float32 ({h}, {w}), got "
+                         f"{out.dtype} {out.shape}")
+    out = out.reshape(h * w)
+    out.fill(np.inf)
     points = np.asarray(points, float).reshape(-1, 3)
     z = camera.depth(points)
     front = z > 1e-6
@@ -64,7 +73,8 @@ def splat_depth(camera, points: np.ndarray, spacing: float, max_radius: int = 6)
     return img
 
 
-def occluder_maps(rig, people_points: Sequence[np.ndarray], spacing: float) -> list[list[np.ndarray]]:
+def occluder_maps(rig, people_points: Sequence[np.ndarray], spacing: float,
+                  out: np.ndarray | None = None) -> list[list[np.ndarray]]:
     """Per person, per camera: the depth map of every *other* person (+inf where none).
 
     Parameters
@@ -75,22 +85,46 @@ def occluder_maps(rig, people_points: Sequence[np.ndarray], spacing: float) -> l
         Per person (N_i, 3) world surface points of the estimated body.
     spacing
         Point spacing, see :func:`splat_depth`.
+    out : (people, sum over cameras of h w) float32, C-contiguous, optional
+        The maps packed as ``pack_frame(occluders=...)`` / ``FrameInputs.occ`` want them
+        (per person the cameras' maps raveled one after the other); when given, the maps
+        are written there and the returned arrays are views of it.
 
     Returns
     -------
     list (people) of list (cameras) of (h, w) float32, ready for ``pack_frame(occluders=...)``.
     """
     cams = list(rig)
-    maps = [[splat_depth(cam, pts, spacing) for cam in cams] for pts in people_points]
-    out = []
-    for i in range(len(people_points)):
+    P = len(people_points)
+    sizes = [(cam.size[1], cam.size[0]) for cam in cams]
+    if out is not None:
+        total = sum(h * w for h, w in sizes)
+        if out.shape != (P, total) or out.dtype != np.float32 or not out.flags.c_contiguous:
+            raise ValueError(f"occluder_maps: out must be C-contiguous float32 ({P}, {total}), got "
+                             f"{out.dtype} {out.shape}")
+    slots: list[list[np.ndarray | None]] = []
+    for i in range(P):
+        row, o = [], 0
+        for h, w in sizes:
+            row.append(out[i, o:o + h * w].reshape(h, w) if out is not None else None)
+            o += h * w
+        slots.append(row)
+    if P == 2:  # each person's map is the other's only occluder: splat it into place
+        return [[splat_depth(cam, people_points[1 - i], spacing, out=slots[i][c]) for c, cam in enumerate(cams)]
+                for i in range(2)]
+    maps = [[splat_depth(cam, pts, spacing) for cam in cams] for pts in people_points] if P > 1 else []
+    result = []
+    for i in range(P):
         row = []
-        for c, cam in enumerate(cams):
-            others = [maps[j][c] for j in range(len(people_points)) if j != i]
-            w, h = cam.size
-            if not others:
-                row.append(np.full((h, w), np.inf, np.float32))
+        for c, (h, w) in enumerate(sizes):
+            others = [maps[j][c] for j in range(P) if j != i]
+            m = slots[i][c] if slots[i][c] is not None else np.empty((h, w), np.float32)
+            if len(others) > 1:
+                np.minimum.reduce(others, out=m)
+            elif others:
+                np.copyto(m, others[0])
             else:
-                row.append(others[0] if len(others) == 1 else np.minimum.reduce(others))
-        out.append(row)
-    return out
+                m.fill(np.inf)
+            row.append(m)
+        result.append(row)
+    return result
