@@ -70,6 +70,7 @@ __kernel void overlap_colour(__global const float* restrict transforms,
             }
             tested |= want_o;
             out |= want_o & (sp_sil_bit16(sil_bits, ci, ix, iy) == 0);
+            if (!SP_ANY16(want_c)) continue; /* no colour sample in this block and camera */
             int16 qc = want_c ? q : 0;
             float16 h, s, v;
             sp_unpack16(SP_GATHER_U16(pix, qc), &h, &s, &v);

@@ -203,6 +203,11 @@ class PointGrid:
                 total = 0
                 for sg in np.unique(g):  # blocks of one segment, padded to 16
                     idx = np.nonzero(g == sg)[0]
+                    # ordered by the normal's azimuth about the segment axis, so that a block's
+                    # points face about one way: in a camera whole blocks are back-facing, and
+                    # the colour kernels skip them (counts do not depend on the order)
+                    a, b = (2, 0) if sg == 0 else (0, 1)
+                    idx = idx[np.argsort(np.arctan2(n[idx, b], n[idx, a]), kind="stable")]
                     nb = -(-len(idx) // LANES)
                     pad = np.full(nb * LANES, idx[0])
                     pad[:len(idx)] = idx
