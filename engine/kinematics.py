@@ -382,7 +382,11 @@ def segment_transforms(params: np.ndarray, person: Person) -> tuple[np.ndarray, 
     tl[..., _EXTREMITIES, :] = end
     Rt = rotvec_to_matrix(params[..., 3:6])[..., None, :, :]
     R = Rt @ Rl
-    t = np.einsum("...ij,...sj->...si", Rt[..., 0, :, :], tl) + params[..., None, 0:3]
+    # t = Rt tl + centre, summed in the order np.einsum("...ij,...sj->...si") sums (j = 0, 2, 1)
+    Rc = Rt[..., 0, :, :]
+    t = (Rc[..., None, :, 0] * tl[..., 0, None] + Rc[..., None, :, 2] * tl[..., 2, None]
+         + Rc[..., None, :, 1] * tl[..., 1, None])
+    t += params[..., None, 0:3]
     return R, t
 
 
