@@ -61,6 +61,7 @@ __kernel void colour(__global const float* restrict transforms,   /* (people, P,
                 int16 qo = occ_base + q;
                 ok &= ~(z > SP_GATHER_F16(occ, qo) + margin);
             }
+            if (!SP_ANY16(ok)) continue; /* no sample in this block and camera */
             float16 h, s, v;
             sp_unpack16(SP_GATHER_U16(pix, q), &h, &s, &v);
             int16 match = sp_colour_match16(h, s, v, mh, ms, mv, k_black, k_colour, k_hue, k_sat, printed);
