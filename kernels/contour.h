@@ -20,10 +20,14 @@
 
 /* Membership of V (inside every silhouette) of the lanes' points whose shifted pixel in camera
  * j is (u0[j] + f du[j], v0[j] + f dv[j]); lanes with use[j] == 0, and lanes outside camera j's
- * image, are not constrained by camera j. Returns an int16 mask. */
+ * image, are not constrained by camera j. Returns an int16 mask (valid in the `active` lanes).
+ * wi[j], wv[j]: the silhouette words last gathered in camera j (index, value) by this walk
+ * direction; when no active lane's word index changed (a step moves at most one pixel, and a
+ * word holds 32 pixels of a row), they are reused instead of gathered again. */
 inline int16 sp_in_v16(const float16* u0, const float16* v0, const float16* du, const float16* dv,
-                       const int16* use, float16 f, __global const float* cams,
-                       __global const int* cami, __global const uint* sil_bits, int n_cameras)
+                       const int16* use, int16 active, int16* wi, uint16* wv, float16 f,
+                       __global const float* cams, __global const int* cami,
+                       __global const uint* sil_bits, int n_cameras)
 {
     int16 inside = -1;
     for (int j = 0; j < n_cameras; ++j) {
@@ -34,9 +38,14 @@ inline int16 sp_in_v16(const float16* u0, const float16* v0, const float16* du, 
         int16 inimg = use[j] & sp_in_image16(cam, pu, pv);
         int16 ix = convert_int16(inimg ? pu : 0.0f);
         int16 iy = convert_int16(inimg ? pv : 0.0f);
-        int16 bit = sp_sil_bit16(sil_bits, ci, ix, iy);
+        int16 widx = ci[3] + iy * ci[4] + (ix >> 5);
+        if (SP_ANY16(active & inimg & (widx != wi[j]))) {
+            wv[j] = SP_GATHER_U16(sil_bits, widx);
+            wi[j] = widx;
+        }
+        int16 bit = as_int16((wv[j] >> as_uint16(ix & 31)) & 1u);
         inside &= ~inimg | (bit != 0);
-        if (!SP_ANY16(inside)) break; /* every lane outside V already */
+        if (!SP_ANY16(inside & active)) break; /* every active lane outside V already */
     }
     return inside;
 }
@@ -84,15 +93,25 @@ inline float16 sp_edge_search16(float16 X, float16 Y, float16 Z, float16 NX, flo
     int16 ns = S < (float)SP_MAX_STEPS ? convert_int16(S < (float)SP_MAX_STEPS ? S : 0.0f) + 1 : SP_MAX_STEPS;
     ns = ns > SP_MAX_STEPS ? SP_MAX_STEPS : ns;
     float16 fns = convert_float16(ns);
-    int16 m0 = sp_in_v16(u0, v0, du, dv, use, 0.0f * fns, cams, cami, sil_bits, n_cameras);
+    int16 wi_p[SP_MAX_CAMERAS], wi_m[SP_MAX_CAMERAS];
+    uint16 wv_p[SP_MAX_CAMERAS], wv_m[SP_MAX_CAMERAS];
+    for (int j = 0; j < n_cameras; ++j) {
+        wi_p[j] = -1;
+        wv_p[j] = 0;
+    }
+    int16 m0 = sp_in_v16(u0, v0, du, dv, use, ok, wi_p, wv_p, 0.0f * fns, cams, cami, sil_bits, n_cameras);
+    for (int j = 0; j < n_cameras; ++j) { /* both directions start from the words at t = 0 */
+        wi_m[j] = wi_p[j];
+        wv_m[j] = wv_p[j];
+    }
     float16 result = 1.0f;
     int16 done = ~ok;
     for (int k = 1; k <= SP_MAX_STEPS; ++k) {
         int16 active = ~done & (k <= ns);
         if (!SP_ANY16(active)) break;
         float16 f = (float)k / fns;
-        int16 plus = sp_in_v16(u0, v0, du, dv, use, f, cams, cami, sil_bits, n_cameras);
-        int16 minus = sp_in_v16(u0, v0, du, dv, use, -f, cams, cami, sil_bits, n_cameras);
+        int16 plus = sp_in_v16(u0, v0, du, dv, use, active, wi_p, wv_p, f, cams, cami, sil_bits, n_cameras);
+        int16 minus = sp_in_v16(u0, v0, du, dv, use, active, wi_m, wv_m, -f, cams, cami, sil_bits, n_cameras);
         int16 hit = active & ((plus != m0) | (minus != m0));
         result = hit ? ((float)k - 0.5f) / fns : result;
         done |= hit;
