@@ -184,15 +184,23 @@ class ChromaThresholds:
 
     def background(self, hsv: np.ndarray) -> np.ndarray:
         """(h, w) bool from HSV float32 (h, w, 3) (bounds inclusive)."""
+        return self._in_range(hsv).astype(bool)
+
+    def foreground(self, hsv: np.ndarray) -> np.ndarray:
+        """(h, w) bool, the complement of :meth:`background`, from HSV float32 (h, w, 3)."""
+        return np.equal(self._in_range(hsv), 0)
+
+    def _in_range(self, hsv: np.ndarray) -> np.ndarray:
+        """(h, w) uint8, 255 where background, else 0."""
         hsv = np.asarray(hsv, dtype=np.float32)
         lo, hi = float(self.hue_lo) % 360.0, float(self.hue_hi) % 360.0
         s_min, v_min = float(self.s_min), float(self.v_min)
         if lo <= hi:
-            m = cv2.inRange(hsv, (lo, s_min, v_min), (hi, 2.0, 2.0))
-        else:  # the window wraps through 0 degrees
-            m = cv2.inRange(hsv, (lo, s_min, v_min), (360.0, 2.0, 2.0))
-            m |= cv2.inRange(hsv, (0.0, s_min, v_min), (hi, 2.0, 2.0))
-        return m.astype(bool)
+            return cv2.inRange(hsv, (lo, s_min, v_min), (hi, 2.0, 2.0))
+        # the window wraps through 0 degrees
+        m = cv2.inRange(hsv, (lo, s_min, v_min), (360.0, 2.0, 2.0))
+        m |= cv2.inRange(hsv, (0.0, s_min, v_min), (hi, 2.0, 2.0))
+        return m
 
     def describe(self) -> str:
         return (f"hue {self.hue_lo:.0f}-{self.hue_hi:.0f} deg, s >= {self.s_min:.2f}, "
@@ -349,7 +357,7 @@ class ChromaKeyer:
         th = self.thresholds.get(name)
         if th is None:
             th = self.thresholds[name] = estimate_thresholds(image, self.settings, f"camera {name}")
-        fg = ~th.background(to_hsv(image))
+        fg = th.foreground(to_hsv(image))
         s = self.settings
         blob = s.min_blob_px if s.min_blob_px is not None else default_min_blob_px(image.shape[:2])
         return clean_mask(fg, blob, s.max_hole_px)

@@ -153,6 +153,9 @@ class Tracker:
                                   f"{type(exc).__name__}: {exc}") from exc
         self.sets = [ParticleSet.at(p, self.n) for p in self.init_params]
         self.estimates = [p.copy() for p in self.init_params]
+        if self.occlusion:  # the occluder surface grids once, here, not in the first frame
+            for body in self.bodies:
+                self._occluder_surface(body)
 
     def _dist(self, kind: str, name: str) -> str:
         reg = self.registry.kinds.get(kind, {}).get(name)
