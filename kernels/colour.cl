@@ -57,11 +57,11 @@ __kernel void colour(__global const float* restrict transforms,   /* (people, P,
             int16 ok = okp & sp_view16(cam, X, Y, Z, NX, NY, NZ, &nd, &dd, &z, &pu, &pv) & (nd < 0.0f);
             int16 ix, iy;
             int16 q = sp_pixel_index16(ci, ok, pu, pv, &ix, &iy);
+            if (!SP_ANY16(ok)) continue; /* no sample in this block and camera */
             if (use_occ) {
-                int16 qo = occ_base + q;
+                int16 qo = occ_base + q;  /* q is 0 where !ok */
                 ok &= ~(z > SP_GATHER_F16(occ, qo) + margin);
             }
-            if (!SP_ANY16(ok)) continue; /* no sample in this block and camera */
             float16 h, s, v;
             sp_unpack16(SP_GATHER_U16(pix, q), &h, &s, &v);
             int16 match = sp_colour_match16(h, s, v, mh, ms, mv, k_black, k_colour, k_hue, k_sat, printed);

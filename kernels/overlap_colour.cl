@@ -64,8 +64,8 @@ __kernel void overlap_colour(__global const float* restrict transforms,
             int16 q = sp_pixel_index16(ci, ok, pu, pv, &ix, &iy);
             int16 want_o = ok & ~(nd * nd < kc2 * dd);
             int16 want_c = ok & has_colour & (nd < 0.0f);
-            if (use_occ) {
-                int16 qo = occ_base + q;
+            if (use_occ && SP_ANY16(want_c)) { /* depth looked up where a sample is wanted */
+                int16 qo = occ_base + (want_c ? q : 0);
                 want_c &= ~(z > SP_GATHER_F16(occ, qo) + margin);
             }
             tested |= want_o;
