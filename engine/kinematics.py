@@ -59,13 +59,18 @@ _TINY = 1e-12
 
 
 def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.sum(a * b, axis=-1)
+    return np.add.reduce(a * b, axis=-1)
+
+
+def _norm(v: np.ndarray) -> np.ndarray:
+    """``np.linalg.norm(v, axis=-1)`` of real (..., 3) vectors, same arithmetic, less overhead."""
+    return np.sqrt(np.add.reduce(v * v, axis=-1))
 
 
 def _unit(v: np.ndarray, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(v / |v|, |v|); where |v| is ~0, ``fallback`` (broadcast; or a function returning it,
     called only then) instead."""
-    n = np.linalg.norm(v, axis=-1)
+    n = _norm(v)
     bad = n < _TINY
     if not bad.any():
         return v / n[..., None], n
@@ -82,7 +87,7 @@ def _perpendicular(axis: np.ndarray) -> np.ndarray:
     ey = np.broadcast_to(np.array([0.0, 1.0, 0.0]), axis.shape)
     pick = np.where((np.abs(axis[..., 0]) < 0.9)[..., None], ex, ey)
     p = pick - _dot(pick, axis)[..., None] * axis
-    return p / np.linalg.norm(p, axis=-1, keepdims=True)
+    return p / _norm(p)[..., None]
 
 
 def swivel_basis(
