@@ -21,7 +21,7 @@ README)::
 
     [weights]                     # lambda per cue (edge and edge-dt share "edge"; a
                                   # third-party cue's weight is under its name, default 1)
-    overlap = 1.0
+    overlap = 0.75
     edge = 1.0
     colour = 0.5
 
@@ -61,7 +61,7 @@ DEFAULTS: dict[str, Any] = {
         "occlusion_margin": 0.03,
         "strict_plugins": False,
     },
-    "weights": {"overlap": 1.0, "edge": 1.0, "colour": 0.5},
+    "weights": {"overlap": 0.75, "edge": 1.0, "colour": 0.5},
     "beta": {"torso": 2.5, "l_arm": 2.5, "r_arm": 2.5, "l_leg": 2.5, "r_leg": 2.5},
     "cue": {},
     "dynamics": {},

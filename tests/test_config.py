@@ -21,7 +21,7 @@ def test_file_overrides_and_third_party_weight(tmp_path):
     p.write_text('[tracker]\nparticles = 64\ncues = ["overlap", "red"]\n[weights]\nred = 0.3\n[beta]\nl_arm = 2.5\n')
     cfg = load_config(p)
     assert cfg["tracker"]["particles"] == 64
-    assert cfg["weights"]["red"] == 0.3 and cfg["weights"]["overlap"] == 1.0
+    assert cfg["weights"]["red"] == 0.3 and cfg["weights"]["overlap"] == DEFAULTS["weights"]["overlap"]
     assert cfg["beta"]["l_arm"] == 2.5 and cfg["beta"]["torso"] == DEFAULTS["beta"]["torso"]
 
 
