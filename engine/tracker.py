@@ -121,6 +121,8 @@ class Tracker:
         self.cues: list[Any] = []
         self.evaluations = 0
         self._occluder_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self.colour_models: list = []
+        self.built_colour: list[bool] = []  # per person: built at the init frame (not read)
 
     # -- set-up -------------------------------------------------------------------------
     def setup(self, colour_models: list | None = None) -> None:
@@ -184,7 +186,7 @@ class Tracker:
         """Write the colour models built at the init frame as ``people/<id>.colour.npz``;
         returns the paths written (a file that was read is not rewritten)."""
         written = []
-        for pid, model, built in zip(self.ids, getattr(self, "colour_models", []), getattr(self, "built_colour", [])):
+        for pid, model, built in zip(self.ids, self.colour_models, self.built_colour):
             if built:
                 written.append(model.save(self.colour_path(pid)))
         return written
