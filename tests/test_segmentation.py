@@ -280,9 +280,8 @@ def test_keying_a_synth_scene_matches_its_rendered_masks(tmp_path):
     from stratapose.cli import main
 
     out = tmp_path / "syn"
-    rc = main(["synth", str(out), "--num-frames", "2", "--cameras", "3", "--size", "320x240", "--seed", "3"])
-    if rc != 0 or not (out / "scene.toml").is_file():
-        pytest.skip("stratapose synth does not write a scene yet")
+    assert main(["synth", str(out), "--num-frames", "2", "--cameras", "3", "--size", "320x240", "--seed", "3",
+                 "--no-progress"]) == 0
     scene = load_scene(out)
     assert scene.segmentation.method == "chroma"
     sil = Silhouettes(scene)

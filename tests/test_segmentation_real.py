@@ -98,10 +98,6 @@ def surrey_scene(tmp_path, shared):
 
 
 def test_surrey_bluescreen_masks_agree_across_views(tmp_path, shared):
-    try:
-        from stratapose.calibration import read_surrey  # noqa: F401  (the scene loader uses it)
-    except ImportError:
-        pytest.skip("stratapose.calibration has no Surrey reader yet")
     t0 = time.perf_counter()
     scene = load_scene(surrey_scene(tmp_path, shared))
     assert scene.rig.names == tuple(f"cam{i}" for i in range(CAMERAS))
