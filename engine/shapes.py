@@ -43,11 +43,11 @@ Occluding contours from these primitives are in :mod:`stratapose.contours`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
-from stratapose.layout import LIMBS, NUM_SEGMENTS, PART_SEGMENTS, PARTS
+from stratapose.layout import LIMBS, NUM_SEGMENTS, PART_SEGMENTS
 from stratapose.person import Person
 
 __all__ = [

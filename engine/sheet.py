@@ -20,7 +20,7 @@ from typing import Mapping, Sequence
 import cv2
 import numpy as np
 
-from stratapose.layout import JOINT_INDEX, JOINTS, PARTS, SEGMENT_PART
+from stratapose.layout import JOINT_INDEX, JOINTS, PARTS
 
 #: Bones of the skeleton drawing, as joint-name pairs.
 BONES: tuple[tuple[str, str], ...] = (

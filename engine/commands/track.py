@@ -69,11 +69,6 @@ def _versions() -> dict[str, str]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from stratapose import output
-    from stratapose.config import load_config
-    from stratapose.scene import load_scene
-    from stratapose.tracker import Tracker
-
     if args.log:
         try:
             fh = logging.FileHandler(args.log)
