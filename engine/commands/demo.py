@@ -80,8 +80,9 @@ def run(args: argparse.Namespace) -> int:
     frames, particles, backend = args.num_frames, args.particles, args.backend
     note = ""
     if backend == "numpy" or (backend == "auto" and not _opencl_available()):
+        why = "NumPy backend asked for" if backend == "numpy" else "no OpenCL device"
         frames, particles, backend = min(frames, 20), min(particles, 150), "numpy"
-        note = (f"  (no OpenCL device: the NumPy backend is slow, so the demo is shrunk to {frames} frames "
+        note = (f"  ({why}: the NumPy backend is slow, so the demo is shrunk to {frames} frames "
                 f"and {particles} particles per person)")
         print(note.strip())
     progress = ["--no-progress"] if args.no_progress else []
