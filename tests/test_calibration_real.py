@@ -55,6 +55,13 @@ def test_surrey(shared):
     for c, cam in enumerate(rig):
         assert cam.in_image(uv[c]).all(), (cam.name, uv[c])
     assert_matches_opencv(rig, floor)
+    # ... and the floor below the performer, who stands near X = 2.4, Z = 1.4 (where a voxel
+    # hull carved from the keyed masks of the 8 views lies: tests/test_segmentation_real.py)
+    below = np.array([[2.4, 0, 1.4], [2.2, 0, 1.2], [2.6, 0, 1.2], [2.2, 0, 1.6], [2.6, 0, 1.6]], float)
+    uv = rig.project(below)
+    assert np.all(rig.depth(below) > 0)
+    for c, cam in enumerate(rig):
+        assert cam.in_image(uv[c]).all(), (cam.name, uv[c])
     assert ray_round_trip_error(rig, np.random.default_rng(0)) < 1e-6
 
 
