@@ -106,19 +106,13 @@ def posed_surfaces(params: np.ndarray, person) -> list[tuple[np.ndarray, np.ndar
 
 def draw_model(
     tile: np.ndarray, camera, surfaces: Sequence[tuple[np.ndarray, np.ndarray]], lost: Sequence[str], scale: float
-) -> list[tuple[str, tuple[int, int]]]:
+) -> None:
     """Draw the outline of each part (``surfaces`` from :func:`posed_surfaces`) into ``tile``.
 
     Each segment's projected points (in front of the camera) are filled as a
     convex hull into a per-part mask, whose outer contour is drawn; lost
-    parts in :data:`LOST_COLOUR`.
-
-    Returns
-    -------
-    list of (text, (x, y))
-        Labels of the lost parts and where to draw them (after everything else).
+    parts in :data:`LOST_COLOUR` (named once per person in the sheet's first view).
     """
-    labels = []
     h, w = tile.shape[:2]
     for part, (pts, seg) in zip(PARTS, surfaces):
         front = camera.depth(pts) > 0
@@ -136,10 +130,6 @@ def draw_model(
         is_lost = part in lost
         colour = LOST_COLOUR if is_lost else OUTLINE_COLOUR
         cv2.drawContours(tile, contours, -1, colour, 1, cv2.LINE_AA)
-        if is_lost:
-            ys, xs = np.nonzero(mask)
-            labels.append((f"lost {part}", (int(xs.mean()), int(ys.min()) - 2)))
-    return labels
 
 
 def _text(img: np.ndarray, text: str, org: tuple[int, int], colour: tuple[int, int, int], size: float = 0.45) -> None:
@@ -200,16 +190,17 @@ def contact_sheet(
             img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
         w, h = cam.size
         tile = cv2.resize(img, (max(1, round(w * scale)), max(1, round(h * scale))), interpolation=cv2.INTER_AREA)
-        labels = []
         for surfaces, lost in models.values():
-            labels += draw_model(tile, cam, surfaces, lost, scale)
+            draw_model(tile, cam, surfaces, lost, scale)
         if truth is not None:
             for i, entry in enumerate(truth.get("people", {}).values()):
                 joints = _joint_array(entry.get("joints", {}))
                 draw_skeleton(tile, cam, joints, scale, PERSON_COLOURS[i % len(PERSON_COLOURS)])
-        for text, org in labels:
-            _text(tile, text, org, LOST_COLOUR)
         _text(tile, cam.name, (3, 14), (255, 255, 255))
+        if k == 0:  # the tracker's lost parts, once per person
+            for i, (pid, (_, lost)) in enumerate(models.items()):
+                if lost:
+                    _text(tile, f"{pid} lost: {', '.join(lost)}", (3, 32 + 16 * i), LOST_COLOUR)
         if title and k == 0:
             _text(tile, title, (3, tile.shape[0] - 4), (255, 255, 255))
         r, c = divmod(k, cols)
