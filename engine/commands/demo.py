@@ -49,10 +49,14 @@ def _prepare(out: Path) -> None:
 
 
 def _opencl_available() -> bool:
-    try:
-        from stratapose.backends.base import make_backend
+    """True when an OpenCL device is found (a platform query; no kernels are built)."""
+    from stratapose.opencl_env import prepare_pocl
 
-        return make_backend("opencl").name == "opencl"
+    prepare_pocl()
+    try:
+        import pyopencl as cl
+
+        return any(p.get_devices() for p in cl.get_platforms())
     except Exception:
         return False
 
