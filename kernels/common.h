@@ -45,6 +45,21 @@
 #define SP_CAM_Y(cam, X, Y, Z) ((cam)[13] * (X) + (cam)[14] * (Y) + (cam)[15] * (Z) + (cam)[20])
 #define SP_CAM_Z(cam, X, Y, Z) ((cam)[16] * (X) + (cam)[17] * (Y) + (cam)[18] * (Z) + (cam)[21])
 
+/* The work item of a point kernel (one per person, layer part, particle; particle fastest):
+ * declares p, l, person, part, start, end (the part's grid range) and Tp (the particle's 13
+ * transforms), returning early for the padding items. Expects the kernels' argument names. */
+#define SP_POINT_ITEM()                                                                        \
+    int i = get_global_id(0);                                                                  \
+    if (i >= n_people * n_layer * n_particles) return;                                         \
+    int p = i % n_particles;                                                                   \
+    int pl = i / n_particles;                                                                  \
+    int l = pl % n_layer;                                                                      \
+    int person = pl / n_layer;                                                                 \
+    int part = layer_parts[l];                                                                 \
+    int start = part_start[person * 5 + part];                                                 \
+    int end = part_start[person * 5 + part + 1];                                               \
+    __global const float* Tp = transforms + (person * n_particles + p) * (SP_SEGMENTS * SP_TRANSFORM_STRIDE)
+
 /* Silhouette bit of pixel (ix, iy) of camera record `cami` in the bit-packed silhouettes. */
 inline uint sp_sil_bit(__global const uint* bits, __global const int* cami, int ix, int iy)
 {

@@ -30,16 +30,7 @@ __kernel void overlap(__global const float* restrict transforms,   /* (people, P
                       int n_people, int n_layer, int n_particles, int n_cameras, int n_grid,
                       float kc2)
 {
-    int i = get_global_id(0);
-    if (i >= n_people * n_layer * n_particles) return;
-    int p = i % n_particles;
-    int pl = i / n_particles;
-    int l = pl % n_layer;
-    int person = pl / n_layer;
-    int part = layer_parts[l];
-    int start = part_start[person * 5 + part];
-    int end = part_start[person * 5 + part + 1];
-    __global const float* Tp = transforms + (person * n_particles + p) * (SP_SEGMENTS * SP_TRANSFORM_STRIDE);
+    SP_POINT_ITEM();
     int16 outside = 0, counted = 0;
     for (int j = start; j < end; j += SP_LANES) {
         __global const float* T = Tp + block_seg[j / SP_LANES] * SP_TRANSFORM_STRIDE;

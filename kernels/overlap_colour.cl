@@ -36,16 +36,7 @@ __kernel void overlap_colour(__global const float* restrict transforms,
                              int n_pix, int use_occ, float margin, float kc2,
                              float k_black, float k_colour, float k_hue, float k_sat, int printed)
 {
-    int i = get_global_id(0);
-    if (i >= n_people * n_layer * n_particles) return;
-    int p = i % n_particles;
-    int pl = i / n_particles;
-    int l = pl % n_layer;
-    int person = pl / n_layer;
-    int part = layer_parts[l];
-    int start = part_start[person * 5 + part];
-    int end = part_start[person * 5 + part + 1];
-    __global const float* Tp = transforms + (person * n_particles + p) * (SP_SEGMENTS * SP_TRANSFORM_STRIDE);
+    SP_POINT_ITEM();
     int occ_base = use_occ ? person * n_pix : 0;
     int16 outside = 0, counted = 0, bad = 0, sampled = 0;
     for (int j = start; j < end; j += SP_LANES) {
