@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from stratapose.backends.base import make_backend
+from stratapose.backends.costs import CueSums, part_costs, total_cost
 from stratapose.backends.depth import occluder_maps
 from stratapose.backends.frame import pack_frame
 from stratapose.backends.scene_inputs import build_scene_inputs
@@ -119,7 +120,6 @@ class Tracker:
         self.lost = np.zeros((len(self.persons), 5), bool)
         self.lost_run = np.zeros((len(self.persons), 5), np.int64)  # consecutive frames lost
         self.cues: list[Any] = []
-        self.evaluations = 0
         self._occluder_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.colour_models: list = []
         self.built_colour: list[bool] = []  # per person: built at the init frame (not read)
@@ -250,7 +250,7 @@ class Tracker:
         transforms = np.ascontiguousarray(np.stack([b.transforms(p) for b, p in zip(self.bodies, params_list)]),
                                           np.float32)
         batch = ParticleBatch(layer, parts, params, transforms)
-        total = None
+        costs = {}
         C = len(self.scene.rig)
         for cue, rec in zip(self.cues, self.cue_records):
             try:
@@ -260,14 +260,10 @@ class Tracker:
             except Exception as exc:
                 raise PluginError(f"cue {rec.name!r} ({self._dist('cues', rec.name)}): evaluate failed on layer "
                                   f"{layer}: {type(exc).__name__}: {exc}") from exc
-            s, c = check_cue_output(rec.name, out, batch, rec.per_camera, C)
-            cost = np.ones_like(s)
-            np.divide(s, c, out=cost, where=c > 0)
-            term = self.weights[rec.name] * cost
-            total = term if total is None else total + term
+            costs[rec.name] = part_costs(CueSums(*check_cue_output(rec.name, out, batch, rec.per_camera, C)))
+        total = total_cost(costs, self.weights)  # C = sum of lambda * cost, in the config's cue order
         beta = np.array([float(self.cfg["beta"][PARTS[p]]) for p in parts])
         self.timings["kernels"] += time.perf_counter() - t0
-        self.evaluations += 1
         return -np.square(beta[None, :, None] * total)
 
     def _recovery_scales(self) -> list[np.ndarray]:
