@@ -186,7 +186,7 @@ def sample_frame(
             order = recombine(a5, b6, rng)
             src = b6[order]
             cols = LIMB_PARAM_INDEX[k]
-            params[:, cols] = prop_b[p][src][:, cols]
+            params[:, cols] = prop_b[p][src[:, None], cols]
             velocity[:, k] = new_vel[src, k]
             f_limbs[:, k] = np.exp(log_fb[p, k, src])
         new_sets.append(ParticleSet(params, velocity, f_torso, f_limbs, a_vel[p][a5]))

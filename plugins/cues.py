@@ -8,6 +8,8 @@ settings come from ``[cue.<name>]`` (see :class:`~stratapose.backends.settings.C
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from stratapose.cue_protocol import CueContext, FrameData, ParticleBatch
@@ -60,9 +62,15 @@ class BuiltinCue:
         return self.group.get(batch, self.name)
 
 
+#: One group per engine backend (i.e. per run), shared by that run's built-in cues.
+_GROUPS: "weakref.WeakKeyDictionary[object, _BackendGroup]" = weakref.WeakKeyDictionary()
+
+
 def _factory(name: str):
     def make(context: CueContext, settings: dict) -> BuiltinCue:
-        group = context.backend.__dict__.setdefault("_stratapose_group", _BackendGroup(context))
+        group = _GROUPS.get(context.backend)
+        if group is None:
+            group = _GROUPS[context.backend] = _BackendGroup(context)
         return BuiltinCue(name, group)
 
     make.__name__ = f"make_{name.replace('-', '_')}"
