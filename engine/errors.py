@@ -37,5 +37,9 @@ class BackendError(StrataposeError):
     """No OpenCL device, or a kernel build failed."""
 
 
+class NoDeviceError(BackendError):
+    """No OpenCL platform or device (``--backend auto`` falls back to NumPy only on this)."""
+
+
 class PluginError(StrataposeError):
     """A plugin is broken or two plugins register the same name."""

@@ -27,7 +27,7 @@ from stratapose.backends.costs import CueSums
 from stratapose.backends.frame import FrameInputs
 from stratapose.backends.inputs import N_PARTS, N_SEGMENTS, SceneInputs
 from stratapose.backends.settings import CueSettings, check_cues
-from stratapose.errors import BackendError, InputError
+from stratapose.errors import InputError, NoDeviceError
 
 log = logging.getLogger(__name__)
 
@@ -128,7 +128,8 @@ class CueBackend:
 def make_backend(name: str = "auto", settings: CueSettings | None = None, device: str | None = None,
                  threads: int | None = None, local_size: int = 32) -> CueBackend:
     """Select a backend: ``auto`` takes OpenCL when a device exists, else NumPy with a warning;
-    an explicit ``opencl`` without a device is a :class:`BackendError`."""
+    an explicit ``opencl`` without a device is a :class:`NoDeviceError`.
+    A device whose kernels fail to build is always a :class:`BackendError`, never a fallback."""
     if name not in ("auto", "opencl", "numpy"):
         raise InputError(f"--backend: expected auto, opencl or numpy, got {name!r}")
     if name == "numpy":
@@ -139,7 +140,7 @@ def make_backend(name: str = "auto", settings: CueSettings | None = None, device
         from stratapose.backends.opencl import OpenCLBackend
 
         return OpenCLBackend(settings, device=device, threads=threads, local_size=local_size)
-    except BackendError as exc:
+    except NoDeviceError as exc:
         if name == "opencl":
             raise
         log.warning("no OpenCL device (%s); using the NumPy backend", exc)

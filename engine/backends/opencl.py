@@ -21,7 +21,7 @@ from stratapose.backends.base import CueBackend
 from stratapose.backends.checks import check_array
 from stratapose.backends.costs import CueSums
 from stratapose.backends.settings import CueSettings
-from stratapose.errors import BackendError
+from stratapose.errors import BackendError, NoDeviceError
 from stratapose.opencl_env import prepare_pocl
 
 log = logging.getLogger(__name__)
@@ -80,18 +80,18 @@ class OpenCLBackend(CueBackend):
         try:
             import pyopencl as cl
         except ImportError as exc:  # pragma: no cover - pyopencl is a dependency
-            raise BackendError(f"pyopencl is not importable: {exc}") from exc
+            raise NoDeviceError(f"pyopencl is not importable: {exc}") from exc
         self.cl = cl
         try:
             devices = [d for p in cl.get_platforms() for d in p.get_devices()]
         except cl.Error as exc:
-            raise BackendError(f"no OpenCL platform found ({exc}); install pocl-binary-distribution "
+            raise NoDeviceError(f"no OpenCL platform found ({exc}); install pocl-binary-distribution "
                                "or use --backend numpy") from exc
         if device is not None:
             devices = [d for d in devices if device.lower() in d.name.lower()]
         if not devices:
             want = f" matching {device!r}" if device else ""
-            raise BackendError(f"no OpenCL device{want} found; use --backend numpy")
+            raise NoDeviceError(f"no OpenCL device{want} found; use --backend numpy")
         self.cl_device = devices[0]
         self.device = self.cl_device.name.strip()
         self.local_size = int(local_size)

@@ -9,7 +9,7 @@ import time
 from pathlib import Path
 
 from stratapose import __version__
-from stratapose.errors import BackendError, InputError
+from stratapose.errors import InputError, NoDeviceError
 
 log = logging.getLogger("stratapose.track")
 
@@ -126,8 +126,8 @@ def _run(args: argparse.Namespace) -> int:
 
     try:
         tracker = Tracker(scene, cfg, backend=args.backend, device=args.device, threads=args.threads, seed=args.seed)
-    except BackendError as exc:
-        if args.device is not None and "no OpenCL device matching" in str(exc):
+    except NoDeviceError as exc:
+        if args.device is not None:  # a named device that is not there is bad input
             raise InputError(f"--device {args.device}: {exc}") from None
         raise
     tracker.setup()
