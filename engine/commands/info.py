@@ -5,12 +5,10 @@ from __future__ import annotations
 import argparse
 import platform
 import sys
-from importlib.metadata import PackageNotFoundError, version
 
 from stratapose import __version__
 from stratapose.opencl_env import prepare_pocl
-
-_PACKAGES = ["numpy", "opencv-python-headless", "pyopencl", "pocl-binary-distribution", "pluggy", "tqdm"]
+from stratapose.versions import package_versions
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -23,12 +21,9 @@ def run(args: argparse.Namespace) -> int:
     cache = prepare_pocl(args.threads)  # before the first platform query
     print(f"stratapose {__version__}")
     print(f"python {sys.version.split()[0]} ({platform.machine()}, {platform.system()})")
-    for name in _PACKAGES:
-        try:
-            v = version(name)
-        except PackageNotFoundError:
-            v = "not installed"
-        print(f"  {name}: {v}")
+    for name, v in package_versions().items():
+        if name != "stratapose":
+            print(f"  {name}: {v}")
     print(f"PoCL kernel cache: {cache}")
     try:
         import pyopencl as cl

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from stratapose import __version__
 from stratapose.errors import InputError, NoDeviceError
+from stratapose.versions import package_versions
 
 log = logging.getLogger("stratapose.track")
 
@@ -54,18 +55,6 @@ def parse_frames(text: str | None, scene) -> range:
     if b < a or b >= frames.stop:
         raise InputError(f"--frames {text}: B must be in {a}..{frames.stop - 1}")
     return range(a, b + 1)
-
-
-def _versions() -> dict[str, str]:
-    from importlib.metadata import PackageNotFoundError, version
-
-    out = {"stratapose": __version__}
-    for name in ("numpy", "pyopencl", "opencv-python-headless"):
-        try:
-            out[name] = version(name)
-        except PackageNotFoundError:
-            out[name] = "not installed"
-    return out
 
 
 def run(args: argparse.Namespace) -> int:
@@ -149,7 +138,7 @@ def _run(args: argparse.Namespace) -> int:
         (out / output.CHECKPOINT).unlink()
     record = {
         "format_version": 1, **ident, "device": getattr(tracker.backend, "device", "cpu (numpy)"),
-        "backend_used": tracker.backend.name, "versions": _versions(), "people": tracker.ids,
+        "backend_used": tracker.backend.name, "versions": package_versions(), "people": tracker.ids,
         "runs": previous_runs + [{"started": time.time(), "frames_tracked": 0}],
         "timings_s": {}, "complete": False,
     }
