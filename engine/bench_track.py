@@ -41,18 +41,17 @@ HEAVY = TrackCase("heavy", 2, 5, 1000)
 
 def make_scene(case: TrackCase, folder: Path, frames: int, seed: int) -> Path:
     """Synthesise the case's scene into ``folder`` (quietly)."""
-    from stratapose.cli import build_parser
+    import contextlib
+    import io
+
+    from stratapose.cli import run_command
 
     out = folder / f"{case.name}-{case.people}p-{case.cameras}c-{case.size[0]}x{case.size[1]}"
     argv = ["synth", str(out), "--people", str(case.people), "--motion", case.motion, "--cameras",
             str(case.cameras), "--num-frames", str(frames), "--size", f"{case.size[0]}x{case.size[1]}",
             "--seed", str(seed), "--force", "--no-progress"]
-    args = build_parser().parse_args(argv)
-    import contextlib
-    import io
-
     with contextlib.redirect_stdout(io.StringIO()):
-        args._run(args)
+        run_command(argv)
     return out
 
 

@@ -64,7 +64,7 @@ def _opencl_available() -> bool:
 def run(args: argparse.Namespace) -> int:
     import json
 
-    from stratapose.cli import build_parser
+    from stratapose.cli import run_command
     from stratapose.evaluate import evaluate_run
 
     out = Path(args.out)
@@ -73,14 +73,7 @@ def run(args: argparse.Namespace) -> int:
     track = out / "track"
     sheet = out / "sheet.png"
     plot = out / "error.png"
-    parser = build_parser()
-
-    def call(argv: list[str]) -> None:
-        sub = parser.parse_args(argv)
-        code = sub._run(sub)
-        if code:
-            raise InputError(f"'stratapose {' '.join(argv)}' exited with {code}")
-
+    call = run_command
     frames, particles, backend = args.num_frames, args.particles, args.backend
     note = ""
     if backend == "numpy" or (backend == "auto" and not _opencl_available()):
