@@ -533,7 +533,7 @@ def segment_shapes(person: Person) -> list[list[Primitive]]:
     return out
 
 
-def _rigid_neighbours(shapes: list[list[Primitive]], person: Person) -> list[list[tuple[int, Primitive]]]:
+def rigid_neighbours(shapes: list[list[Primitive]], person: Person) -> list[list[tuple[int, Primitive]]]:
     """Per segment: (source segment, primitive in this segment's frame) that are rigid with it."""
     out = [[(s, p) for p in shapes[s]] for s in range(NUM_SEGMENTS)]
     for limb in LIMBS:
@@ -636,7 +636,7 @@ def surface_grid(
     if n < 1:
         raise ValueError(f"points_per_part must be >= 1, got {points_per_part!r}")
     shapes = segment_shapes(person) if shapes is None else shapes
-    neighbours = _rigid_neighbours(shapes, person)
+    neighbours = rigid_neighbours(shapes, person)
     out = []
     for segs in PART_SEGMENTS:
         area = _total_area([p for s in segs for p in shapes[s]])

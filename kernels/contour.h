@@ -1,22 +1,54 @@
-/* Occluding-contour extraction from contour rings and the multi-view line search, 16 rings
- * at a time (shared by the edge kernels).
+/* Occluding-contour points of contour rings, 16 rings at a time, and the multi-view line
+ * search, one contour point at a time (shared by the edge kernels).
  *
- * A contour ring is a closed loop of K surface samples (point, outward normal) in one
- * segment's frame, ordered around the segment axis, built once per scene on the host
- * (engine/backends/rings.py). Rings come in blocks of 16 rings of one segment (lane l of a
- * float16 = ring l of the block; padding rings have valid = 0); sample k of a block's rings is
- * the float16 at ((block * K + k) * 16) of each sample row. For a camera with centre e (taken
- * into the segment frame), s_k = n_k . (p_k - e) changes sign where a ring crosses the
- * occluding contour. Pairs (k, k + 1 mod K) are scanned for k = 0..K-1; the first two sign
- * changes of each ring give its (at most two) contour points, by linear interpolation at
- * lam = s_k / (s_k - s_{k+1}), posed to the world, the normal made perpendicular to the view
- * ray and normalised (edge search only).
+ * A contour ring (engine/backends/rings.py) is an elliptic cross-section of a body-model
+ * primitive, in its segment's frame: p(th) = P0 + cos Pc + sin Ps, outward normal
+ * n(th) = N0 + cos Nc + sin Ns, 21 coefficients (rows 0-2 P0, 3-5 Pc, 6-8 Ps, 9-11 N0,
+ * 12-14 Nc, 15-17 Ns, 18 G0, 19 A0, 20 B0). Rings come in blocks of 16 rings of one segment
+ * (lane l = ring l of the block; padding rings have valid = 0); row r of block b's rings is
+ * the float16 at r * NT + b * 16. Seen from a camera centre e (in the segment frame),
+ * n . (p - e) = g + a cos + b sin with g = G0 - N0 . e, a = A0 - Nc . e, b = B0 - Ns . e; its
+ * two zeros, where d = a^2 + b^2 - g^2 > 0, are the ring's contour points
+ *   slot 0: (cos, sin) = ((-g) a - b q, (-g) b + a q) / r2,
+ *   slot 1: (cos, sin) = ((-g) a + b q, (-g) b - a q) / r2,    q = sqrt(d), r2 = a^2 + b^2.
  */
 
 /* Camera centre (cx, cy, cz) in the frame of segment transform T: R^T (c - t). */
 #define SP_INV_X(T, ox, oy, oz) ((T)[0] * (ox) + (T)[3] * (oy) + (T)[6] * (oz))
 #define SP_INV_Y(T, ox, oy, oz) ((T)[1] * (ox) + (T)[4] * (oy) + (T)[7] * (oz))
 #define SP_INV_Z(T, ox, oy, oz) ((T)[2] * (ox) + (T)[5] * (oy) + (T)[8] * (oz))
+
+/* Row r of the 16 rings at `base` (a block's first ring) of the coefficient rows (stride NT). */
+#define SP_RING(rings, NT, base, r) SP_LOAD16((rings) + (r) * (NT) + (base))
+
+/* Solve the 16 rings at `base` for a camera centre (ex, ey, ez) in their segment frame:
+ * cos/sin of both zeros (slot 0: *c0, *s0; slot 1: *c1, *s1); returns the mask of rings
+ * with two contour points (valid, d > 0). */
+inline int16 sp_ring_solve16(__global const float* rings, int NT, int base, __global const float* ring_valid,
+                             float ex, float ey, float ez, float16* c0, float16* s0, float16* c1, float16* s1)
+{
+    float16 g = SP_RING(rings, NT, base, 18) - (SP_RING(rings, NT, base, 9) * ex + SP_RING(rings, NT, base, 10) * ey
+                                                + SP_RING(rings, NT, base, 11) * ez);
+    float16 a = SP_RING(rings, NT, base, 19) - (SP_RING(rings, NT, base, 12) * ex + SP_RING(rings, NT, base, 13) * ey
+                                                + SP_RING(rings, NT, base, 14) * ez);
+    float16 b = SP_RING(rings, NT, base, 20) - (SP_RING(rings, NT, base, 15) * ex + SP_RING(rings, NT, base, 16) * ey
+                                                + SP_RING(rings, NT, base, 17) * ez);
+    float16 r2 = a * a + b * b;
+    float16 d = r2 - g * g;
+    int16 ok = (SP_LOAD16(ring_valid + base) > 0.5f) & (d > 0.0f);
+    float16 q = sqrt(ok ? d : 0.0f);
+    float16 ir = 1.0f / (ok ? r2 : 1.0f);
+    float16 ga = (-g) * a, gb = (-g) * b;
+    *c0 = (ga - b * q) * ir;
+    *s0 = (gb + a * q) * ir;
+    *c1 = (ga + b * q) * ir;
+    *s1 = (gb - a * q) * ir;
+    return ok;
+}
+
+/* Ring point (or normal, with first row r = 9) at (cs, sn): row r + axis of P0 + cs Pc + sn Ps. */
+#define SP_RING_AT(rings, NT, base, r, cs, sn)                                                     \
+    (SP_RING(rings, NT, base, (r)) + (cs) * SP_RING(rings, NT, base, (r) + 3) + (sn) * SP_RING(rings, NT, base, (r) + 6))
 
 /* Membership of V (inside every silhouette) of the lanes' points whose shifted pixel in camera
  * j is (u0[j] + f du[j], v0[j] + f dv[j]); lanes with use[j] == 0, and lanes outside camera j's

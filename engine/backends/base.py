@@ -4,7 +4,7 @@ Usage (both backends)::
 
     backend = make_backend("auto", CueSettings())        # or "opencl" / "numpy"
     backend.set_scene(SceneInputs(pack_rig(rig), PointGrid.from_surfaces(...),
-                                  ContourRings.from_surfaces(...)))   # once per scene
+                                  ContourRings.from_persons(...)))    # once per scene
     backend.set_frame(pack_frame(scene.cameras, silhouettes, images, distance=True,
                                  occluders=maps))                      # once per frame
     sums = backend.evaluate(["overlap", "edge-dt", "colour"], transforms, parts=(0,))
@@ -26,6 +26,7 @@ from stratapose.backends.checks import check_array
 from stratapose.backends.costs import CueSums
 from stratapose.backends.frame import FrameInputs
 from stratapose.backends.inputs import N_PARTS, N_SEGMENTS, SceneInputs
+from stratapose.backends.rings import N_COEFFS
 from stratapose.backends.settings import CueSettings, check_cues
 from stratapose.errors import InputError, NoDeviceError
 
@@ -50,7 +51,7 @@ class CueBackend:
             raise InputError(f"set_scene: expected SceneInputs, got {type(scene).__name__}")
         if scene.rings is not None:
             r = scene.rings
-            check_array("rings.samples", r.samples, np.float32, (6, r.n_rings * r.ring_samples))
+            check_array("rings.coeffs", r.coeffs, np.float32, (N_COEFFS, r.n_rings))
             check_array("rings.seg", r.seg, np.int32, (r.n_rings,))
             check_array("rings.part_start", r.part_start, np.int32, (5 * scene.n_people + 1,))
         self.scene = scene

@@ -36,8 +36,8 @@ _SCALARS = {
     "overlap": [None] * 11 + [i32, i32, i32, i32, i32, f32],
     "colour": [None] * 13 + [i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, i32],
     "overlap_colour": [None] * 16 + [i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, f32, i32],
-    "edge": [None] * 12 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
-    "edge_dt": [None] * 12 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
+    "edge": [None] * 12 + [i32, i32, i32, i32, i32, i32, i32, f32, f32],
+    "edge_dt": [None] * 12 + [i32, i32, i32, i32, i32, i32, i32, f32, f32],
     "gather": [None] * 3 + [i32, i32, i32],
 }
 
@@ -135,8 +135,8 @@ class OpenCLBackend(CueBackend):
              "part_start": s.grid.part_start}
         if s.rings is not None:
             rb = s.rings.blocked()
-            self._ring_total = int(rb.samples.shape[1])
-            b.update(rings=rb.samples, ring_seg=rb.seg, ring_valid=rb.valid, ring_block=rb.part_block)
+            self._ring_total = int(rb.coeffs.shape[1])
+            b.update(rings=rb.coeffs, ring_seg=rb.seg, ring_valid=rb.valid, ring_block=rb.part_block)
         self._scene_bufs = {k: self._buffer(v) for k, v in b.items()}
         self._frame_bufs = {}
 
@@ -224,11 +224,10 @@ class OpenCLBackend(CueBackend):
         for cue, kname, imgs, extra in (("edge", "edge", (fb["bits"],), ()), ("edge-dt", "edge_dt", (dist,), ())):
             if cue not in cues:
                 continue
-            r = self.scene.rings
             outs = self._outputs(kname, n_e, 2)
             self.kernels[kname](self.queue, (_round_up(n_e, ls),), (ls,), tbuf, sb["rings"], sb["ring_seg"],
                                 sb["ring_valid"], sb["ring_block"], lbuf, sb["cam_f"], sb["cam_i"],
-                                *imgs, occ, *outs, people, L, P, C, r.ring_samples, self._ring_total, n_pix,
+                                *imgs, occ, *outs, people, L, P, C, self._ring_total, n_pix,
                                 use_occ, margin, float(st.t_max), *extra)
             results[cue] = ("e", outs)
         out: dict[str, CueSums] = {}

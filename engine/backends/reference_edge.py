@@ -25,45 +25,59 @@ def contour_points(scene: SceneInputs, T_person: np.ndarray, person: int, part: 
     Returns
     -------
     pi : (Q,) int
-        Particle of each contour point (sorted; within a particle, ring then sample order).
+        Particle of each contour point (sorted; within a particle, by block, then slot, then
+        ring within the block).
     X, Y, Z : (Q,) float32
         World positions.
     T : (Q, 12) float32
         The segment transform of each point.
     mx, my, mz : (Q,) float32
-        Interpolated normals in segment coordinates (not normalised).
+        Ring normals in segment coordinates (not normalised).
     """
-    rings = scene.rings
-    K = rings.ring_samples
-    rs, re = int(rings.part_start[5 * person + part]), int(rings.part_start[5 * person + part + 1])
-    nr = re - rs
+    blk = _blocked(scene.rings)
+    b0, b1 = int(blk.part_block[5 * person + part]), int(blk.part_block[5 * person + part + 1])
     cam = scene.cameras.cam_f[c]
     ecx, ecy, ecz = cam[22], cam[23], cam[24]
-    T = T_person[:, rings.seg[rs:re], :]  # (P, nr, 12)
+    co = blk.coeffs.reshape(21, -1, 16)[:, b0:b1]  # (21, nb, 16)
+    valid = blk.valid.reshape(-1, 16)[b0:b1] > F(0.5)
+    T = T_person[:, blk.seg[b0:b1], :][:, :, None, :]  # (P, nb, 1, 12)
     ox, oy, oz = ecx - T[..., 9], ecy - T[..., 10], ecz - T[..., 11]
-    ex, ey, ez = (v[..., None] for v in ops.inverse_rotate(T, ox, oy, oz))
-    px, py, pz, nx, ny, nz = rings.samples[:, rs * K:re * K].reshape(6, nr, K)
-    s = nx * (px - ex) + ny * (py - ey) + nz * (pz - ez)  # (P, nr, K)
-    sb = np.roll(s, -1, axis=2)
-    pi, ri, ai = np.nonzero((s < F(0.0)) != (sb < F(0.0)))
-    # at most the first two sign changes of every ring (rows come sorted by particle, ring)
-    key = pi * max(nr, 1) + ri
-    first = np.r_[True, key[1:] != key[:-1]] if len(key) else np.zeros(0, bool)
-    start = np.maximum.accumulate(np.where(first, np.arange(len(key)), 0)) if len(key) else key
-    keep = (np.arange(len(key)) - start) < 2
-    pi, ri, ai = pi[keep], ri[keep], ai[keep]
-    bi = (ai + 1) % K
-    sa_, sb_ = s[pi, ri, ai], s[pi, ri, bi]
-    lam = sa_ / (sa_ - sb_)
+    ex, ey, ez = ops.inverse_rotate(T, ox, oy, oz)  # (P, nb, 1)
+    g = co[18] - (co[9] * ex + co[10] * ey + co[11] * ez)  # (P, nb, 16)
+    a = co[19] - (co[12] * ex + co[13] * ey + co[14] * ez)
+    b = co[20] - (co[15] * ex + co[16] * ey + co[17] * ez)
+    r2 = a * a + b * b
+    d = r2 - g * g
+    ok = valid & (d > F(0.0))
+    q = np.sqrt(np.where(ok, d, F(0.0)))
+    ir = F(1.0) / np.where(ok, r2, F(1.0))
+    ga, gb = (-g) * a, (-g) * b
+    slots = np.stack([np.stack([(ga - b * q) * ir, (gb + a * q) * ir]),
+                      np.stack([(ga + b * q) * ir, (gb - a * q) * ir])], axis=2)  # (2, P, 2, nb, 16)
+    okk = np.broadcast_to(ok[:, :, None, :], (ok.shape[0], ok.shape[1], 2, ok.shape[2]))
+    pi, bi, si, li = np.nonzero(okk)  # particle, block, slot, lane
+    cs, sn = slots[0][pi, si, bi, li], slots[1][pi, si, bi, li]
 
-    def lerp(v):
-        a = v[ri, ai]
-        return a + lam * (v[ri, bi] - a)
+    def at(r):
+        return co[r][bi, li] + cs * co[r + 3][bi, li] + sn * co[r + 6][bi, li]
 
-    qx, qy, qz, mx, my, mz = (lerp(v) for v in (px, py, pz, nx, ny, nz))
-    Tq = T[pi, ri]
+    qx, qy, qz, mx, my, mz = (at(r) for r in (0, 1, 2, 9, 10, 11))
+    Tq = T[pi, bi, 0]
     X, Y, Z = ops.pose(Tq, qx, qy, qz)
     return pi, X, Y, Z, Tq, mx, my, mz
+
+
+_BLOCKED: dict[int, tuple[object, object]] = {}
+
+
+def _blocked(rings):
+    """``rings.blocked()``, cached per rings object (the reference calls it per part and view)."""
+    hit = _BLOCKED.get(id(rings))
+    if hit is None or hit[0] is not rings:
+        hit = (rings, rings.blocked())
+        _BLOCKED.clear()
+        _BLOCKED[id(rings)] = hit
+    return hit[1]
 
 
 def view_normals(cam: np.ndarray, X, Y, Z, Tq, mx, my, mz):

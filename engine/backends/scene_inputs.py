@@ -9,14 +9,10 @@ import numpy as np
 from stratapose.backends.inputs import PointGrid, SceneInputs, pack_rig
 from stratapose.backends.rings import ContourRings
 
-#: Points per part of the dense grids the contour rings are cut from.
-RING_GRID_POINTS = 4000
-
 
 def build_scene_inputs(rig, persons: Sequence[object], colour_models: Sequence[object | None] | None = None,
                        points_per_part: int | None = None, rings: bool = True,
-                       ring_spacing: float = 0.02, ring_samples: int = 16,
-                       ring_grid_points: int = RING_GRID_POINTS) -> SceneInputs:
+                       ring_spacing: float = 0.02) -> SceneInputs:
     """Build the per-scene inputs for every person.
 
     Parameters
@@ -31,7 +27,7 @@ def build_scene_inputs(rig, persons: Sequence[object], colour_models: Sequence[o
     points_per_part
         Overlap/colour grid size (``shapes.surface_grid``; default its default, >= 200).
     rings
-        Cut contour rings for the edge cues (from dense grids of ``ring_grid_points``).
+        Cut contour rings for the edge cues, one every ``ring_spacing`` along each primitive.
     """
     from stratapose import shapes
 
@@ -43,6 +39,5 @@ def build_scene_inputs(rig, persons: Sequence[object], colour_models: Sequence[o
                for grid, model in zip(grids, colour_models)]
     ring_set = None
     if rings:
-        dense = [shapes.surface_grid(p, ring_grid_points) for p in persons]
-        ring_set = ContourRings.from_surfaces(dense, ring_spacing, ring_samples)
+        ring_set = ContourRings.from_persons(persons, ring_spacing)
     return SceneInputs(pack_rig(rig), PointGrid.from_surfaces(grids, hsv), ring_set)
