@@ -82,23 +82,50 @@ inline int16 sp_in_v16(const float16* u0, const float16* v0, const float16* du, 
     return inside;
 }
 
-/* The paper's multi-view line search from contour points X along unit normals N (lanes where
- * `ok`), as a linearised multi-view Bresenham walk: in every camera the pixel track of
- * X + t N, |t| <= t_max, is the straight line through the projections at t = 0 and t = +t_max
- * (the -t side mirrored), ns steps per direction, ns = floor(S) + 1 with S the largest pixel
- * displacement (L-infinity, any camera) over t_max, capped at SP_MAX_STEPS, so the
- * fastest-moving projection advances at most one pixel a step. Steps alternate +t, -t; at
- * the first step k whose membership of V differs from X's the crossing is taken halfway back:
- * (k - 0.5) / ns = min(|t|, t_max) / t_max; 1 when there is no crossing. A camera where X,
- * X + t_max N or X - t_max N is behind it takes no part.
+/* The paper's multi-view line search, as a linearised multi-view Bresenham walk: in every
+ * camera the pixel track of X + t N (N the contour point's unit normal), |t| <= t_max, is the
+ * straight line through the projections at t = 0 and t = +t_max (the -t side mirrored), ns
+ * steps per direction, ns = floor(S) + 1 with S the largest pixel displacement (L-infinity, any
+ * camera) over t_max, capped at SP_MAX_STEPS, so the fastest-moving projection advances at
+ * most one pixel a step. Steps alternate +t, -t; at the first step k whose membership of V
+ * differs from X's the crossing is taken halfway back: (k - 0.5) / ns = min(|t|, t_max) / t_max;
+ * 1 when there is no crossing. A camera where X, X + t_max N or X - t_max N is behind it takes
+ * no part.
+ *
+ * The 16 lanes walk 16 contour points at once, each at its own step k: a lane whose walk ends
+ * (a crossing, or k = ns) is free, and free lanes take new points (sp_walk_start16) while the
+ * others go on, so a point that crosses at the first step does not wait for one that walks
+ * all ns steps (a third of the points, near the true pose, find no crossing).
  */
-inline float16 sp_edge_search16(float16 X, float16 Y, float16 Z, float16 NX, float16 NY, float16 NZ,
-                                int16 ok, float t_max, __global const float* cams,
-                                __global const int* cami, __global const uint* sil_bits,
-                                int n_cameras)
-{
+typedef struct {
     float16 u0[SP_MAX_CAMERAS], v0[SP_MAX_CAMERAS], du[SP_MAX_CAMERAS], dv[SP_MAX_CAMERAS];
-    int16 use[SP_MAX_CAMERAS];
+    int16 use[SP_MAX_CAMERAS], wi_p[SP_MAX_CAMERAS], wi_m[SP_MAX_CAMERAS];
+    uint16 wv_p[SP_MAX_CAMERAS], wv_m[SP_MAX_CAMERAS];
+    int16 k, ns, m0, active;
+    float16 fns;
+} sp_walker;
+
+inline void sp_walker_init(sp_walker* w, int n_cameras)
+{
+    for (int j = 0; j < n_cameras; ++j) {
+        w->u0[j] = w->v0[j] = w->du[j] = w->dv[j] = 0.0f;
+        w->use[j] = 0;
+        w->wi_p[j] = w->wi_m[j] = -1;
+        w->wv_p[j] = w->wv_m[j] = 0u;
+    }
+    w->k = 0;
+    w->ns = 1;
+    w->m0 = 0;
+    w->active = 0;
+    w->fns = 1.0f;
+}
+
+/* Start walks from the points X, Y, Z with unit normals NX, NY, NZ in the lanes `fresh`
+ * (free lanes); the other lanes keep their state. */
+inline void sp_walk_start16(sp_walker* w, float16 X, float16 Y, float16 Z, float16 NX, float16 NY,
+                            float16 NZ, int16 fresh, float t_max, __global const float* cams,
+                            __global const int* cami, __global const uint* sil_bits, int n_cameras)
+{
     float16 S = 0.0f;
     for (int j = 0; j < n_cameras; ++j) {
         __global const float* cam = cams + j * SP_CAM_STRIDE;
@@ -108,45 +135,57 @@ inline float16 sp_edge_search16(float16 X, float16 Y, float16 Z, float16 NX, flo
         float16 ax = t_max * (cam[10] * NX + cam[11] * NY + cam[12] * NZ);
         float16 ay = t_max * (cam[13] * NX + cam[14] * NY + cam[15] * NZ);
         float16 az = t_max * (cam[16] * NX + cam[17] * NY + cam[18] * NZ);
-        int16 u = ok & (z > 0.0f) & (z + az > 0.0f) & (z - az > 0.0f);
+        int16 u = fresh & (z > 0.0f) & (z + az > 0.0f) & (z - az > 0.0f);
         float16 pu0, pv0, pup, pvp;
         sp_pixel16(cam, xc, yc, z, &pu0, &pv0);
         sp_pixel16(cam, xc + ax, yc + ay, z + az, &pup, &pvp);
-        use[j] = u;
-        u0[j] = u ? pu0 : 0.0f;
-        v0[j] = u ? pv0 : 0.0f;
-        du[j] = u ? pup - pu0 : 0.0f;
-        dv[j] = u ? pvp - pv0 : 0.0f;
-        float16 a = du[j] < 0.0f ? -du[j] : du[j];
+        float16 du = u ? pup - pu0 : 0.0f, dv = u ? pvp - pv0 : 0.0f;
+        w->use[j] = fresh ? u : w->use[j];
+        w->u0[j] = fresh ? (u ? pu0 : 0.0f) : w->u0[j];
+        w->v0[j] = fresh ? (u ? pv0 : 0.0f) : w->v0[j];
+        w->du[j] = fresh ? du : w->du[j];
+        w->dv[j] = fresh ? dv : w->dv[j];
+        w->wi_p[j] = fresh ? -1 : w->wi_p[j]; /* no cached word for the new points */
+        float16 a = du < 0.0f ? -du : du;
         S = (u & (a > S)) ? a : S;
-        a = dv[j] < 0.0f ? -dv[j] : dv[j];
+        a = dv < 0.0f ? -dv : dv;
         S = (u & (a > S)) ? a : S;
     }
     int16 ns = S < (float)SP_MAX_STEPS ? convert_int16(S < (float)SP_MAX_STEPS ? S : 0.0f) + 1 : SP_MAX_STEPS;
     ns = ns > SP_MAX_STEPS ? SP_MAX_STEPS : ns;
-    float16 fns = convert_float16(ns);
-    int16 wi_p[SP_MAX_CAMERAS], wi_m[SP_MAX_CAMERAS];
-    uint16 wv_p[SP_MAX_CAMERAS], wv_m[SP_MAX_CAMERAS];
-    for (int j = 0; j < n_cameras; ++j) {
-        wi_p[j] = -1;
-        wv_p[j] = 0;
-    }
-    int16 m0 = sp_in_v16(u0, v0, du, dv, use, ok, wi_p, wv_p, 0.0f * fns, cams, cami, sil_bits, n_cameras);
+    w->ns = fresh ? ns : w->ns;
+    w->fns = fresh ? convert_float16(ns) : w->fns;
+    w->k = fresh ? 0 : w->k;
+    int16 m0 = sp_in_v16(w->u0, w->v0, w->du, w->dv, w->use, fresh, w->wi_p, w->wv_p, 0.0f * w->fns, cams, cami,
+                         sil_bits, n_cameras);
     for (int j = 0; j < n_cameras; ++j) { /* both directions start from the words at t = 0 */
-        wi_m[j] = wi_p[j];
-        wv_m[j] = wv_p[j];
+        w->wi_m[j] = fresh ? w->wi_p[j] : w->wi_m[j];
+        w->wv_m[j] = fresh ? w->wv_p[j] : w->wv_m[j];
     }
-    float16 result = 1.0f;
-    int16 done = ~ok;
-    for (int k = 1; k <= SP_MAX_STEPS; ++k) {
-        int16 active = ~done & (k <= ns);
-        if (!SP_ANY16(active)) break;
-        float16 f = (float)k / fns;
-        int16 plus = sp_in_v16(u0, v0, du, dv, use, active, wi_p, wv_p, f, cams, cami, sil_bits, n_cameras);
-        int16 minus = sp_in_v16(u0, v0, du, dv, use, active, wi_m, wv_m, -f, cams, cami, sil_bits, n_cameras);
-        int16 hit = active & ((plus != m0) | (minus != m0));
-        result = hit ? ((float)k - 0.5f) / fns : result;
-        done |= hit;
-    }
-    return result;
+    w->m0 = fresh ? m0 : w->m0;
+    w->active |= fresh;
 }
+
+/* One step of every active walk. Returns the sum of the values of the walks that end at this
+ * step; *n_end gets their number. */
+inline float sp_walk_step16(sp_walker* w, __global const float* cams, __global const int* cami,
+                            __global const uint* sil_bits, int n_cameras, int* n_end)
+{
+    int16 act = w->active;
+    w->k = act ? w->k + 1 : w->k;
+    float16 fk = convert_float16(w->k);
+    float16 f = fk / w->fns;
+    int16 plus = sp_in_v16(w->u0, w->v0, w->du, w->dv, w->use, act, w->wi_p, w->wv_p, f, cams, cami, sil_bits,
+                           n_cameras);
+    int16 minus = sp_in_v16(w->u0, w->v0, w->du, w->dv, w->use, act, w->wi_m, w->wv_m, -f, cams, cami, sil_bits,
+                            n_cameras);
+    int16 hit = act & ((plus != w->m0) | (minus != w->m0));
+    int16 end = hit | (act & (w->k >= w->ns));
+    float16 r = hit ? (fk - 0.5f) / w->fns : 1.0f;
+    w->active = act & ~end;
+    *n_end = -SP_HSUM16(end);
+    return SP_HSUM16(end ? r : 0.0f);
+}
+
+/* Free lanes of a walker. */
+#define SP_WALK_FREE(w) (SP_LANES + SP_HSUM16((w)->active))

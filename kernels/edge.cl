@@ -4,16 +4,42 @@
  * Launch geometry (both kernels): 1D. global = n_people * n_layer * n_cameras * n_particles
  * rounded up to a multiple of the local size (16-64); work item
  * i = ((person * n_layer + l) * n_cameras + c) * n_particles + particle, items past the end
- * return at once. One item extracts the occluding contour of part layer_parts[l] in view c
- * from the part's contour rings, 16 rings at a time (contour.h), and scores every contour
- * point that is in front of camera c, in its image and (use_occ) not deeper than the
- * person's occluder depth map there by more than `margin`.
+ * return at once. One item solves the contour rings of part layer_parts[l] for view c, 16
+ * rings at a time (contour.h: two contour points per ring, in closed form), and scores every
+ * contour point that is in front of camera c, in its image and (use_occ) not deeper than the
+ * person's occluder depth map there by more than `margin`: edge_dt with one distance-transform
+ * lookup per point, 16 at a time; edge by queueing the points (private, SP_QUEUE) and walking
+ * them 16 lanes at a time, each lane taking a new point when its walk ends (sp_walker).
  * Output: out_sum[i] = sum over those points of min(|t|, t_max) / t_max, out_count[i] = their
  * number (float32); the host sums both over cameras.
  */
 #include "common.h"
 #include "vec16.h"
 #include "contour.h"
+
+#define SP_QUEUE 32 /* capacity of an item's contour-point queue (a power of two) */
+
+/* Start walks in up to `take` free lanes of the walker from the queue's head. */
+inline void sp_walk_refill(sp_walker* w, float* queue, int* head, int* queued, int take, float t_max,
+                           __global const float* cams, __global const int* cami,
+                           __global const uint* sil_bits, int n_cameras)
+{
+    float16 st[6] = {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
+    float* sf = (float*)st;
+    int16 fresh = 0, act = w->active;
+    int* fi = (int*)&fresh;
+    const int* ai = (const int*)&act;
+    for (int l = 0; l < SP_LANES && take > 0 && *queued > 0; ++l) {
+        if (ai[l]) continue;
+        int h = *head & (SP_QUEUE - 1);
+        for (int r = 0; r < 6; ++r) sf[r * SP_LANES + l] = queue[r * SP_QUEUE + h];
+        fi[l] = -1;
+        ++*head;
+        --*queued;
+        --take;
+    }
+    sp_walk_start16(w, st[0], st[1], st[2], st[3], st[4], st[5], fresh, t_max, cams, cami, sil_bits, n_cameras);
+}
 
 /* mode 0: multi-view line search; mode 1: distance transform. Inlined into both kernels. */
 inline void sp_edge_item(int mode, int i,
@@ -42,9 +68,11 @@ inline void sp_edge_item(int mode, int i,
     float ecx = cam[22], ecy = cam[23], ecz = cam[24];
     float total = 0.0f;
     int count = 0;
-    float16 queue[6][2]; /* edge search: queued contour points X, Y, Z, unit normal (lanes 0-31) */
-    float* qf = (float*)queue;
-    int queued = 0;
+    /* edge search: the walker and a ring queue of contour points (X, Y, Z, unit normal) */
+    sp_walker walker;
+    float queue[6 * SP_QUEUE];
+    int head = 0, tail = 0, queued = 0;
+    if (mode == 0) sp_walker_init(&walker, n_cameras);
     for (int b = b0; b < b1; ++b) {
         __global const float* T = Tp + ring_seg[b] * SP_TRANSFORM_STRIDE;
         float ox = ecx - T[9], oy = ecy - T[10], oz = ecz - T[11];
@@ -88,25 +116,27 @@ inline void sp_edge_item(int mode, int i,
                 NZ = NZ - a * dz;
                 float16 nn = sqrt(NX * NX + NY * NY + NZ * NZ);
                 ok &= nn > 0.0f;
-                /* compaction: the block's contour points that are scored join a private queue
-                 * of up to 32; every 16 queued points walk together in the 16 lanes, so padding
-                 * rings, rings seen end-on and points out of view take no walking lanes */
+                /* the scored contour points join a private queue; free walker lanes take
+                 * them 8 or more at a time (padding rings, rings seen end-on and points out of
+                 * view take no walking lanes) */
                 float16 src[6] = {X, Y, Z, NX / nn, NY / nn, NZ / nn};
                 int16 okv = ok;
                 const float* fs = (const float*)src;
                 const int* fo = (const int*)&okv;
                 for (int k = 0; k < SP_LANES; ++k) {
                     if (!fo[k]) continue;
-                    for (int r = 0; r < 6; ++r) qf[r * 2 * SP_LANES + queued] = fs[r * SP_LANES + k];
+                    for (int r = 0; r < 6; ++r) queue[r * SP_QUEUE + (tail & (SP_QUEUE - 1))] = fs[r * SP_LANES + k];
+                    ++tail;
                     ++queued;
                 }
-                if (queued >= SP_LANES) {
-                    float16 val = sp_edge_search16(queue[0][0], queue[1][0], queue[2][0], queue[3][0], queue[4][0],
-                                                   queue[5][0], (int16)(-1), t_max, cams, cami, sil_bits, n_cameras);
-                    total += SP_HSUM16(val);
-                    count += SP_LANES;
-                    for (int r = 0; r < 6; ++r) queue[r][0] = queue[r][1];
-                    queued -= SP_LANES;
+                while (queued >= SP_LANES) {
+                    sp_walk_refill(&walker, queue, &head, &queued, SP_WALK_FREE(&walker), t_max, cams, cami,
+                                   sil_bits, n_cameras);
+                    while (SP_WALK_FREE(&walker) < SP_LANES / 2) {
+                        int ne;
+                        total += sp_walk_step16(&walker, cams, cami, sil_bits, n_cameras, &ne);
+                        count += ne;
+                    }
                 }
             } else {
                 float16 dm = SP_GATHER_F16(dist, qp) * z / cam[27];
@@ -116,12 +146,14 @@ inline void sp_edge_item(int mode, int i,
             }
         }
     }
-    if (mode == 0 && queued > 0) {
-        int16 live = (int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15) < queued;
-        float16 val = sp_edge_search16(queue[0][0], queue[1][0], queue[2][0], queue[3][0], queue[4][0], queue[5][0],
-                                       live, t_max, cams, cami, sil_bits, n_cameras);
-        total += SP_HSUM16(live ? val : 0.0f);
-        count += queued;
+    while (mode == 0) { /* drain: the last points, then every walk to its end */
+        int free = SP_WALK_FREE(&walker);
+        if (queued > 0 && free >= (queued < SP_LANES / 2 ? queued : SP_LANES / 2))
+            sp_walk_refill(&walker, queue, &head, &queued, free, t_max, cams, cami, sil_bits, n_cameras);
+        if (!SP_ANY16(walker.active)) break;
+        int ne;
+        total += sp_walk_step16(&walker, cams, cami, sil_bits, n_cameras, &ne);
+        count += ne;
     }
     out_sum[i] = total;
     out_count[i] = (float)count;

@@ -12,7 +12,8 @@ from stratapose.backends.frame import pack_frame
 from stratapose.backends.inputs import PointGrid, SceneInputs, pack_cameras, pack_rig
 from stratapose.backends.random_inputs import Surface, body_case, look_at, pack, toy_surfaces
 from stratapose.backends.reference import NumpyBackend
-from stratapose.backends.rings import ContourRings
+from stratapose.backends.rings import ContourRings, segment_rings
+from stratapose.shapes import EllipticCylinder
 from stratapose.backends.settings import CueSettings
 from stratapose.camera import CameraRig
 from stratapose.errors import BackendError
@@ -171,10 +172,10 @@ def test_edge_cost_measures_a_sideways_shift(cue):
     R, t = look_at(np.array([0.0, -3.0, 1.0]), np.array([0.0, 0.0, 1.0]))
     cams = pack_cameras(K[None], np.zeros((1, 5)), R[None], t[None], np.array([size]))
     torso = toy_surfaces(0.03)[0]  # cylinder r 0.15 along the torso y, y in [-0.3, 0.3]
-    dense = toy_surfaces(0.004)[0]
     empty = Surface(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int8))
-    scene = SceneInputs(cams, PointGrid.from_surfaces([[torso] + [empty] * 4]),
-                        ContourRings.from_surfaces([[dense] + [empty] * 4]))
+    cylinder = EllipticCylinder(-0.3, 0.3, 0.15, 0.15)
+    rings = [segment_rings([(0, [cylinder], [(0, cylinder)])])] + [(np.zeros((0, 21)), np.zeros(0))] * 4
+    scene = SceneInputs(cams, PointGrid.from_surfaces([[torso] + [empty] * 4]), ContourRings.from_parts([rings]))
     sil = _cylinder_silhouette(K, R, t, size, (0.0, 0.0, 1.0), 0.15, -0.3, 0.3)
     frame = pack_frame(cams, [sil], distance=True)
     Rt = np.zeros((13, 3, 3))
@@ -215,8 +216,9 @@ def test_ring_contours_lie_on_the_analytic_contours():
             ana = batch.points[0, c, sl]
             d = np.sqrt(((ring[:, None] - ana[None]) ** 2).sum(-1)).min(1)
             assert len(ring) >= 20
-            assert np.percentile(d, 90) < 0.01, (c, part)
-            assert d.max() < 0.02, (c, part)
+            # the ring points lie on the analytic contour lines: within half the 4 mm spacing
+            # of the analytic samples (plus float32 posing)
+            assert d.max() < 0.0022, (c, part)
 
 
 # -- overlap against OpenCV projection ----------------------------------------------------------
