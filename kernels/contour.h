@@ -97,6 +97,17 @@ inline int16 sp_in_v16(const float16* u0, const float16* v0, const float16* du, 
  * others go on, so a point that crosses at the first step does not wait for one that walks
  * all ns steps (a third of the points, near the true pose, find no crossing).
  */
+#define SP_SLOTS 2 /* walk set-ups buffered per item (a power of two) */
+
+/* Walk set-ups of 16 contour points, one per lane (lanes with live = 0 hold none). */
+typedef struct {
+    float16 u0[SP_MAX_CAMERAS], v0[SP_MAX_CAMERAS], du[SP_MAX_CAMERAS], dv[SP_MAX_CAMERAS];
+    int16 use[SP_MAX_CAMERAS];
+    int16 ns, m0, live;
+    float16 fns;
+} sp_walk_batch;
+
+/* 16 walks, each lane at its own step k of its own point. */
 typedef struct {
     float16 u0[SP_MAX_CAMERAS], v0[SP_MAX_CAMERAS], du[SP_MAX_CAMERAS], dv[SP_MAX_CAMERAS];
     int16 use[SP_MAX_CAMERAS], wi_p[SP_MAX_CAMERAS], wi_m[SP_MAX_CAMERAS];
@@ -120,10 +131,10 @@ inline void sp_walker_init(sp_walker* w, int n_cameras)
     w->fns = 1.0f;
 }
 
-/* Start walks from the points X, Y, Z with unit normals NX, NY, NZ in the lanes `fresh`
- * (free lanes); the other lanes keep their state. */
-inline void sp_walk_start16(sp_walker* w, float16 X, float16 Y, float16 Z, float16 NX, float16 NY,
-                            float16 NZ, int16 fresh, float t_max, __global const float* cams,
+/* Set up the walks from the points X, Y, Z with unit normals NX, NY, NZ in lanes `live`:
+ * per camera the pixel track, the step count and X's membership of V. */
+inline void sp_walk_setup16(sp_walk_batch* b, float16 X, float16 Y, float16 Z, float16 NX, float16 NY,
+                            float16 NZ, int16 live, float t_max, __global const float* cams,
                             __global const int* cami, __global const uint* sil_bits, int n_cameras)
 {
     float16 S = 0.0f;
@@ -135,35 +146,52 @@ inline void sp_walk_start16(sp_walker* w, float16 X, float16 Y, float16 Z, float
         float16 ax = t_max * (cam[10] * NX + cam[11] * NY + cam[12] * NZ);
         float16 ay = t_max * (cam[13] * NX + cam[14] * NY + cam[15] * NZ);
         float16 az = t_max * (cam[16] * NX + cam[17] * NY + cam[18] * NZ);
-        int16 u = fresh & (z > 0.0f) & (z + az > 0.0f) & (z - az > 0.0f);
+        int16 u = live & (z > 0.0f) & (z + az > 0.0f) & (z - az > 0.0f);
         float16 pu0, pv0, pup, pvp;
         sp_pixel16(cam, xc, yc, z, &pu0, &pv0);
         sp_pixel16(cam, xc + ax, yc + ay, z + az, &pup, &pvp);
-        float16 du = u ? pup - pu0 : 0.0f, dv = u ? pvp - pv0 : 0.0f;
-        w->use[j] = fresh ? u : w->use[j];
-        w->u0[j] = fresh ? (u ? pu0 : 0.0f) : w->u0[j];
-        w->v0[j] = fresh ? (u ? pv0 : 0.0f) : w->v0[j];
-        w->du[j] = fresh ? du : w->du[j];
-        w->dv[j] = fresh ? dv : w->dv[j];
-        w->wi_p[j] = fresh ? -1 : w->wi_p[j]; /* no cached word for the new points */
-        float16 a = du < 0.0f ? -du : du;
+        b->use[j] = u;
+        b->u0[j] = u ? pu0 : 0.0f;
+        b->v0[j] = u ? pv0 : 0.0f;
+        b->du[j] = u ? pup - pu0 : 0.0f;
+        b->dv[j] = u ? pvp - pv0 : 0.0f;
+        float16 a = b->du[j] < 0.0f ? -b->du[j] : b->du[j];
         S = (u & (a > S)) ? a : S;
-        a = dv < 0.0f ? -dv : dv;
+        a = b->dv[j] < 0.0f ? -b->dv[j] : b->dv[j];
         S = (u & (a > S)) ? a : S;
     }
     int16 ns = S < (float)SP_MAX_STEPS ? convert_int16(S < (float)SP_MAX_STEPS ? S : 0.0f) + 1 : SP_MAX_STEPS;
     ns = ns > SP_MAX_STEPS ? SP_MAX_STEPS : ns;
-    w->ns = fresh ? ns : w->ns;
-    w->fns = fresh ? convert_float16(ns) : w->fns;
-    w->k = fresh ? 0 : w->k;
-    int16 m0 = sp_in_v16(w->u0, w->v0, w->du, w->dv, w->use, fresh, w->wi_p, w->wv_p, 0.0f * w->fns, cams, cami,
-                         sil_bits, n_cameras);
-    for (int j = 0; j < n_cameras; ++j) { /* both directions start from the words at t = 0 */
-        w->wi_m[j] = fresh ? w->wi_p[j] : w->wi_m[j];
-        w->wv_m[j] = fresh ? w->wv_p[j] : w->wv_m[j];
+    b->ns = ns;
+    b->fns = convert_float16(ns);
+    int16 wi[SP_MAX_CAMERAS];
+    uint16 wv[SP_MAX_CAMERAS];
+    for (int j = 0; j < n_cameras; ++j) {
+        wi[j] = -1;
+        wv[j] = 0u;
     }
-    w->m0 = fresh ? m0 : w->m0;
-    w->active |= fresh;
+    b->m0 = sp_in_v16(b->u0, b->v0, b->du, b->dv, b->use, live, wi, wv, 0.0f * b->fns, cams, cami, sil_bits,
+                      n_cameras);
+    b->live = live;
+}
+
+/* Lanes `take` of the walker start the walks of batch b (those that are live). */
+inline void sp_walk_take16(sp_walker* w, const sp_walk_batch* b, int16 take, int n_cameras)
+{
+    for (int j = 0; j < n_cameras; ++j) {
+        w->u0[j] = take ? b->u0[j] : w->u0[j];
+        w->v0[j] = take ? b->v0[j] : w->v0[j];
+        w->du[j] = take ? b->du[j] : w->du[j];
+        w->dv[j] = take ? b->dv[j] : w->dv[j];
+        w->use[j] = take ? b->use[j] : w->use[j];
+        w->wi_p[j] = take ? -1 : w->wi_p[j]; /* no cached silhouette word for the new points */
+        w->wi_m[j] = take ? -1 : w->wi_m[j];
+    }
+    w->ns = take ? b->ns : w->ns;
+    w->fns = take ? b->fns : w->fns;
+    w->m0 = take ? b->m0 : w->m0;
+    w->k = take ? 0 : w->k;
+    w->active |= take & b->live;
 }
 
 /* One step of every active walk. Returns the sum of the values of the walks that end at this
@@ -187,5 +215,77 @@ inline float sp_walk_step16(sp_walker* w, __global const float* cams, __global c
     return SP_HSUM16(end ? r : 0.0f);
 }
 
-/* Free lanes of a walker. */
-#define SP_WALK_FREE(w) (SP_LANES + SP_HSUM16((w)->active))
+/* Smallest lane of an int16. */
+inline int sp_min16(int16 v)
+{
+    int8 a = v.lo < v.hi ? v.lo : v.hi;
+    int4 b = a.lo < a.hi ? a.lo : a.hi;
+    int2 c = b.lo < b.hi ? b.lo : b.hi;
+    return c.x < c.y ? c.x : c.y;
+}
+
+/* The item's walks: contour points are queued by 16 (sp_walks_push), set up 16 at a time
+ * into SP_SLOTS buffered batches, and every walker lane whose walk has ended takes the point of
+ * its lane in the next batch, so the lanes run independently while the set-ups stay 16 wide. */
+typedef struct {
+    sp_walker w;
+    sp_walk_batch slot[SP_SLOTS];
+    int16 next; /* per lane: the batch it takes next */
+    int made;   /* batches set up so far */
+    float total;
+    int count;
+} sp_walks;
+
+inline void sp_walks_init(sp_walks* s, int n_cameras)
+{
+    sp_walker_init(&s->w, n_cameras);
+    s->next = 0;
+    s->made = 0;
+    s->total = 0.0f;
+    s->count = 0;
+}
+
+/* Idle lanes take their next batch while one is ready (a lane whose point in it is not live
+ * goes straight on to the following one). */
+inline void sp_walks_feed(sp_walks* s, int n_cameras)
+{
+    for (;;) {
+        int16 can = ~s->w.active & (s->next < s->made);
+        if (!SP_ANY16(can)) return;
+        for (int q = 0; q < SP_SLOTS; ++q) {
+            int16 m = can & ((s->next & (SP_SLOTS - 1)) == q);
+            if (SP_ANY16(m)) sp_walk_take16(&s->w, &s->slot[q], m, n_cameras);
+        }
+        s->next = can ? s->next + 1 : s->next;
+    }
+}
+
+inline void sp_walks_step(sp_walks* s, __global const float* cams, __global const int* cami,
+                          __global const uint* sil_bits, int n_cameras)
+{
+    int ne;
+    s->total += sp_walk_step16(&s->w, cams, cami, sil_bits, n_cameras, &ne);
+    s->count += ne;
+    sp_walks_feed(s, n_cameras);
+}
+
+/* Add a batch of 16 points (lanes `live`): first walk until every lane has taken the batch
+ * whose slot it reuses. */
+inline void sp_walks_push(sp_walks* s, float16 X, float16 Y, float16 Z, float16 NX, float16 NY, float16 NZ,
+                          int16 live, float t_max, __global const float* cams, __global const int* cami,
+                          __global const uint* sil_bits, int n_cameras)
+{
+    while (sp_min16(s->next) < s->made - (SP_SLOTS - 1)) sp_walks_step(s, cams, cami, sil_bits, n_cameras);
+    sp_walk_setup16(&s->slot[s->made & (SP_SLOTS - 1)], X, Y, Z, NX, NY, NZ, live, t_max, cams, cami, sil_bits,
+                    n_cameras);
+    s->made += 1;
+    sp_walks_feed(s, n_cameras);
+}
+
+/* Walk everything pushed to its end. */
+inline void sp_walks_finish(sp_walks* s, __global const float* cams, __global const int* cami,
+                            __global const uint* sil_bits, int n_cameras)
+{
+    sp_walks_feed(s, n_cameras);
+    while (SP_ANY16(s->w.active)) sp_walks_step(s, cams, cami, sil_bits, n_cameras);
+}

@@ -4,12 +4,10 @@
  * Launch geometry (both kernels): 1D. global = n_people * n_layer * n_cameras * n_particles
  * rounded up to a multiple of the local size (16-64); work item
  * i = ((person * n_layer + l) * n_cameras + c) * n_particles + particle, items past the end
- * return at once. One item solves the contour rings of part layer_parts[l] for view c, 16
- * rings at a time (contour.h: two contour points per ring, in closed form), and scores every
- * contour point that is in front of camera c, in its image and (use_occ) not deeper than the
- * person's occluder depth map there by more than `margin`: edge_dt with one distance-transform
- * lookup per point, 16 at a time; edge by queueing the points (private, SP_QUEUE) and walking
- * them 16 lanes at a time, each lane taking a new point when its walk ends (sp_walker).
+ * return at once. One item extracts the occluding contour of part layer_parts[l] in view c
+ * from the part's contour rings, 16 rings at a time (contour.h), and scores every contour
+ * point that is in front of camera c, in its image and (use_occ) not deeper than the
+ * person's occluder depth map there by more than `margin`.
  * Output: out_sum[i] = sum over those points of min(|t|, t_max) / t_max, out_count[i] = their
  * number (float32); the host sums both over cameras.
  */
@@ -19,26 +17,22 @@
 
 #define SP_QUEUE 32 /* capacity of an item's contour-point queue (a power of two) */
 
-/* Start walks in up to `take` free lanes of the walker from the queue's head. */
-inline void sp_walk_refill(sp_walker* w, float* queue, int* head, int* queued, int take, float t_max,
-                           __global const float* cams, __global const int* cami,
-                           __global const uint* sil_bits, int n_cameras)
+/* Push the queue's first 16 points (or its `n` < 16 last) as one batch of walks. */
+inline void sp_queue_push(sp_walks* walks, float* queue, int* head, int* queued, float t_max,
+                          __global const float* cams, __global const int* cami, __global const uint* sil_bits,
+                          int n_cameras)
 {
-    float16 st[6] = {0.0f, 0.0f, 0.0f, 0.0f, 0.0f, 0.0f};
+    float16 st[6];
     float* sf = (float*)st;
-    int16 fresh = 0, act = w->active;
-    int* fi = (int*)&fresh;
-    const int* ai = (const int*)&act;
-    for (int l = 0; l < SP_LANES && take > 0 && *queued > 0; ++l) {
-        if (ai[l]) continue;
-        int h = *head & (SP_QUEUE - 1);
+    int n = *queued < SP_LANES ? *queued : SP_LANES;
+    for (int l = 0; l < SP_LANES; ++l) {
+        int h = (*head + (l < n ? l : 0)) & (SP_QUEUE - 1);
         for (int r = 0; r < 6; ++r) sf[r * SP_LANES + l] = queue[r * SP_QUEUE + h];
-        fi[l] = -1;
-        ++*head;
-        --*queued;
-        --take;
     }
-    sp_walk_start16(w, st[0], st[1], st[2], st[3], st[4], st[5], fresh, t_max, cams, cami, sil_bits, n_cameras);
+    *head += n;
+    *queued -= n;
+    int16 live = (int16)(0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15) < n;
+    sp_walks_push(walks, st[0], st[1], st[2], st[3], st[4], st[5], live, t_max, cams, cami, sil_bits, n_cameras);
 }
 
 /* mode 0: multi-view line search; mode 1: distance transform. Inlined into both kernels. */
@@ -68,11 +62,11 @@ inline void sp_edge_item(int mode, int i,
     float ecx = cam[22], ecy = cam[23], ecz = cam[24];
     float total = 0.0f;
     int count = 0;
-    /* edge search: the walker and a ring queue of contour points (X, Y, Z, unit normal) */
-    sp_walker walker;
+    /* edge search: the walks and a ring queue of contour points (X, Y, Z, unit normal) */
+    sp_walks walks;
     float queue[6 * SP_QUEUE];
     int head = 0, tail = 0, queued = 0;
-    if (mode == 0) sp_walker_init(&walker, n_cameras);
+    if (mode == 0) sp_walks_init(&walks, n_cameras);
     for (int b = b0; b < b1; ++b) {
         __global const float* T = Tp + ring_seg[b] * SP_TRANSFORM_STRIDE;
         float ox = ecx - T[9], oy = ecy - T[10], oz = ecz - T[11];
@@ -116,9 +110,9 @@ inline void sp_edge_item(int mode, int i,
                 NZ = NZ - a * dz;
                 float16 nn = sqrt(NX * NX + NY * NY + NZ * NZ);
                 ok &= nn > 0.0f;
-                /* the scored contour points join a private queue; free walker lanes take
-                 * them 8 or more at a time (padding rings, rings seen end-on and points out of
-                 * view take no walking lanes) */
+                /* the scored contour points join a private queue, which is set up for walking
+                 * 16 at a time (padding rings, rings seen end-on and points out of view take no
+                 * walking lanes) */
                 float16 src[6] = {X, Y, Z, NX / nn, NY / nn, NZ / nn};
                 int16 okv = ok;
                 const float* fs = (const float*)src;
@@ -129,15 +123,8 @@ inline void sp_edge_item(int mode, int i,
                     ++tail;
                     ++queued;
                 }
-                while (queued >= SP_LANES) {
-                    sp_walk_refill(&walker, queue, &head, &queued, SP_WALK_FREE(&walker), t_max, cams, cami,
-                                   sil_bits, n_cameras);
-                    while (SP_WALK_FREE(&walker) < SP_LANES / 2) {
-                        int ne;
-                        total += sp_walk_step16(&walker, cams, cami, sil_bits, n_cameras, &ne);
-                        count += ne;
-                    }
-                }
+                while (queued >= SP_LANES)
+                    sp_queue_push(&walks, queue, &head, &queued, t_max, cams, cami, sil_bits, n_cameras);
             } else {
                 float16 dm = SP_GATHER_F16(dist, qp) * z / cam[27];
                 float16 val = dm < t_max ? dm / t_max : 1.0f;
@@ -146,14 +133,11 @@ inline void sp_edge_item(int mode, int i,
             }
         }
     }
-    while (mode == 0) { /* drain: the last points, then every walk to its end */
-        int free = SP_WALK_FREE(&walker);
-        if (queued > 0 && free >= (queued < SP_LANES / 2 ? queued : SP_LANES / 2))
-            sp_walk_refill(&walker, queue, &head, &queued, free, t_max, cams, cami, sil_bits, n_cameras);
-        if (!SP_ANY16(walker.active)) break;
-        int ne;
-        total += sp_walk_step16(&walker, cams, cami, sil_bits, n_cameras, &ne);
-        count += ne;
+    if (mode == 0) { /* the last points, then every walk to its end */
+        if (queued > 0) sp_queue_push(&walks, queue, &head, &queued, t_max, cams, cami, sil_bits, n_cameras);
+        sp_walks_finish(&walks, cams, cami, sil_bits, n_cameras);
+        total += walks.total;
+        count += walks.count;
     }
     out_sum[i] = total;
     out_count[i] = (float)count;
