@@ -222,6 +222,28 @@ def test_synth_same_seed_same_bytes(tmp_path):
     assert da["images/cam00/000000.jpg"] != dc["images/cam00/000000.jpg"]
 
 
+def test_synth_model_error_mismatches_only_the_tracking_model(tmp_path):
+    from stratapose.person import load_person
+    from stratapose.scene import joints_array, load_scene
+
+    a, b = tmp_path / "true", tmp_path / "off"
+    assert main(["synth", str(a), "--num-frames", "2", "--seed", "4", *SMALL]) == 0
+    assert main(["synth", str(b), "--num-frames", "2", "--seed", "4", "--model-error", "0.03,0.1,0.02", *SMALL]) == 0
+    da, db = _tree_digest(a), _tree_digest(b)
+    changed = {k for k in da if da[k] != db[k]}
+    assert changed == {"people/alice.toml", "init.json"}  # images, masks, truth, calibration stay true
+    pa, pb = load_person(a / "people" / "alice.toml"), load_person(b / "people" / "alice.toml")
+    for k, v in pa.lengths.items():
+        assert pb.lengths[k] == pytest.approx(1.03 * v)
+    for k, v in pa.radii.items():
+        np.testing.assert_allclose(pb.radii[k], 1.1 * np.asarray(v))
+    sb = load_scene(b)
+    noise = sb.init_joints()[0] - joints_array(sb.groundtruth()[0], "alice")
+    assert 0.012 < noise.std() < 0.028 and abs(noise.mean()) < 0.01  # 45 draws of N(0, 2 cm)
+    for bad in ("0.03,0.1", "x,0,0", "0,0,-1", "-1,0,0"):
+        assert main(["synth", str(tmp_path / "bad"), f"--model-error={bad}", *SMALL]) == 2, bad
+
+
 def test_synth_refuses_bad_input(tmp_path, capsys):
     out = tmp_path / "s"
     assert main(["synth", str(out), "--people", "1", "--motion", "bump", *SMALL]) == 2

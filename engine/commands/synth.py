@@ -34,6 +34,12 @@ def register(sub) -> argparse.ArgumentParser:
         help="walk (a circle), wave (arms), bump (two people pass close; needs --people 2), or a BVH file",
     )
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument(
+        "--model-error", default=None, metavar="L,R,J",
+        help="write a mismatched tracking model: people/*.toml with every length times 1+L and every "
+             "radius times 1+R, init.json joints with Gaussian noise of J metres per coordinate (the "
+             "images and groundtruth.jsonl stay true), e.g. 0.03,0.10,0.02",
+    )
     p.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")
     p.add_argument("--force", action="store_true", help="overwrite a scene already in OUT")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -72,7 +78,38 @@ def check_args(args: argparse.Namespace) -> tuple[int, int]:
             raise InputError(f"--motion {args.motion}: BVH file not found")
     if args.motion == "bump" and args.people != 2:
         raise InputError(f"--motion bump needs two people (--people 2), got --people {args.people}")
+    if args.model_error is not None:
+        parse_model_error(args.model_error)
     return parse_size(args.size)
+
+
+def parse_model_error(text: str) -> tuple[float, float, float]:
+    """``"0.03,0.10,0.02"`` -> (length error, radius error, joint noise in metres)."""
+    try:
+        vals = tuple(float(x) for x in text.split(","))
+        if len(vals) != 3:
+            raise ValueError
+    except ValueError:
+        raise InputError(f"--model-error must be L,R,J (three numbers), got {text!r}") from None
+    L, R, J = vals
+    if not all(np.isfinite(vals)) or L <= -1 or R <= -1 or J < 0:
+        raise InputError(f"--model-error: expected L > -1, R > -1 and J >= 0, got {text!r}")
+    return L, R, J
+
+
+def write_model_error(out: Path, persons, init_joints: np.ndarray, init_frame: int, error: tuple[float, float, float],
+                      rng: np.random.Generator) -> None:
+    """Overwrite the scene's people files and init.json with the mismatched model (--model-error)."""
+    import json
+
+    from stratapose.synth.writer import frame_object
+
+    L, R, J = error
+    for person in persons:
+        person.scaled(1.0 + L, 1.0 + R).save(out / "people" / f"{person.id}.toml")
+    noisy = np.asarray(init_joints, float) + rng.normal(0.0, J, np.shape(init_joints))
+    obj = frame_object(init_frame, [p.id for p in persons], noisy)
+    (out / "init.json").write_text(json.dumps(obj, indent=1) + "\n", encoding="utf-8")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -100,6 +137,10 @@ def run(args: argparse.Namespace) -> int:
     summary = write_scene(
         out, rig, motion.joints, persons, float(motion.fps), rng, name=name, force=True, progress=progress
     )
+    if args.model_error is not None:
+        error = parse_model_error(args.model_error)
+        write_model_error(out, persons, motion.joints[0], 0, error, np.random.default_rng([args.seed, 1]))
+        name += f" (tracking model off by lengths {error[0]:+.0%}, radii {error[1]:+.0%}, init joints {error[2]} m)"
     elapsed = time.perf_counter() - start
     print(
         f"wrote scene {summary.folder} ({summary.num_frames} frames, {len(summary.cameras)} cameras "
