@@ -16,6 +16,7 @@ README)::
     lost_patience = 3             # in a row, lost_fraction of its particles get lost_widen
     lost_fraction = 0.25          # times the dynamics noise until it is found again
     occlusion = true              # occluder depth maps from the other people
+    self_occlusion = true         # body maps: skip samples hidden by the person's own parts
     occlusion_margin = 0.03       # metres
     strict_plugins = false        # a broken third-party plugin is fatal
 
@@ -58,6 +59,7 @@ DEFAULTS: dict[str, Any] = {
         "lost_patience": 3,
         "lost_fraction": 0.25,
         "occlusion": True,
+        "self_occlusion": True,
         "occlusion_margin": 0.03,
         "strict_plugins": False,
     },
@@ -69,7 +71,7 @@ DEFAULTS: dict[str, Any] = {
 
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
-    "paper": {"tracker": {"cues": ["overlap", "edge", "colour"], "occlusion": False},
+    "paper": {"tracker": {"cues": ["overlap", "edge", "colour"], "occlusion": False, "self_occlusion": False},
               "dynamics": {"paper": {"torso_velocity_damping": 0.0, "torso_translation_sd": 0.04}}},
 }
 
@@ -171,7 +173,7 @@ def load_config(path: str | Path | None = None, preset: str = "default") -> dict
     path
         A ``tracker.toml``; None for defaults only.
     preset
-        ``"default"`` or ``"paper"`` (the paper's cues, occlusion off).
+        ``"default"`` or ``"paper"`` (the paper's cues, occlusion and self-occlusion off).
     """
     if preset not in PRESETS:
         raise InputError(f"unknown preset {preset!r}: expected one of {sorted(PRESETS)}")

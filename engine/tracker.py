@@ -20,7 +20,7 @@ import numpy as np
 
 from stratapose.backends.base import make_backend
 from stratapose.backends.costs import CueSums, part_costs, total_cost
-from stratapose.backends.depth import occluder_maps
+from stratapose.backends.depth import body_maps, occluder_maps, splat_spacing
 from stratapose.backends.frame import pack_frame
 from stratapose.backends.scene_inputs import build_scene_inputs
 from stratapose.backends.settings import CueSettings
@@ -41,6 +41,7 @@ log = logging.getLogger(__name__)
 STAGES = ("decode", "segmentation", "maps", "kernels", "sampling", "output")
 EDGE_CUES = ("edge", "edge-dt")
 OCCLUDER_POINTS = 400  # surface points per part splatted into the occluder depth maps
+BODY_MAP_POINTS = 1000  # surface points per part splatted into the body maps
 
 
 def cue_settings(cfg: dict[str, Any]) -> CueSettings:
@@ -111,6 +112,7 @@ class Tracker:
         self.settings = cue_settings(cfg)
         self.backend = make_backend(backend, self.settings, device=device, threads=threads)
         self.occlusion = bool(t["occlusion"]) and len(self.persons) > 1
+        self.self_occlusion = bool(t["self_occlusion"])
         self.weights = {c: cue_weight(cfg, c) for c in names}
         self.timings = {s: 0.0 for s in STAGES}
         self.reader = FrameReader(scene)
@@ -121,6 +123,7 @@ class Tracker:
         self.lost_run = np.zeros((len(self.persons), 5), np.int64)  # consecutive frames lost
         self.cues: list[Any] = []
         self._occluder_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._body_cache: dict[int, tuple[list, list, list]] = {}
         self.colour_models: list = []
         self.built_colour: list[bool] = []  # per person: built at the init frame (not read)
 
@@ -155,9 +158,11 @@ class Tracker:
                                   f"{type(exc).__name__}: {exc}") from exc
         self.sets = [ParticleSet.at(p, self.n) for p in self.init_params]
         self.estimates = [p.copy() for p in self.init_params]
-        if self.occlusion:  # the occluder surface grids once, here, not in the first frame
-            for body in self.bodies:
+        for body in self.bodies:  # the occluder surface grids once, here, not in the first frame
+            if self.occlusion:
                 self._occluder_surface(body)
+            if self.self_occlusion:
+                self._body_surface(body)
 
     def _dist(self, kind: str, name: str) -> str:
         reg = self.registry.kinds.get(kind, {}).get(name)
@@ -243,6 +248,26 @@ class Tracker:
                                np.concatenate([s.segment.astype(np.int64) for s in surf]))
         return cache[id(body)]
 
+    def _body_surface(self, body) -> tuple[list, list, list]:
+        """Per part: the body-map surface points (M, 3) in segment coordinates, their segment
+        indices (M,) and the splat spacing; computed once per body."""
+        cache = self._body_cache
+        if id(body) not in cache:
+            surf = body.surface(BODY_MAP_POINTS)
+            cache[id(body)] = ([s.points for s in surf], [s.segment.astype(np.int64) for s in surf],
+                               [splat_spacing(s.points) for s in surf])
+        return cache[id(body)]
+
+    def _body_maps(self) -> np.ndarray:
+        """Body maps (people, n_pix) uint32 of every person's previous estimate (depth.body_maps)."""
+        parts, spacing = [], []
+        for body, est in zip(self.bodies, self.estimates):
+            R, t = body.segment_frames(est[None])
+            pts, segs, sp = self._body_surface(body)
+            parts.append([np.einsum("mij,mj->mi", R[0, g], p) + t[0, g] for p, g in zip(pts, segs)])
+            spacing.append(sp)
+        return body_maps(self.scene.rig, parts, spacing)
+
     def _evaluate(self, params_list, layer: str) -> np.ndarray:
         parts = (0,) if layer == "A" else (1, 2, 3, 4)
         t0 = time.perf_counter()
@@ -288,6 +313,8 @@ class Tracker:
         if self.occlusion:
             occ, packed = self._occluders()
             inputs = dataclasses.replace(inputs, occ=packed)
+        if self.self_occlusion:
+            inputs = dataclasses.replace(inputs, body=self._body_maps())
         self.timings["maps"] += time.perf_counter() - t0
         data = FrameData(frame, images, sils, inputs, occ)
         self.registry.hook.stratapose_frame_start(frame=frame, data=data)

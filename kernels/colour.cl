@@ -6,8 +6,9 @@
  * 16 at a time, and samples them in every camera.
  *
  * A (point, camera) sample is taken when the point has a model colour (model v >= 0), faces
- * the camera (n . (X - centre) < 0), is in front of it and in its image, and (use_occ) is not
- * deeper than the person's occluder depth map there by more than `margin`.
+ * the camera (n . (X - centre) < 0), is in front of it and in its image, (use_occ) is not
+ * deeper than the person's occluder depth map there by more than `margin`, and (use_body) is
+ * not hidden by another of the person's own parts (body map, sp_body_hides16).
  * Output: out_sum[i] = samples matching none of the conditions, out_count[i] = samples.
  */
 #include "common.h"
@@ -25,14 +26,16 @@ __kernel void colour(__global const float* restrict transforms,   /* (people, P,
                      __global const int* restrict cami,
                      __global const uint* restrict pix,           /* packed HSV + silhouette per pixel */
                      __global const float* restrict occ,          /* (people, n_pix) depth, +inf none */
+                     __global const uint* restrict body,          /* (people, n_pix) body-map words */
                      __global float* restrict out_sum,
                      __global float* restrict out_count,
                      int n_people, int n_layer, int n_particles, int n_cameras, int n_grid,
-                     int n_pix, int use_occ, float margin,
+                     int n_pix, int use_occ, int use_body, float margin,
                      float k_black, float k_colour, float k_hue, float k_sat, int printed)
 {
     SP_POINT_ITEM();
     int occ_base = use_occ ? person * n_pix : 0;
+    int body_base = use_body ? person * n_pix : 0;
     int16 bad = 0, sampled = 0;
     for (int j = start; j < end; j += SP_LANES) {
         float16 mh = SP_LOAD16(grid_hsv + j), ms = SP_LOAD16(grid_hsv + n_grid + j);
@@ -52,6 +55,10 @@ __kernel void colour(__global const float* restrict transforms,   /* (people, P,
             if (use_occ) {
                 int16 qo = occ_base + q;  /* q is 0 where !ok */
                 ok &= ~(z > SP_GATHER_F16(occ, qo) + margin);
+            }
+            if (use_body) {
+                int16 qb = body_base + q;
+                ok &= ~sp_body_hides16(SP_GATHER_U16(body, qb), part, z, margin);
             }
             float16 h, s, v;
             sp_unpack16(SP_GATHER_U16(pix, q), &h, &s, &v);

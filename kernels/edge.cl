@@ -4,10 +4,14 @@
  * Launch geometry (both kernels): 1D. global = n_people * n_layer * n_cameras * n_particles
  * rounded up to a multiple of the local size (16-64); work item
  * i = ((person * n_layer + l) * n_cameras + c) * n_particles + particle, items past the end
- * return at once. One item extracts the occluding contour of part layer_parts[l] in view c
- * from the part's contour rings, 16 rings at a time (contour.h), and scores every contour
- * point that is in front of camera c, in its image and (use_occ) not deeper than the
- * person's occluder depth map there by more than `margin`.
+ * return at once. One item solves the contour rings of part layer_parts[l] for view c, 16
+ * rings at a time (contour.h: two contour points per ring, in closed form), and scores every
+ * contour point that is in front of camera c, in its image, (use_occ) not deeper than the
+ * person's occluder depth map there by more than `margin` and (use_body) not hidden by another
+ * of the person's own parts (body map, sp_body_hides16): edge_dt with
+ * one distance-transform lookup per point, 16 at a time; edge by queueing the points
+ * (private, SP_QUEUE), setting their walks up 16 at a time and walking them in 16 lanes that
+ * each take a new point when their walk ends (contour.h, sp_walks).
  * Output: out_sum[i] = sum over those points of min(|t|, t_max) / t_max, out_count[i] = their
  * number (float32); the host sums both over cameras.
  */
@@ -42,9 +46,10 @@ inline void sp_edge_item(int mode, int i,
                          __global const int* part_block, __global const int* layer_parts,
                          __global const float* cams, __global const int* cami,
                          __global const uint* sil_bits, __global const float* dist,
-                         __global const float* occ, __global float* out_sum,
+                         __global const float* occ, __global const uint* body, __global float* out_sum,
                          __global float* out_count, int n_layer, int n_particles,
-                         int n_cameras, int NT, int n_pix, int use_occ, float margin, float t_max)
+                         int n_cameras, int NT, int n_pix, int use_occ, int use_body, float margin,
+                         float t_max)
 {
     int p = i % n_particles;
     int r1 = i / n_particles;
@@ -59,6 +64,7 @@ inline void sp_edge_item(int mode, int i,
     __global const float* cam = cams + c * SP_CAM_STRIDE;
     __global const int* ci = cami + c * SP_CAMI_STRIDE;
     int occ_base = use_occ ? person * n_pix : 0;
+    int body_base = use_body ? person * n_pix : 0;
     float ecx = cam[22], ecy = cam[23], ecz = cam[24];
     float total = 0.0f;
     int count = 0;
@@ -92,6 +98,10 @@ inline void sp_edge_item(int mode, int i,
             if (use_occ) {
                 int16 qo = occ_base + qp;
                 ok &= ~(z > SP_GATHER_F16(occ, qo) + margin);
+            }
+            if (use_body) {
+                int16 qb = body_base + qp;
+                ok &= ~sp_body_hides16(SP_GATHER_U16(body, qb), part, z, margin);
             }
             if (!SP_ANY16(ok)) continue;
             if (mode == 0) {
@@ -153,17 +163,18 @@ __kernel void edge(__global const float* restrict transforms,   /* (people, P, 1
                    __global const int* restrict cami,
                    __global const uint* restrict sil_bits,      /* bit-packed silhouettes */
                    __global const float* restrict occ,          /* (people, n_pix) */
+                   __global const uint* restrict body,          /* (people, n_pix) body-map words */
                    __global float* restrict out_sum,            /* (people, n_layer, C, P) */
                    __global float* restrict out_count,
                    int n_people, int n_layer, int n_particles, int n_cameras,
-                   int n_ring_total, int n_pix, int use_occ, float margin,
+                   int n_ring_total, int n_pix, int use_occ, int use_body, float margin,
                    float t_max)
 {
     int i = get_global_id(0);
     if (i >= n_people * n_layer * n_cameras * n_particles) return;
     sp_edge_item(0, i, transforms, rings, ring_seg, ring_valid, part_block, layer_parts,
-                 cams, cami, sil_bits, occ /* unused dist */, occ, out_sum, out_count, n_layer,
-                 n_particles, n_cameras, n_ring_total, n_pix, use_occ, margin, t_max);
+                 cams, cami, sil_bits, occ /* unused dist */, occ, body, out_sum, out_count, n_layer,
+                 n_particles, n_cameras, n_ring_total, n_pix, use_occ, use_body, margin, t_max);
 }
 
 __kernel void edge_dt(__global const float* restrict transforms,
@@ -176,15 +187,16 @@ __kernel void edge_dt(__global const float* restrict transforms,
                       __global const int* restrict cami,
                       __global const float* restrict dist,      /* (n_pix,) pixels to the boundary */
                       __global const float* restrict occ,
+                      __global const uint* restrict body,
                       __global float* restrict out_sum,
                       __global float* restrict out_count,
                       int n_people, int n_layer, int n_particles, int n_cameras,
-                      int n_ring_total, int n_pix, int use_occ, float margin,
+                      int n_ring_total, int n_pix, int use_occ, int use_body, float margin,
                       float t_max)
 {
     int i = get_global_id(0);
     if (i >= n_people * n_layer * n_cameras * n_particles) return;
     sp_edge_item(1, i, transforms, rings, ring_seg, ring_valid, part_block, layer_parts,
-                 cams, cami, 0 /* unused silhouettes */, dist, occ, out_sum, out_count, n_layer,
-                 n_particles, n_cameras, n_ring_total, n_pix, use_occ, margin, t_max);
+                 cams, cami, 0 /* unused silhouettes */, dist, occ, body, out_sum, out_count, n_layer,
+                 n_particles, n_cameras, n_ring_total, n_pix, use_occ, use_body, margin, t_max);
 }

@@ -28,16 +28,18 @@ __kernel void overlap_colour(__global const float* restrict transforms,
                              __global const uint* restrict sil_bits,
                              __global const uint* restrict pix,
                              __global const float* restrict occ,
+                             __global const uint* restrict body,
                              __global float* restrict out_osum,
                              __global float* restrict out_ocount,
                              __global float* restrict out_csum,
                              __global float* restrict out_ccount,
                              int n_people, int n_layer, int n_particles, int n_cameras, int n_grid,
-                             int n_pix, int use_occ, float margin, float kc2,
+                             int n_pix, int use_occ, int use_body, float margin, float kc2,
                              float k_black, float k_colour, float k_hue, float k_sat, int printed)
 {
     SP_POINT_ITEM();
     int occ_base = use_occ ? person * n_pix : 0;
+    int body_base = use_body ? person * n_pix : 0;
     int16 outside = 0, counted = 0, bad = 0, sampled = 0;
     for (int j = start; j < end; j += SP_LANES) {
         float16 mh = SP_LOAD16(grid_hsv + j), ms = SP_LOAD16(grid_hsv + n_grid + j);
@@ -58,6 +60,10 @@ __kernel void overlap_colour(__global const float* restrict transforms,
             if (use_occ && SP_ANY16(want_c)) { /* depth looked up where a sample is wanted */
                 int16 qo = occ_base + (want_c ? q : 0);
                 want_c &= ~(z > SP_GATHER_F16(occ, qo) + margin);
+            }
+            if (use_body && SP_ANY16(want_c)) {
+                int16 qb = body_base + (want_c ? q : 0);
+                want_c &= ~sp_body_hides16(SP_GATHER_U16(body, qb), part, z, margin);
             }
             tested |= want_o;
             out |= want_o & (sp_sil_bit16(sil_bits, ci, ix, iy) == 0);

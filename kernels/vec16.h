@@ -98,3 +98,12 @@ inline void sp_unpack16(uint16 w, float16* h, float16* s, float16* v)
     *s = convert_float16((w >> 8) & 255u) / 255.0f;
     *v = convert_float16((w >> 16) & 255u) / 255.0f;
 }
+
+/* Body-map rule (common.h layout), for a sample of part `part` at camera depth z: hidden when
+ * the person's nearest own part there is another part, nearer by more than `margin`. */
+inline int16 sp_body_hides16(uint16 w, int part, float16 z, float margin)
+{
+    uint16 lab = w & 7u;
+    float16 d = convert_float16(w >> 3) * 0.001f;
+    return (lab != 7u) & (lab != (uint)part) & (z > d + margin);
+}

@@ -127,3 +127,52 @@ def test_layer_order_and_subsets(case, cl_backend):
     for cue in CUES:
         np.testing.assert_array_equal(part[cue].sum[:, 0], full[cue].sum[:, 2])
         np.testing.assert_array_equal(part[cue].sum[:, 1], full[cue].sum[:, 0])
+
+
+def _body_frame(case):
+    """The case's frame with body maps of its true poses (and occluder maps for two people)."""
+    import dataclasses
+
+    from stratapose import kinematics, shapes
+    from stratapose.backends.depth import body_maps, occluder_maps
+
+    parts = []
+    for i, person in enumerate(case.persons):
+        R, t = kinematics.segment_transforms(case.params[i][None], person)
+        grid = shapes.surface_grid(person, 400)
+        parts.append([np.einsum("mij,mj->mi", R[0][s.segment.astype(int)], s.points) + t[0][s.segment.astype(int)]
+                      for s in grid])
+    body = body_maps(case.rig, parts, 0.03)
+    occ = None
+    if len(parts) > 1:
+        occ = np.empty((len(parts), body.shape[1]), np.float32)
+        occluder_maps(case.rig, [np.concatenate(p) for p in parts], 0.03, out=occ)
+    return dataclasses.replace(case.frame, body=body, occ=occ)
+
+
+def test_body_maps_equal_and_skip_samples(case, cl_backend):
+    """With body maps both backends agree, and colour and edge samples drop (none come back)."""
+    frame = _body_frame(case)
+    nb = NumpyBackend()
+    out = {}
+    for b in (cl_backend, nb):
+        b.set_scene(case.scene)
+        b.set_frame(frame)
+        out[b.name] = [b.evaluate(CUES, case.transforms, parts) for parts in LAYERS]
+    for a, b in zip(out["opencl"], out["numpy"]):
+        for cue in ("overlap", "colour"):
+            np.testing.assert_array_equal(a[cue].count, b[cue].count)
+            np.testing.assert_array_equal(a[cue].sum, b[cue].sum)
+        for cue in ("edge", "edge-dt"):
+            np.testing.assert_array_equal(a[cue].per_camera_count, b[cue].per_camera_count)
+            diff = np.abs(a[cue].per_camera_sum.astype(np.float64) - b[cue].per_camera_sum)
+            assert diff.max() <= 1e-5 * max(1.0, float(a[cue].per_camera_count.max()))
+    cl_backend.set_frame(case.frame)
+    plain = [cl_backend.evaluate(CUES, case.transforms, parts) for parts in LAYERS]
+    for a, p in zip(out["opencl"], plain):
+        np.testing.assert_array_equal(a["overlap"].count, p["overlap"].count)  # overlap ignores the maps
+        for cue in ("colour", "edge", "edge-dt"):
+            assert (a[cue].count <= p[cue].count).all(), cue
+    # the arms and legs are hidden by the torso or each other somewhere in some view
+    for cue in ("colour", "edge", "edge-dt"):
+        assert out["opencl"][1][cue].count.sum() < 0.97 * plain[1][cue].count.sum(), cue

@@ -70,6 +70,8 @@ class CueBackend:
             check_array("frame.dist", frame.dist, np.float32, (cams.n_pix,))
         if frame.occ is not None:
             check_array("frame.occ", frame.occ, np.float32, (self.scene.n_people, cams.n_pix))
+        if frame.body is not None:
+            check_array("frame.body", frame.body, np.uint32, (self.scene.n_people, cams.n_pix))
         self.frame = frame
         self._upload_frame()
 

@@ -1,8 +1,10 @@
 """Depth maps of posed bodies by splatting dense surface points (a z-buffer).
 
-Used by the colour model (which grid points a camera sees) and for the occluder maps of the
+Used by the colour model (which grid points a camera sees), for the occluder maps of the
 method notes (Several people): per (person, camera) the camera depth of the *other* people's
-bodies, +inf where none.
+bodies, +inf where none;
+bodies, and for the body maps (:func:`body_maps`): per (person, camera) the person's own
+nearest part at each pixel and its depth.
 """
 
 from __future__ import annotations
@@ -128,3 +130,118 @@ def occluder_maps(rig, people_points: Sequence[np.ndarray], spacing: float,
             row.append(m)
         result.append(row)
     return result
+
+
+#: Body-map word (``FrameInputs.body``, kernels/common.h): bits 0-2 the person's nearest own part
+#: at the pixel (``BODY_NONE`` where none), bits 3-31 its camera depth in whole millimetres
+#: (``BODY_FAR`` where none).
+BODY_NONE = 7
+BODY_FAR = (1 << 29) - 1
+BODY_EMPTY = np.uint32(BODY_NONE | (BODY_FAR << 3))
+
+
+def _splat_box(camera, points: np.ndarray, spacing: float, max_radius: int = 6):
+    """:func:`splat_depth` restricted to the splats' box: ``(v0, u0, depth (bh, bw) float32)``
+    with +inf where no splat lands, or None when no point lands in the image."""
+    w, h = camera.size
+    points = np.asarray(points, float).reshape(-1, 3)
+    z = camera.depth(points)
+    front = z > 1e-6
+    if not front.any():
+        return None
+    P, z = points[front], z[front]
+    uv = camera.project(P)
+    cu = np.floor(uv[:, 0] + 0.5)
+    cv = np.floor(uv[:, 1] + 0.5)
+    inside = (cu >= 0) & (cu < w) & (cv >= 0) & (cv < h)
+    if not inside.any():
+        return None
+    cu, cv, z = cu[inside].astype(np.int64), cv[inside].astype(np.int64), z[inside]
+    f = 0.5 * (camera.K[0, 0] + camera.K[1, 1])
+    r = int(min(np.ceil(0.75 * spacing * f / np.median(z)), max_radius))
+    u0, u1 = max(int(cu.min()) - r, 0), min(int(cu.max()) + r + 1, w)
+    v0, v1 = max(int(cv.min()) - r, 0), min(int(cv.max()) + r + 1, h)
+    box = np.full((v1 - v0, u1 - u0), np.inf, np.float32)
+    order = np.argsort(-z, kind="stable")  # far first: the nearest is written last
+    box.reshape(-1)[((cv - v0) * (u1 - u0) + (cu - u0))[order]] = z[order]
+    if r > 0:
+        box = cv2.erode(box, np.ones((2 * r + 1, 2 * r + 1), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                        borderValue=float("inf"))
+    return v0, u0, box
+
+
+def splat_spacing(points: np.ndarray) -> float:
+    """A splat spacing for a quasi-uniform surface point set (N, 3) (any frame): 1.5 times the
+    median nearest-neighbour distance (from every 16th point), so the splats close up."""
+    points = np.asarray(points, float)
+    probe = points[::16]
+    d2 = ((probe[:, None, :] - points[None, :, :]) ** 2).sum(-1)
+    d2[d2 == 0] = np.inf
+    return 1.5 * float(np.sqrt(np.median(d2.min(1))))
+
+
+def body_maps(rig, people_parts: Sequence[Sequence[np.ndarray]], spacing,
+              out: np.ndarray | None = None) -> np.ndarray:
+    """Per (person, camera) body-map words (see ``BODY_*``) from posed part surfaces: at each
+    pixel the person's nearest own part and its camera depth.
+
+    Parameters
+    ----------
+    rig
+        Sequence of cameras.
+    people_parts
+        Per person, per part (5) world surface points (N, 3) of the estimated body.
+    spacing
+        Point spacing, see :func:`splat_depth` (each part is splatted on its own): one value,
+        or per person a sequence of one per part (e.g. :func:`splat_spacing` of each part).
+    out : (people, sum over cameras of h w) uint32, C-contiguous, optional
+        Written in place and returned.
+
+    Returns
+    -------
+    (people, sum over cameras of h w) uint32, packed as ``FrameInputs.body`` (per person the
+    cameras' maps raveled one after the other).
+    """
+    cams = list(rig)
+    P = len(people_parts)
+    total = sum(cam.size[0] * cam.size[1] for cam in cams)
+    if out is None:
+        out = np.empty((P, total), np.uint32)
+    elif out.shape != (P, total) or out.dtype != np.uint32 or not out.flags.c_contiguous:
+        raise ValueError(f"body_maps: out must be C-contiguous uint32 ({P}, {total}), got {out.dtype} {out.shape}")
+    out.fill(BODY_EMPTY)
+    o = 0
+    for cam in cams:
+        w, h = cam.size
+        for i, parts in enumerate(people_parts):
+            boxes = [(q, b) for q, b in enumerate(_splat_box(cam, pts, sp)
+                                                   for pts, sp in zip(parts, _per_part(spacing, i, len(parts))))
+                     if b is not None]
+            if not boxes:
+                continue
+            v0 = min(b[0] for _, b in boxes)
+            u0 = min(b[1] for _, b in boxes)
+            v1 = max(b[0] + b[2].shape[0] for _, b in boxes)
+            u1 = max(b[1] + b[2].shape[1] for _, b in boxes)
+            near = np.full((v1 - v0, u1 - u0), np.inf, np.float32)
+            label = np.full(near.shape, BODY_NONE, np.uint32)
+            for q, (bv, bu, d) in boxes:
+                sl = (slice(bv - v0, bv - v0 + d.shape[0]), slice(bu - u0, bu - u0 + d.shape[1]))
+                hit = d < near[sl]
+                near[sl] = np.where(hit, d, near[sl])
+                label[sl] = np.where(hit, np.uint32(q), label[sl])
+            mm = np.full(near.shape, BODY_FAR, np.uint32)
+            fin = np.isfinite(near)
+            mm[fin] = np.minimum(np.floor(near[fin].astype(np.float64) * 1000.0), BODY_FAR).astype(np.uint32)
+            out[i, o:o + w * h].reshape(h, w)[v0:v1, u0:u1] = label | (mm << np.uint32(3))
+        o += w * h
+    return out
+
+
+def _per_part(spacing, person: int, n: int) -> list[float]:
+    if np.ndim(spacing) == 0:
+        return [float(spacing)] * n
+    row = list(spacing[person])
+    if len(row) != n:
+        raise ValueError(f"body_maps: expected {n} spacings for person {person}, got {len(row)}")
+    return [float(x) for x in row]

@@ -5,7 +5,9 @@ Built on the host once per frame and uploaded once (``backend.set_frame``):
 - ``bits``: bit-packed silhouettes (overlap, edge line search),
 - ``pix``: one uint32 per pixel, 8-bit HSV and the silhouette bit (colour; fused overlap+colour),
 - ``dist``: pixels from each pixel to the silhouette boundary (edge-dt),
-- ``occ``: per (person, camera) camera depth of the other people in metres, +inf where none.
+- ``occ``: per (person, camera) camera depth of the other people in metres, +inf where none,
+- ``body``: per (person, camera) body-map words (``depth.body_maps``): the person's nearest
+  own part at each pixel and its depth.
 Layouts in ``kernels/common.h``.
 """
 
@@ -39,12 +41,16 @@ class FrameInputs:
         None unless asked for (edge-dt).
     occ : (people, n_pix) float32 or None
         None: no occlusion between people.
+    body : (people, n_pix) uint32 or None
+        None: no self-occlusion (colour samples and contour points hidden by the person's own
+        other parts are kept).
     """
 
     bits: np.ndarray
     pix: np.ndarray | None = None
     dist: np.ndarray | None = None
     occ: np.ndarray | None = None
+    body: np.ndarray | None = None
 
 
 def hsv_float(image_bgr: np.ndarray) -> np.ndarray:
@@ -149,7 +155,7 @@ def boundary_distance(silhouette: np.ndarray, margin: int = DIST_MARGIN, out: np
 def pack_frame(cameras: CameraPack, silhouettes: Sequence[np.ndarray],
                images: Sequence[np.ndarray] | None = None, hsv: Sequence[np.ndarray] | None = None,
                distance: bool = False, occluders: Sequence[Sequence[np.ndarray]] | np.ndarray | None = None,
-               threads: int = 1) -> FrameInputs:
+               threads: int = 1, body: np.ndarray | None = None) -> FrameInputs:
     """Pack one frame.
 
     Parameters
@@ -169,6 +175,8 @@ def pack_frame(cameras: CameraPack, silhouettes: Sequence[np.ndarray],
     occluders
         Per person, per camera (h, w) float32 camera depth in metres of the other people,
         +inf where none; None for no occlusion between people.
+    body
+        (people, n_pix) uint32 body-map words (``depth.body_maps``); None for no self-occlusion.
     """
     C = cameras.n_cameras
     sizes = cameras.sizes
@@ -225,4 +233,6 @@ def pack_frame(cameras: CameraPack, silhouettes: Sequence[np.ndarray],
                 row.append(m.ravel())
             occ_rows.append(np.concatenate(row))
         occ = np.ascontiguousarray(np.stack(occ_rows), np.float32)
-    return FrameInputs(np.ascontiguousarray(bits, np.uint32), pix, dist, occ)
+    if body is not None:
+        check_array("body", body, np.uint32, (None, cameras.n_pix))
+    return FrameInputs(np.ascontiguousarray(bits, np.uint32), pix, dist, occ, body)

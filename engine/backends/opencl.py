@@ -34,10 +34,10 @@ HEADERS = ("common.h", "vec16.h", "points16.h", "contour.h")
 i32, f32 = np.int32, np.float32
 _SCALARS = {
     "overlap": [None] * 11 + [i32, i32, i32, i32, i32, f32],
-    "colour": [None] * 13 + [i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, i32],
-    "overlap_colour": [None] * 16 + [i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, f32, i32],
-    "edge": [None] * 12 + [i32, i32, i32, i32, i32, i32, i32, f32, f32],
-    "edge_dt": [None] * 12 + [i32, i32, i32, i32, i32, i32, i32, f32, f32],
+    "colour": [None] * 14 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, i32],
+    "overlap_colour": [None] * 17 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, f32, i32],
+    "edge": [None] * 13 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
+    "edge_dt": [None] * 13 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
     "gather": [None] * 3 + [i32, i32, i32],
 }
 
@@ -143,7 +143,7 @@ class OpenCLBackend(CueBackend):
     def _upload_frame(self) -> None:
         f = self.frame
         b = {"bits": f.bits}
-        for k in ("pix", "dist", "occ"):
+        for k in ("pix", "dist", "occ", "body"):
             if getattr(f, k) is not None:
                 b[k] = getattr(f, k)
         self.queue.finish()  # the frame buffers may still be bound to queued kernels
@@ -191,6 +191,8 @@ class OpenCLBackend(CueBackend):
         n_pix = self.scene.cameras.n_pix
         use_occ = int(self.frame.occ is not None)
         occ = fb.get("occ", self._dummy)
+        use_body = int(self.frame.body is not None)
+        body = fb.get("body", self._dummy)
         margin, kc2 = float(st.occlusion_margin), float(np.float32(st.k_contour) * np.float32(st.k_contour))
         colour_args = (float(st.k_black), float(st.k_colour), float(st.k_hue), float(st.k_saturation),
                        int(st.printed))
@@ -204,8 +206,8 @@ class OpenCLBackend(CueBackend):
             self.kernels["overlap_colour"](
                 self.queue, g_oc, (ls,), tbuf, sb["grid"], sb["block_seg"], sb["valid"], sb["hsv"],
                 sb["part_start"], lbuf,
-                sb["cam_f"], sb["cam_i"], fb["bits"], fb["pix"], occ, *outs, people, L, P, C, G, n_pix, use_occ,
-                margin, kc2, *colour_args)
+                sb["cam_f"], sb["cam_i"], fb["bits"], fb["pix"], occ, body, *outs, people, L, P, C, G, n_pix, use_occ,
+                use_body, margin, kc2, *colour_args)
             results["overlap"] = ("oc", outs[:2])
             results["colour"] = ("oc", outs[2:])
         elif want_o:
@@ -216,8 +218,8 @@ class OpenCLBackend(CueBackend):
         elif want_c:
             outs = self._outputs("c", n_oc, 2)
             self.kernels["colour"](self.queue, g_oc, (ls,), tbuf, sb["grid"], sb["block_seg"], sb["valid"],
-                                   sb["hsv"], sb["part_start"], lbuf, sb["cam_f"], sb["cam_i"], fb["pix"], occ, *outs,
-                                   people, L, P, C, G, n_pix, use_occ, margin, *colour_args)
+                                   sb["hsv"], sb["part_start"], lbuf, sb["cam_f"], sb["cam_i"], fb["pix"], occ, body, *outs,
+                                   people, L, P, C, G, n_pix, use_occ, use_body, margin, *colour_args)
             results["colour"] = ("oc", outs)
         n_e = people * L * C * P
         dist = fb.get("dist", self._dummy)
@@ -227,8 +229,8 @@ class OpenCLBackend(CueBackend):
             outs = self._outputs(kname, n_e, 2)
             self.kernels[kname](self.queue, (_round_up(n_e, ls),), (ls,), tbuf, sb["rings"], sb["ring_seg"],
                                 sb["ring_valid"], sb["ring_block"], lbuf, sb["cam_f"], sb["cam_i"],
-                                *imgs, occ, *outs, people, L, P, C, self._ring_total, n_pix,
-                                use_occ, margin, float(st.t_max), *extra)
+                                *imgs, occ, body, *outs, people, L, P, C, self._ring_total, n_pix,
+                                use_occ, use_body, margin, float(st.t_max), *extra)
             results[cue] = ("e", outs)
         out: dict[str, CueSums] = {}
         for cue in cues:

@@ -86,6 +86,8 @@ class NumpyBackend(CueBackend):
                         if fr.occ is not None:
                             with np.errstate(invalid="ignore"):
                                 t &= ~(zc > fr.occ[person][q] + margin)
+                        if fr.body is not None:
+                            t &= ~ops.body_hides(fr.body[person][q], part, zc, margin)
                         h, s, v = ops.unpack(fr.pix[q])
                         match = ops.colour_match(h, s, v, mh, ms, mv, st.k_black, st.k_colour,
                                                  st.k_hue, st.k_saturation, st.printed)

@@ -176,6 +176,8 @@ def edge_part(scene: SceneInputs, frame: FrameInputs, T_person: np.ndarray, pers
     if frame.occ is not None:
         with np.errstate(invalid="ignore"):
             ok &= ~(zc > frame.occ[person][qp] + F(st.occlusion_margin))
+    if frame.body is not None:
+        ok &= ~ops.body_hides(frame.body[person][qp], part, zc, st.occlusion_margin)
     tm = F(st.t_max)
     if mode == "dt":
         k = np.nonzero(ok)[0]

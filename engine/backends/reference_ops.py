@@ -120,3 +120,11 @@ def colour_match(h, s, v, mh, ms, mv, k_black, k_colour, k_hue, k_sat, printed: 
     if printed:
         return dark | (bright & (sat | (grey & close)))
     return dark | (bright & (grey | (sat & close)))
+
+
+def body_hides(w: np.ndarray, part: int, z: np.ndarray, margin) -> np.ndarray:
+    """sp_body_hides16: the nearest own part at the pixel is another part, nearer than z - margin."""
+    lab = w & np.uint32(7)
+    d = (w >> np.uint32(3)).astype(F) * F(0.001)
+    with np.errstate(invalid="ignore"):
+        return (lab != 7) & (lab != part) & (z > d + F(margin))
