@@ -140,34 +140,42 @@ BODY_FAR = (1 << 29) - 1
 BODY_EMPTY = np.uint32(BODY_NONE | (BODY_FAR << 3))
 
 
-def _splat_box(camera, points: np.ndarray, spacing: float, max_radius: int = 6):
-    """:func:`splat_depth` restricted to the splats' box: ``(v0, u0, depth (bh, bw) float32)``
-    with +inf where no splat lands, or None when no point lands in the image."""
+def _splat_parts(camera, parts: Sequence[np.ndarray], spacings: Sequence[float], max_radius: int = 6):
+    """:func:`splat_depth` of each part on its own, restricted to its splats' box: per part
+    ``(v0, u0, depth (bh, bw) float32)`` with +inf where no splat lands, or None when no point
+    of the part lands in the image. All parts are projected in one call."""
     w, h = camera.size
-    points = np.asarray(points, float).reshape(-1, 3)
-    z = camera.depth(points)
-    front = z > 1e-6
-    if not front.any():
-        return None
-    P, z = points[front], z[front]
-    uv = camera.project(P)
-    cu = np.floor(uv[:, 0] + 0.5)
-    cv = np.floor(uv[:, 1] + 0.5)
-    inside = (cu >= 0) & (cu < w) & (cv >= 0) & (cv < h)
-    if not inside.any():
-        return None
-    cu, cv, z = cu[inside].astype(np.int64), cv[inside].astype(np.int64), z[inside]
+    sizes = [len(p) for p in parts]
+    points = np.concatenate([np.asarray(p, float).reshape(-1, 3) for p in parts])
+    z_all = camera.depth(points)
+    front = z_all > 1e-6
+    uv = np.full((len(points), 2), -1.0)
+    if front.any():
+        uv[front] = camera.project(points[front])
+    cu_all = np.floor(uv[:, 0] + 0.5)
+    cv_all = np.floor(uv[:, 1] + 0.5)
+    ok_all = front & (cu_all >= 0) & (cu_all < w) & (cv_all >= 0) & (cv_all < h)
     f = 0.5 * (camera.K[0, 0] + camera.K[1, 1])
-    r = int(min(np.ceil(0.75 * spacing * f / np.median(z)), max_radius))
-    u0, u1 = max(int(cu.min()) - r, 0), min(int(cu.max()) + r + 1, w)
-    v0, v1 = max(int(cv.min()) - r, 0), min(int(cv.max()) + r + 1, h)
-    box = np.full((v1 - v0, u1 - u0), np.inf, np.float32)
-    order = np.argsort(-z, kind="stable")  # far first: the nearest is written last
-    box.reshape(-1)[((cv - v0) * (u1 - u0) + (cu - u0))[order]] = z[order]
-    if r > 0:
-        box = cv2.erode(box, np.ones((2 * r + 1, 2 * r + 1), np.uint8), borderType=cv2.BORDER_CONSTANT,
-                        borderValue=float("inf"))
-    return v0, u0, box
+    out, o = [], 0
+    for n, spacing in zip(sizes, spacings):
+        sl = slice(o, o + n)
+        o += n
+        inside = ok_all[sl]
+        if not inside.any():
+            out.append(None)
+            continue
+        cu, cv, z = cu_all[sl][inside].astype(np.int64), cv_all[sl][inside].astype(np.int64), z_all[sl][inside]
+        r = int(min(np.ceil(0.75 * spacing * f / np.median(z)), max_radius))
+        u0, u1 = max(int(cu.min()) - r, 0), min(int(cu.max()) + r + 1, w)
+        v0, v1 = max(int(cv.min()) - r, 0), min(int(cv.max()) + r + 1, h)
+        box = np.full((v1 - v0, u1 - u0), np.inf, np.float32)
+        order = np.argsort(-z, kind="stable")  # far first: the nearest is written last
+        box.reshape(-1)[((cv - v0) * (u1 - u0) + (cu - u0))[order]] = z[order]
+        if r > 0:
+            box = cv2.erode(box, np.ones((2 * r + 1, 2 * r + 1), np.uint8), borderType=cv2.BORDER_CONSTANT,
+                            borderValue=float("inf"))
+        out.append((v0, u0, box))
+    return out
 
 
 def splat_spacing(points: np.ndarray) -> float:
@@ -214,8 +222,7 @@ def body_maps(rig, people_parts: Sequence[Sequence[np.ndarray]], spacing,
     for cam in cams:
         w, h = cam.size
         for i, parts in enumerate(people_parts):
-            boxes = [(q, b) for q, b in enumerate(_splat_box(cam, pts, sp)
-                                                   for pts, sp in zip(parts, _per_part(spacing, i, len(parts))))
+            boxes = [(q, b) for q, b in enumerate(_splat_parts(cam, parts, _per_part(spacing, i, len(parts))))
                      if b is not None]
             if not boxes:
                 continue
@@ -245,3 +252,40 @@ def _per_part(spacing, person: int, n: int) -> list[float]:
     if len(row) != n:
         raise ValueError(f"body_maps: expected {n} spacings for person {person}, got {len(row)}")
     return [float(x) for x in row]
+
+
+def occluders_from_body(body: np.ndarray, rig) -> tuple[list[list[np.ndarray]], np.ndarray]:
+    """The occluder maps of the method notes (per person, per camera: camera depth in metres
+    of the *other* people, +inf where none) from the body maps of every person.
+
+    Parameters
+    ----------
+    body : (people, n_pix) uint32
+        :func:`body_maps` of every person.
+    rig
+        The cameras (for the per-camera views).
+
+    Returns
+    -------
+    maps : per person, per camera (h, w) float32 views of ``packed``
+    packed : (people, n_pix) float32, as ``FrameInputs.occ``
+    """
+    depth = np.where((body & np.uint32(7)) == BODY_NONE, np.float32(np.inf),
+                     (body >> np.uint32(3)).astype(np.float32) * np.float32(0.001))
+    P = body.shape[0]
+    packed = np.empty_like(depth)
+    for i in range(P):
+        others = [depth[j] for j in range(P) if j != i]
+        if not others:
+            packed[i] = np.inf
+        elif len(others) == 1:
+            packed[i] = others[0]
+        else:
+            np.minimum.reduce(others, out=packed[i])
+    maps, o = [[] for _ in range(P)], 0
+    for cam in rig:
+        w, h = cam.size
+        for i in range(P):
+            maps[i].append(packed[i, o:o + w * h].reshape(h, w))
+        o += w * h
+    return maps, packed
