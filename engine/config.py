@@ -16,18 +16,18 @@ README)::
     lost_patience = 3             # in a row, lost_fraction of its particles get lost_widen
     lost_fraction = 0.25          # times the dynamics noise until it is found again
     occlusion = true              # occluder depth maps from the other people
-    self_occlusion = true         # body maps: skip samples hidden by the person's own parts
+    self_occlusion = false        # body maps: skip samples hidden by the person's own parts
     occlusion_margin = 0.03       # metres
     strict_plugins = false        # a broken third-party plugin is fatal
 
     [weights]                     # lambda per cue (edge and edge-dt share "edge"; a
                                   # third-party cue's weight is under its name, default 1)
-    overlap = 0.75
+    overlap = 0.5
     edge = 1.0
     colour = 0.5
 
     [beta]                        # per part, in the fitness exp(-(beta C)^2)
-    torso = 2.5
+    torso = 3.5
     ...
 
     [cue.<name>]                  # settings passed to that cue's factory
@@ -59,19 +59,19 @@ DEFAULTS: dict[str, Any] = {
         "lost_patience": 3,
         "lost_fraction": 0.25,
         "occlusion": True,
-        "self_occlusion": True,
+        "self_occlusion": False,
         "occlusion_margin": 0.03,
         "strict_plugins": False,
     },
-    "weights": {"overlap": 0.75, "edge": 1.0, "colour": 0.5},
-    "beta": {"torso": 2.5, "l_arm": 2.5, "r_arm": 2.5, "l_leg": 2.5, "r_leg": 2.5},
+    "weights": {"overlap": 0.5, "edge": 1.0, "colour": 0.5},
+    "beta": {"torso": 3.5, "l_arm": 3.5, "r_arm": 3.5, "l_leg": 3.5, "r_leg": 3.5},
     "cue": {},
     "dynamics": {},
 }
 
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
-    "paper": {"tracker": {"cues": ["overlap", "edge", "colour"], "occlusion": False, "self_occlusion": False},
+    "paper": {"tracker": {"cues": ["overlap", "edge", "colour"], "occlusion": False},
               "dynamics": {"paper": {"torso_velocity_damping": 0.0, "torso_translation_sd": 0.04}}},
 }
 
