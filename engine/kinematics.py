@@ -301,12 +301,25 @@ def inverse(joints: np.ndarray, person: Person) -> np.ndarray:
 
 
 def clamp_targets(params: np.ndarray, person: Person) -> np.ndarray:
-    """A copy of parameters (..., 22) with every wrist/ankle moved onto its reachable range."""
+    """A copy of parameters (..., 22) with every wrist/ankle moved onto its reachable range.
+
+    The same arithmetic as the end effector of :func:`_ik` (so the targets equal those of
+    :func:`forward_local`), without the elbows and knees."""
     params = _check_params(params)
-    local = forward_local(params, person)
+    lead = params.shape[:-1]
+    fixed = person.torso_joints()
+    root = np.stack([fixed[JOINTS[limb.root]] for limb in LIMBS])  # (4, 3)
+    lengths = np.array([person.limb_lengths(k) for k in range(len(LIMBS))], dtype=float)  # (4, 2)
+    target = params[..., _TARGETS].reshape(lead + (len(LIMBS), 3))
+    root, target = np.broadcast_arrays(root, target)
+    fb = np.broadcast_to(np.asarray(FALLBACK_REFERENCE, dtype=float), root.shape)
+    axis, d = _unit(target - root, fb)
+    l1, l2 = lengths[:, 0], lengths[:, 1]
+    lo = np.abs(l1 - l2) + REACH_MARGIN
+    hi = np.maximum(l1 + l2 - REACH_MARGIN, lo)
+    end = root + np.clip(d, lo, hi)[..., None] * axis
     out = params.copy()
-    for limb in LIMBS:
-        out[..., limb.target] = local[..., limb.end, :]
+    out[..., _TARGETS] = end.reshape(lead + (3 * len(LIMBS),))
     return out
 
 
