@@ -20,7 +20,7 @@ import numpy as np
 
 from stratapose.backends.base import make_backend
 from stratapose.backends.costs import CueSums, part_costs, total_cost
-from stratapose.backends.depth import body_maps, occluders_from_body, splat_spacing
+from stratapose.backends.depth import body_maps, occluder_maps, occluders_from_body, splat_spacing
 from stratapose.backends.frame import pack_frame
 from stratapose.backends.scene_inputs import build_scene_inputs
 from stratapose.backends.settings import CueSettings
@@ -40,7 +40,8 @@ log = logging.getLogger(__name__)
 
 STAGES = ("decode", "segmentation", "maps", "kernels", "sampling", "output")
 EDGE_CUES = ("edge", "edge-dt")
-BODY_MAP_POINTS = 1000  # surface points per part splatted into the body maps (and occluder maps)
+OCCLUDER_POINTS = 400  # surface points per part splatted into the occluder depth maps
+BODY_MAP_POINTS = 1000  # surface points per part splatted into the body maps
 
 
 def cue_settings(cfg: dict[str, Any]) -> CueSettings:
@@ -122,6 +123,7 @@ class Tracker:
         self.lost_run = np.zeros((len(self.persons), 5), np.int64)  # consecutive frames lost
         self.cues: list[Any] = []
         self._body_cache: dict[int, tuple[list, list, list]] = {}
+        self._occluder_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.colour_models: list = []
         self.built_colour: list[bool] = []  # per person: built at the init frame (not read)
 
@@ -156,9 +158,11 @@ class Tracker:
                                   f"{type(exc).__name__}: {exc}") from exc
         self.sets = [ParticleSet.at(p, self.n) for p in self.init_params]
         self.estimates = [p.copy() for p in self.init_params]
-        if self.occlusion or self.self_occlusion:  # the body surface grids once, here
-            for body in self.bodies:
+        for body in self.bodies:  # the surface grids of the maps once, here, not in the first frame
+            if self.self_occlusion:
                 self._body_surface(body)
+            elif self.occlusion:
+                self._occluder_surface(body)
 
     def _dist(self, kind: str, name: str) -> str:
         reg = self.registry.kinds.get(kind, {}).get(name)
@@ -222,6 +226,28 @@ class Tracker:
         t3 = time.perf_counter()
         return frame, images, sils, inputs, {"decode": t1 - t0, "segmentation": t2 - t1, "maps": t3 - t2}
 
+    def _occluders(self) -> tuple[list, np.ndarray]:
+        """Per person, per camera depth maps of the other people's previous estimates, and
+        the same maps packed as ``FrameInputs.occ`` (people, sum over cameras of h w) float32
+        (the maps are views of it)."""
+        pts = []
+        for body, est in zip(self.bodies, self.estimates):
+            R, t = body.segment_frames(est[None])
+            points, g = self._occluder_surface(body)
+            pts.append(np.einsum("mij,mj->mi", R[0, g], points) + t[0, g])
+        packed = np.empty((len(pts), sum(cam.size[0] * cam.size[1] for cam in self.scene.rig)), np.float32)
+        return occluder_maps(self.scene.rig, pts, spacing=0.03, out=packed), packed
+
+    def _occluder_surface(self, body) -> tuple[np.ndarray, np.ndarray]:
+        """The body's occluder surface points (M, 3) in segment coordinates and their segment
+        indices (M,) int64, all parts concatenated; computed once per body."""
+        cache = self._occluder_cache
+        if id(body) not in cache:
+            surf = body.surface(OCCLUDER_POINTS)
+            cache[id(body)] = (np.concatenate([s.points for s in surf]),
+                               np.concatenate([s.segment.astype(np.int64) for s in surf]))
+        return cache[id(body)]
+
     def _body_surface(self, body) -> tuple[list, list, list]:
         """Per part: the body-map surface points (M, 3) in segment coordinates, their segment
         indices (M,) and the splat spacing; computed once per body."""
@@ -284,13 +310,15 @@ class Tracker:
         """Track one frame; returns the estimates per person id."""
         t0 = time.perf_counter()
         occ = None
-        if self.occlusion or self.self_occlusion:
-            body = self._body_maps()  # of every person's previous estimate
+        if self.self_occlusion:  # body maps of every person's previous estimate, and from them
+            body = self._body_maps()  # the occluder maps
+            inputs = dataclasses.replace(inputs, body=body)
             if self.occlusion:
                 occ, packed = occluders_from_body(body, self.scene.rig)
                 inputs = dataclasses.replace(inputs, occ=packed)
-            if self.self_occlusion:
-                inputs = dataclasses.replace(inputs, body=body)
+        elif self.occlusion:  # the occluder maps alone: one splat of each whole body (cheaper)
+            occ, packed = self._occluders()
+            inputs = dataclasses.replace(inputs, occ=packed)
         self.timings["maps"] += time.perf_counter() - t0
         data = FrameData(frame, images, sils, inputs, occ)
         self.registry.hook.stratapose_frame_start(frame=frame, data=data)
