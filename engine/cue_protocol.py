@@ -74,7 +74,6 @@ class FrameData:
     occluders: Any = None
 
 
-@dataclass(frozen=True)
 class ParticleBatch:
     """One layer's particles of every person.
 
@@ -84,13 +83,38 @@ class ParticleBatch:
     parts : tuple of part indices (0 torso, 1..4 l_arm r_arm l_leg r_leg)
     params : (people, N, 22) float64
     transforms : (people, N, 13, 12) float32 C-contiguous segment transforms
-        (R row-major then t, segment to world)
+        (R row-major then t, segment to world), every segment; computed on first access
+        when the batch was made with a ``build`` function.
+
+    :meth:`part_transforms` gives the same layout with only the segments of the layer's parts
+    guaranteed (the torso layer then needs no limb kinematics); the built-in cues use it.
     """
 
-    layer: str
-    parts: tuple
-    params: np.ndarray
-    transforms: np.ndarray
+    def __init__(self, layer: str, parts, params: np.ndarray, transforms: np.ndarray | None = None, *,
+                 build=None, build_parts=None) -> None:
+        if transforms is None and build is None:
+            raise PluginError("ParticleBatch: give transforms or a build function")
+        self.layer = layer
+        self.parts = tuple(parts)
+        self.params = params
+        self._transforms = transforms
+        self._build = build
+        self._build_parts = build_parts
+        self._part_transforms = None
+
+    @property
+    def transforms(self) -> np.ndarray:
+        if self._transforms is None:
+            self._transforms = self._build()
+        return self._transforms
+
+    def part_transforms(self) -> np.ndarray:
+        """(people, N, 13, 12) float32 with the segments of ``parts`` (others may be zero)."""
+        if self._transforms is not None or self._build_parts is None:
+            return self.transforms
+        if self._part_transforms is None:
+            self._part_transforms = self._build_parts()
+        return self._part_transforms
 
 
 def check_cue_output(name: str, out: Any, batch: ParticleBatch, per_camera: bool, cameras: int):

@@ -24,6 +24,7 @@ from stratapose.backends.depth import body_maps, occluder_maps, occluders_from_b
 from stratapose.backends.frame import pack_frame
 from stratapose.backends.scene_inputs import build_scene_inputs
 from stratapose.backends.settings import CueSettings
+from stratapose.rotation import rotvec_to_matrix
 from stratapose.cue_protocol import CueContext, FrameData, ParticleBatch, check_cue_output
 from stratapose.errors import InputError, PluginError, StrataposeError
 from stratapose.estimate import mean_pose
@@ -42,6 +43,19 @@ STAGES = ("decode", "segmentation", "maps", "kernels", "sampling", "output")
 EDGE_CUES = ("edge", "edge-dt")
 OCCLUDER_POINTS = 400  # surface points per part splatted into the occluder depth maps
 BODY_MAP_POINTS = 1000  # surface points per part splatted into the body maps
+
+
+def torso_transforms_builder(params: np.ndarray):
+    """For the torso layer: a function giving (people, N, 13, 12) float32 transforms with only
+    segment 0 (the torso frame: rotation exp(params[3:6]), origin params[0:3], by the
+    parameter layout every body model keeps) filled and the other segments zero."""
+    def build() -> np.ndarray:
+        out = np.zeros(params.shape[:2] + (13, 12), np.float32)
+        out[:, :, 0, :9] = rotvec_to_matrix(params[..., 3:6]).reshape(params.shape[:2] + (9,))
+        out[:, :, 0, 9:] = params[..., 0:3]
+        return out
+
+    return build
 
 
 def cue_settings(cfg: dict[str, Any]) -> CueSettings:
@@ -272,9 +286,13 @@ class Tracker:
         parts = (0,) if layer == "A" else (1, 2, 3, 4)
         t0 = time.perf_counter()
         params = np.stack(params_list)
-        transforms = np.ascontiguousarray(np.stack([b.transforms(p) for b, p in zip(self.bodies, params_list)]),
-                                          np.float32)
-        batch = ParticleBatch(layer, parts, params, transforms)
+
+        def full() -> np.ndarray:
+            return np.ascontiguousarray(np.stack([b.transforms(p) for b, p in zip(self.bodies, params_list)]),
+                                        np.float32)
+
+        build_parts = torso_transforms_builder(params) if parts == (0,) else None
+        batch = ParticleBatch(layer, parts, params, build=full, build_parts=build_parts)
         costs = {}
         C = len(self.scene.rig)
         for cue, rec in zip(self.cues, self.cue_records):

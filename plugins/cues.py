@@ -39,7 +39,7 @@ class _BackendGroup:
 
     def get(self, batch: ParticleBatch, name: str):
         if self._batch is not batch:  # one backend call per layer serves every built-in cue
-            self._result = self.backend.evaluate(self.names, batch.transforms, batch.parts)
+            self._result = self.backend.evaluate(self.names, batch.part_transforms(), batch.parts)
             self._batch = batch
         sums = self._result[name]
         return (np.ascontiguousarray(np.moveaxis(sums.sum, 1, 2), np.float32),
