@@ -53,13 +53,11 @@ inline int16 sp_ring_solve16(__global const float* rings, int NT, int base, __gl
 /* Membership of V (inside every silhouette) of the lanes' points whose shifted pixel in camera
  * j is (u0[j] + f du[j], v0[j] + f dv[j]); lanes with use[j] == 0, and lanes outside camera j's
  * image, are not constrained by camera j. Returns an int16 mask (valid in the `active` lanes).
- * wi[j], wv[j]: the silhouette words last gathered in camera j (index, value) by this walk
- * direction; when no active lane's word index changed (a step moves at most one pixel, and a
- * word holds 32 pixels of a row), they are reused instead of gathered again. */
+ * (Caching each camera's gathered silhouette words between steps was measured slower: with the
+ * lanes walking independently some lane's word changes at nearly every step.) */
 inline int16 sp_in_v16(const float16* u0, const float16* v0, const float16* du, const float16* dv,
-                       const int16* use, int16 active, int16* wi, uint16* wv, float16 f,
-                       __global const float* cams, __global const int* cami,
-                       __global const uint* sil_bits, int n_cameras)
+                       const int16* use, int16 active, float16 f, __global const float* cams,
+                       __global const int* cami, __global const uint* sil_bits, int n_cameras)
 {
     int16 inside = -1;
     for (int j = 0; j < n_cameras; ++j) {
@@ -70,13 +68,7 @@ inline int16 sp_in_v16(const float16* u0, const float16* v0, const float16* du, 
         int16 inimg = use[j] & sp_in_image16(cam, pu, pv);
         int16 ix = convert_int16(inimg ? pu : 0.0f);
         int16 iy = convert_int16(inimg ? pv : 0.0f);
-        int16 widx = ci[3] + iy * ci[4] + (ix >> 5);
-        if (SP_ANY16(active & inimg & (widx != wi[j]))) {
-            wv[j] = SP_GATHER_U16(sil_bits, widx);
-            wi[j] = widx;
-        }
-        int16 bit = as_int16((wv[j] >> as_uint16(ix & 31)) & 1u);
-        inside &= ~inimg | (bit != 0);
+        inside &= ~inimg | (sp_sil_bit16(sil_bits, ci, ix, iy) != 0);
         if (!SP_ANY16(inside & active)) break; /* every active lane outside V already */
     }
     return inside;
@@ -110,8 +102,7 @@ typedef struct {
 /* 16 walks, each lane at its own step k of its own point. */
 typedef struct {
     float16 u0[SP_MAX_CAMERAS], v0[SP_MAX_CAMERAS], du[SP_MAX_CAMERAS], dv[SP_MAX_CAMERAS];
-    int16 use[SP_MAX_CAMERAS], wi_p[SP_MAX_CAMERAS], wi_m[SP_MAX_CAMERAS];
-    uint16 wv_p[SP_MAX_CAMERAS], wv_m[SP_MAX_CAMERAS];
+    int16 use[SP_MAX_CAMERAS];
     int16 k, ns, m0, active;
     float16 fns;
 } sp_walker;
@@ -121,8 +112,6 @@ inline void sp_walker_init(sp_walker* w, int n_cameras)
     for (int j = 0; j < n_cameras; ++j) {
         w->u0[j] = w->v0[j] = w->du[j] = w->dv[j] = 0.0f;
         w->use[j] = 0;
-        w->wi_p[j] = w->wi_m[j] = -1;
-        w->wv_p[j] = w->wv_m[j] = 0u;
     }
     w->k = 0;
     w->ns = 1;
@@ -164,14 +153,7 @@ inline void sp_walk_setup16(sp_walk_batch* b, float16 X, float16 Y, float16 Z, f
     ns = ns > SP_MAX_STEPS ? SP_MAX_STEPS : ns;
     b->ns = ns;
     b->fns = convert_float16(ns);
-    int16 wi[SP_MAX_CAMERAS];
-    uint16 wv[SP_MAX_CAMERAS];
-    for (int j = 0; j < n_cameras; ++j) {
-        wi[j] = -1;
-        wv[j] = 0u;
-    }
-    b->m0 = sp_in_v16(b->u0, b->v0, b->du, b->dv, b->use, live, wi, wv, 0.0f * b->fns, cams, cami, sil_bits,
-                      n_cameras);
+    b->m0 = sp_in_v16(b->u0, b->v0, b->du, b->dv, b->use, live, 0.0f * b->fns, cams, cami, sil_bits, n_cameras);
     b->live = live;
 }
 
@@ -184,8 +166,6 @@ inline void sp_walk_take16(sp_walker* w, const sp_walk_batch* b, int16 take, int
         w->du[j] = take ? b->du[j] : w->du[j];
         w->dv[j] = take ? b->dv[j] : w->dv[j];
         w->use[j] = take ? b->use[j] : w->use[j];
-        w->wi_p[j] = take ? -1 : w->wi_p[j]; /* no cached silhouette word for the new points */
-        w->wi_m[j] = take ? -1 : w->wi_m[j];
     }
     w->ns = take ? b->ns : w->ns;
     w->fns = take ? b->fns : w->fns;
@@ -203,10 +183,8 @@ inline float sp_walk_step16(sp_walker* w, __global const float* cams, __global c
     w->k = act ? w->k + 1 : w->k;
     float16 fk = convert_float16(w->k);
     float16 f = fk / w->fns;
-    int16 plus = sp_in_v16(w->u0, w->v0, w->du, w->dv, w->use, act, w->wi_p, w->wv_p, f, cams, cami, sil_bits,
-                           n_cameras);
-    int16 minus = sp_in_v16(w->u0, w->v0, w->du, w->dv, w->use, act, w->wi_m, w->wv_m, -f, cams, cami, sil_bits,
-                            n_cameras);
+    int16 plus = sp_in_v16(w->u0, w->v0, w->du, w->dv, w->use, act, f, cams, cami, sil_bits, n_cameras);
+    int16 minus = sp_in_v16(w->u0, w->v0, w->du, w->dv, w->use, act, -f, cams, cami, sil_bits, n_cameras);
     int16 hit = act & ((plus != w->m0) | (minus != w->m0));
     int16 end = hit | (act & (w->k >= w->ns));
     float16 r = hit ? (fk - 0.5f) / w->fns : 1.0f;
