@@ -2,7 +2,8 @@
 
 Full-size runs (150 frames, 500 / 1000 particles) are marked ``slow``; the
 default suite runs short takes whose thresholds are no looser than 1.5x the
-full-size targets (walk 30 mm -> 45 mm, bump 50 mm -> 75 mm). Each test also
+full-size targets (walk 30 mm -> 45 mm, bump 50 mm -> 75 mm; with the mismatched
+model of ``synth --model-error`` 45 -> 67.5 mm and 70 -> 105 mm). Each test also
 checks that holding the init pose fixed fails its threshold, so passing says
 something about the tracker.
 """
@@ -19,9 +20,13 @@ from stratapose.evaluate import evaluate_run
 from stratapose.scene import joints_array, load_scene
 
 
-def _synth(folder, people, motion, frames):
+#: The issue's mismatched model: lengths off by 3 %, radii by 10 %, init joints with 2 cm noise.
+MISMATCH = ("--model-error", "0.03,0.10,0.02")
+
+
+def _synth(folder, people, motion, frames, *extra):
     args = ["synth", str(folder), "--people", str(people), "--motion", motion, "--num-frames", str(frames),
-            "--no-progress"]
+            "--no-progress", *extra]
     assert main(args) == 0
     return folder
 
@@ -67,6 +72,16 @@ def test_bump_short(tmp_path):
     _check(result, 75.0, 25, scene)
 
 
+def test_mismatched_walk_short(tmp_path):
+    scene = _synth(tmp_path / "walk", 1, "walk", 30, *MISMATCH)
+    _check(_track(scene, tmp_path / "out", 500), 67.5, 25, scene)
+
+
+def test_mismatched_bump_short(tmp_path):
+    scene = _synth(tmp_path / "bump", 2, "bump", 36, *MISMATCH)
+    _check(_track(scene, tmp_path / "out", 500), 105.0, 25, scene)
+
+
 @pytest.mark.slow
 def test_walk_full(tmp_path):
     scene = _synth(tmp_path / "walk", 1, "walk", 150)
@@ -77,3 +92,15 @@ def test_walk_full(tmp_path):
 def test_bump_full(tmp_path):
     scene = _synth(tmp_path / "bump", 2, "bump", 150)
     _check(_track(scene, tmp_path / "out", 1000), 50.0, 25, scene)
+
+
+@pytest.mark.slow
+def test_mismatched_walk_full(tmp_path):
+    scene = _synth(tmp_path / "walk", 1, "walk", 150, *MISMATCH)
+    _check(_track(scene, tmp_path / "out", 500), 45.0, 25, scene)
+
+
+@pytest.mark.slow
+def test_mismatched_bump_full(tmp_path):
+    scene = _synth(tmp_path / "bump", 2, "bump", 150, *MISMATCH)
+    _check(_track(scene, tmp_path / "out", 1000), 70.0, 25, scene)
