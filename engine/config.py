@@ -11,6 +11,9 @@ README)::
     body_model = "paper-22"
     resampler = "systematic"      # systematic | multinomial | residual
     compromise = "max"            # max | product | mean (method notes, step 5)
+    weight_exponent = 3.0625      # particles are weighted by fitness ** this (paper: 1); with
+                                  # beta 2 that samples like beta 3.5 while the confidence
+                                  # (the fitness, beta 2) stays readable against lost_fitness
     lost_fitness = 0.1            # a part whose best fitness is below this is lost
     lost_widen = 3.0              # recovery: once a part has been lost lost_patience frames
     lost_patience = 3             # in a row, lost_fraction of its particles get lost_widen
@@ -27,7 +30,7 @@ README)::
     colour = 0.5
 
     [beta]                        # per part, in the fitness exp(-(beta C)^2)
-    torso = 3.5
+    torso = 2.0
     ...
 
     [cue.<name>]                  # settings passed to that cue's factory
@@ -54,6 +57,7 @@ DEFAULTS: dict[str, Any] = {
         "body_model": "paper-22",
         "resampler": "systematic",
         "compromise": "max",
+        "weight_exponent": 3.0625,
         "lost_fitness": 0.1,
         "lost_widen": 3.0,
         "lost_patience": 3,
@@ -64,14 +68,15 @@ DEFAULTS: dict[str, Any] = {
         "strict_plugins": False,
     },
     "weights": {"overlap": 0.5, "edge": 1.0, "colour": 0.5},
-    "beta": {"torso": 3.5, "l_arm": 3.5, "r_arm": 3.5, "l_leg": 3.5, "r_leg": 3.5},
+    "beta": {"torso": 2.0, "l_arm": 2.0, "r_arm": 2.0, "l_leg": 2.0, "r_leg": 2.0},
     "cue": {},
     "dynamics": {},
 }
 
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
-    "paper": {"tracker": {"cues": ["overlap", "edge", "colour"], "occlusion": False},
+    "paper": {"tracker": {"cues": ["overlap", "edge", "colour"], "occlusion": False, "weight_exponent": 1.0},
+              "beta": {"torso": 3.5, "l_arm": 3.5, "r_arm": 3.5, "l_leg": 3.5, "r_leg": 3.5},
               "dynamics": {"paper": {"torso_velocity_damping": 0.0, "torso_translation_sd": 0.04}}},
 }
 
@@ -152,6 +157,8 @@ def validate(cfg: dict[str, Any], source: str = "config") -> dict[str, Any]:
             problems.append(f"{source}: tracker.lost_fraction must be in [0, 1], got {t['lost_fraction']}")
         if t["lost_widen"] < 1:
             problems.append(f"{source}: tracker.lost_widen must be >= 1, got {t['lost_widen']}")
+        if not 0 < t["weight_exponent"] <= 100:
+            problems.append(f"{source}: tracker.weight_exponent must be in (0, 100], got {t['weight_exponent']}")
         if t["occlusion_margin"] < 0:
             problems.append(f"{source}: tracker.occlusion_margin must be >= 0")
         for part, b in merged["beta"].items():

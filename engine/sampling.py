@@ -127,6 +127,7 @@ def sample_frame(
     torso_scale: np.ndarray | None = None,
     limb_scale: np.ndarray | None = None,
     constrain: Callable[[int, np.ndarray], np.ndarray] | None = None,
+    weight_exponent: float = 1.0,
 ) -> FrameOutcome:
     """Run steps 1-7 for every person.
 
@@ -144,7 +145,13 @@ def sample_frame(
     constrain
         ``constrain(person, params (N, 22)) -> params``, applied after step 3 (the body
         model clamps hand and foot targets into reach).
+    weight_exponent
+        Particles are weighted by fitness to this power (in every resampling, the compromise
+        and the fitness carried to the estimate); 1 is the paper. The confidence is the
+        fitness itself, so the sampler's selectivity and the reported confidence can be set
+        apart (``tracker.weight_exponent``).
     """
+    g = float(weight_exponent)
     people = len(sets)
     ts = [1.0] * people if torso_scale is None else torso_scale
     ls = [None] * people if limb_scale is None else limb_scale
@@ -154,9 +161,11 @@ def sample_frame(
     # 2. weight A, resample A
     log_fa = evaluate(prop_a, "A")  # (people, 1, N)
     conf = np.zeros((people, 5))
+    conf[:, 0] = np.exp(log_fa[:, 0].max(axis=-1))
+    if g != 1.0:
+        log_fa = g * log_fa  # log weights from here on
     b_input, a_fit, a_vel = [], [], []
     for p, s in enumerate(sets):
-        conf[p, 0] = np.exp(log_fa[p, 0].max())
         idx = resample(log_fa[p, 0], resampler, rng)
         combined = s.params.copy()  # 3. slot i keeps its own B, with the torso now in slot i
         combined[:, 0:6] = prop_a[p][idx, 0:6]
@@ -169,9 +178,11 @@ def sample_frame(
         prop_b = [constrain(p, x) for p, x in enumerate(prop_b)]
     # 4. weight every B part with its torso
     log_fb = evaluate(prop_b, "B")  # (people, 4, N)
+    conf[:, 1:] = np.exp(log_fb.max(axis=-1))
+    if g != 1.0:
+        log_fb = g * log_fb
     new_sets = []
     for p, s in enumerate(sets):
-        conf[p, 1:] = np.exp(log_fb[p].max(axis=1))
         # 5. compromise resampling of A
         a5 = resample(compromise(log_fb[p], compromise_mode), resampler, rng)
         params = prop_b[p][a5].copy()

@@ -349,6 +349,7 @@ class Tracker:
             self.sets, self._evaluate, self.dynamics, self.resampler, self.rng,
             compromise_mode=self.cfg["tracker"]["compromise"], torso_scale=[s[:, 0] for s in scales],
             limb_scale=[s[:, 1:] for s in scales], constrain=lambda p, x: self.bodies[p].clamp(x),
+            weight_exponent=float(self.cfg["tracker"]["weight_exponent"]),
         )
         self.timings["sampling"] += (time.perf_counter() - t1) - (self.timings["kernels"] - k0)
         self.sets = outcome.sets

@@ -13,6 +13,11 @@ def test_defaults_and_paper_preset():
     paper = load_config(preset="paper")
     assert paper["tracker"]["cues"] == ["overlap", "edge", "colour"]
     assert paper["tracker"]["occlusion"] is False
+    # the paper weights particles by their fitness itself; the default samples as sharply
+    # (beta 2 with exponent 3.0625 = beta 3.5 with exponent 1) and reports beta 2's fitness
+    assert paper["tracker"]["weight_exponent"] == 1.0 and cfg["tracker"]["weight_exponent"] > 1.0
+    for part, b in cfg["beta"].items():
+        assert b * cfg["tracker"]["weight_exponent"] ** 0.5 == pytest.approx(paper["beta"][part])
     assert DEFAULTS["tracker"]["cues"] == ["overlap", "edge-dt", "colour"]  # not mutated
 
 
@@ -34,6 +39,7 @@ def test_file_overrides_and_third_party_weight(tmp_path):
         ("[tracker]\ncompromise = 'min'\n", "tracker.compromise"),
         ("[beta]\nhead = 3.0\n", "beta.head"),
         ("[beta]\ntorso = -1.0\n", "beta.torso"),
+        ("[tracker]\nweight_exponent = 0.0\n", "tracker.weight_exponent"),
         ("[tracker\n", "not valid TOML"),
     ],
 )

@@ -386,3 +386,22 @@ def test_toy_tracking_follows_a_moving_target():
     # holding the start pose fails the same threshold (the targets move 16-24 cm meanwhile)
     held = track_toy(12, [s.copy() for s in start], t0, step, s=0.05, seed=0, hold=True)
     assert held[4:, :, 0].mean() > 0.1
+
+
+def test_weight_exponent_sharpens_sampling_but_not_the_confidence():
+    """Fitness f with weight exponent g samples exactly like fitness f**g (TargetEvaluator's
+    scale s / sqrt(g)); the confidence stays f's best value."""
+    rng = np.random.default_rng(3)
+    sets = [random_set(rng, 40, 0.1)]
+    target = [np.zeros(22)]
+    g = 4.0
+    plain = sample_frame([s.copy() for s in sets], TargetEvaluator(target, 0.2), NoiseFreeDynamics(), systematic,
+                         np.random.default_rng(1), weight_exponent=g)
+    sharp = sample_frame([s.copy() for s in sets], TargetEvaluator(target, 0.1), NoiseFreeDynamics(), systematic,
+                         np.random.default_rng(1))
+    np.testing.assert_array_equal(plain.sets[0].params, sharp.sets[0].params)
+    np.testing.assert_allclose(plain.sets[0].f_torso, sharp.sets[0].f_torso, rtol=1e-12)
+    np.testing.assert_allclose(plain.sets[0].f_limbs, sharp.sets[0].f_limbs, rtol=1e-12)
+    # confidence: f = exp(-d2 / s^2) at s = 0.2 is the 4th root of the sharp one
+    np.testing.assert_allclose(plain.confidence, sharp.confidence ** (1.0 / g), rtol=1e-12)
+    assert (plain.confidence > sharp.confidence).all()
