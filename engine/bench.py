@@ -8,7 +8,7 @@ frame of the default dynamics noise (:func:`dynamics_sd`). Per cue,
 and for the three cues together, it times repeated evaluations of both layers (torso; the four
 limbs) for every person, including the particle upload, readback and the reduction to
 per-part costs; the ``all:*`` records also include the per-frame work (HSV conversion, bit
-packing, distance transforms for edge-dt, upload). The NumPy reference runs the same work
+packing, distance transforms for edge-dt, in a 2-thread pool; upload). The NumPy reference runs the same work
 in the same run (``speedup_vs_numpy``), and a ``limit`` record measures the machine's random
 gather throughput from the same packed silhouettes.
 """
@@ -32,6 +32,7 @@ from stratapose.backends.inputs import SceneInputs
 from stratapose.backends.random_inputs import perturb_params
 
 LAYERS = ((0,), (1, 2, 3, 4))
+PACK_THREADS = 2  # the per-frame packing of the all:* records runs in a 2-thread pool
 SINGLE_CUES = ("overlap", "edge", "edge-dt", "colour")
 ALL_CUES = {"all:edge-dt": ("overlap", "edge-dt", "colour"), "all:edge": ("overlap", "edge", "colour")}
 
@@ -119,7 +120,7 @@ def prepare(case: Case, rng: np.random.Generator, seed: int = 0, log: Callable[[
 def pack(prep: Prepared, cues: Sequence[str]) -> FrameInputs:
     """The per-frame packing the given cues need."""
     return pack_frame(prep.scene.cameras, prep.silhouettes, prep.images if "colour" in cues else None,
-                      distance="edge-dt" in cues)
+                      distance="edge-dt" in cues, threads=PACK_THREADS)
 
 
 def evaluate_all(backend: CueBackend, prep: Prepared, cues: Sequence[str]) -> dict[str, float]:

@@ -17,6 +17,7 @@ import threading
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from functools import partial
 
 import cv2
 import numpy as np
@@ -152,6 +153,17 @@ def boundary_distance(silhouette: np.ndarray, margin: int = DIST_MARGIN, out: np
     return out
 
 
+_POOLS: dict[int, ThreadPoolExecutor] = {}
+
+
+def _pool(threads: int) -> ThreadPoolExecutor:
+    """A persistent pool of ``threads`` workers (made at first use: a pool per call costs more
+    than it saves)."""
+    if threads not in _POOLS:
+        _POOLS[threads] = ThreadPoolExecutor(max_workers=threads, thread_name_prefix="stratapose-pack")
+    return _POOLS[threads]
+
+
 def pack_frame(cameras: CameraPack, silhouettes: Sequence[np.ndarray],
                images: Sequence[np.ndarray] | None = None, hsv: Sequence[np.ndarray] | None = None,
                distance: bool = False, occluders: Sequence[Sequence[np.ndarray]] | np.ndarray | None = None,
@@ -170,8 +182,9 @@ def pack_frame(cameras: CameraPack, silhouettes: Sequence[np.ndarray],
     distance
         Build the boundary distance transforms (needed by ``edge-dt``).
     threads
-        Build them in a pool of this many threads (1: in this thread, the fastest here since
-        the transforms only cover the silhouettes' surroundings).
+        Pack the cameras' pixels and distance transforms in a persistent pool of this many
+        threads (1: in this thread). OpenCV releases the GIL, so 2 threads about halve the wall
+        time on 2 idle cores; the tracker packs in its background thread with 1.
     occluders
         Per person, per camera (h, w) float32 camera depth in metres of the other people,
         +inf where none; None for no occlusion between people.
@@ -189,6 +202,7 @@ def pack_frame(cameras: CameraPack, silhouettes: Sequence[np.ndarray],
             raise InputError(f"silhouettes[{c}]: expected shape ({h}, {w}) (h, w), got {s.shape}")
         sils.append(s != 0)
     bits = np.concatenate([pack_bits(s).ravel() for s in sils])
+    jobs = []  # per camera, the packing calls: run here or in the pool
     pix = None
     if images is not None or hsv is not None:
         if images is not None:
@@ -198,9 +212,8 @@ def pack_frame(cameras: CameraPack, silhouettes: Sequence[np.ndarray],
                 if im.shape != (h, w, 3) or im.dtype != np.uint8:
                     raise InputError(f"images[{c}]: expected ({h}, {w}, 3) uint8 BGR, got {im.shape} {im.dtype}")
             pix = np.empty(cameras.n_pix, np.uint32)
-            for c, (im, s) in enumerate(zip(images, sils)):
-                off, (w, h) = int(cameras.cam_i[c, 2]), sizes[c]
-                pack_bgr(im, s, out=pix[off:off + w * h].reshape(h, w))
+            jobs += [partial(pack_bgr, im, s, out=pix[int(cameras.cam_i[c, 2]):int(cameras.cam_i[c, 2]) + w * h]
+                             .reshape(h, w)) for c, (im, s, (w, h)) in enumerate(zip(images, sils, sizes))]
         else:
             hsvs = list(hsv)
             if len(hsvs) != C:
@@ -214,12 +227,13 @@ def pack_frame(cameras: CameraPack, silhouettes: Sequence[np.ndarray],
         dist = np.empty(cameras.n_pix, np.float32)
         views = [dist[int(cameras.cam_i[c, 2]):int(cameras.cam_i[c, 2]) + w * h].reshape(h, w)
                  for c, (w, h) in enumerate(sizes)]
-        if threads > 1:
-            with ThreadPoolExecutor(max_workers=threads) as pool:
-                list(pool.map(lambda sv: boundary_distance(sv[0], out=sv[1]), zip(sils, views)))
-        else:
-            for s, v in zip(sils, views):
-                boundary_distance(s, out=v)
+        jobs += [partial(boundary_distance, sv, out=v) for sv, v in zip(sils, views)]
+    if threads > 1 and len(jobs) > 1:
+        for f in [_pool(threads).submit(job) for job in jobs]:
+            f.result()
+    else:
+        for job in jobs:
+            job()
     occ = None
     if occluders is not None:
         occ_rows = []
