@@ -90,13 +90,20 @@ def recombine(a_parent: np.ndarray, b_parent: np.ndarray, rng: np.random.Generat
     whose step-5 ancestor is j; the rest fill the remaining slots in a random permutation.
     """
     n = a_parent.size
-    ka = a_parent.astype(np.int64) * n + _group_ranks(a_parent)
-    kb = b_parent.astype(np.int64) * n + _group_ranks(b_parent)
-    _, ia, ib = np.intersect1d(ka, kb, assume_unique=True, return_indices=True)
+    a_parent = a_parent.astype(np.int64)
+    b_parent = b_parent.astype(np.int64)
+    count_a = np.bincount(a_parent, minlength=n)
+    count_b = np.bincount(b_parent, minlength=n)
+    rank_a = _group_ranks(a_parent)
+    order_b = np.argsort(b_parent, kind="stable")  # B particles by parent, in order within one
+    start_b = np.concatenate([[0], np.cumsum(count_b)[:-1]])
+    # slot k takes the rank_a[k]-th B particle of its ancestor, when that parent has so many
+    slot_matched = rank_a < count_b[a_parent]
+    b_matched = _group_ranks(b_parent) < count_a[b_parent]
     order = np.full(n, -1, np.int64)
-    order[ia] = ib
-    free = np.setdiff1d(np.arange(n), ia)
-    rest = np.setdiff1d(np.arange(n), ib)
+    order[slot_matched] = order_b[start_b[a_parent[slot_matched]] + rank_a[slot_matched]]
+    free = np.nonzero(~slot_matched)[0]
+    rest = np.nonzero(~b_matched)[0]
     order[free] = rest[rng.permutation(rest.size)]
     return order
 
