@@ -20,7 +20,7 @@ import numpy as np
 
 from stratapose.backends.base import make_backend
 from stratapose.backends.costs import CueSums, part_costs, total_cost
-from stratapose.backends.depth import body_maps, occluder_maps, occluders_from_body, splat_spacing
+from stratapose.backends.depth import OccluderBuffer, body_maps, occluders_from_body, splat_spacing
 from stratapose.backends.frame import pack_frame
 from stratapose.backends.scene_inputs import build_scene_inputs
 from stratapose.backends.settings import CueSettings
@@ -138,6 +138,7 @@ class Tracker:
         self.cues: list[Any] = []
         self._body_cache: dict[int, tuple[list, list, list]] = {}
         self._occluder_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._occ_buffer: OccluderBuffer | None = None
         self.colour_models: list = []
         self.built_colour: list[bool] = []  # per person: built at the init frame (not read)
 
@@ -243,14 +244,15 @@ class Tracker:
     def _occluders(self) -> tuple[list, np.ndarray]:
         """Per person, per camera depth maps of the other people's previous estimates, and
         the same maps packed as ``FrameInputs.occ`` (people, sum over cameras of h w) float32
-        (the maps are views of it)."""
+        (the maps are views of it; one persistent buffer, see ``depth.OccluderBuffer``)."""
         pts = []
         for body, est in zip(self.bodies, self.estimates):
             R, t = body.segment_frames(est[None])
             points, g = self._occluder_surface(body)
             pts.append(np.einsum("mij,mj->mi", R[0, g], points) + t[0, g])
-        packed = np.empty((len(pts), sum(cam.size[0] * cam.size[1] for cam in self.scene.rig)), np.float32)
-        return occluder_maps(self.scene.rig, pts, spacing=0.03, out=packed), packed
+        if self._occ_buffer is None:
+            self._occ_buffer = OccluderBuffer(self.scene.rig, len(pts))
+        return self._occ_buffer.update(pts, spacing=0.03)
 
     def _occluder_surface(self, body) -> tuple[np.ndarray, np.ndarray]:
         """The body's occluder surface points (M, 3) in segment coordinates and their segment

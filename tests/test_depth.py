@@ -60,3 +60,25 @@ def test_body_maps_match_ray_cast_parts():
             # the 3 cm occlusion margin)
             assert np.median(np.abs(err)) < 0.02 and np.percentile(err, 95) < 0.01, (c, i)
         o += w * h
+
+
+def test_occluder_buffer_equals_fresh_maps_frame_after_frame():
+    from stratapose.backends.depth import OccluderBuffer, occluder_maps
+
+    rng = np.random.default_rng(2)
+    rig = camera_ring(3, size=(320, 240), rng=rng)
+    motion = make_motion("bump", 2, 30, 25.0, rng)
+    buf = OccluderBuffer(rig, 2)
+    total = sum(c.size[0] * c.size[1] for c in rig)
+    for f in (0, 15, 29):  # the people move: old splat boxes must be cleared
+        pts = []
+        for i, person in enumerate(motion.persons):
+            R, t = kinematics.segment_transforms(np.asarray(motion.params[f][i])[None], person)
+            grid = shapes.surface_grid(person, 400)
+            pts.append(np.concatenate([np.einsum("mij,mj->mi", R[0][s.segment.astype(int)], s.points)
+                                       + t[0][s.segment.astype(int)] for s in grid]))
+        fresh = np.empty((2, total), np.float32)
+        occluder_maps(rig, pts, 0.03, out=fresh)
+        _, packed = buf.update(pts, 0.03)
+        np.testing.assert_array_equal(packed, fresh)
+        assert np.isfinite(packed).any()

@@ -140,6 +140,56 @@ BODY_FAR = (1 << 29) - 1
 BODY_EMPTY = np.uint32(BODY_NONE | (BODY_FAR << 3))
 
 
+class OccluderBuffer:
+    """Occluder maps (:func:`occluder_maps`) rebuilt frame after frame in one persistent packed
+    buffer: for two people only the previous frame's splat boxes are reset to +inf, instead of
+    every whole map (the same values, less memory traffic).
+
+    Parameters
+    ----------
+    rig
+        Sequence of cameras.
+    people
+        Number of people.
+    """
+
+    def __init__(self, rig, people: int) -> None:
+        self.cams = list(rig)
+        total = sum(cam.size[0] * cam.size[1] for cam in self.cams)
+        self.packed = np.full((people, total), np.inf, np.float32)
+        self.views = [[] for _ in range(people)]
+        o = 0
+        for cam in self.cams:
+            w, h = cam.size
+            for i in range(people):
+                self.views[i].append(self.packed[i, o:o + w * h].reshape(h, w))
+            o += w * h
+        self._boxes: dict[tuple[int, int], tuple[slice, slice]] = {}
+
+    def update(self, people_points: Sequence[np.ndarray], spacing: float) -> tuple[list, np.ndarray]:
+        """Maps of ``people_points`` (per person (N, 3) world points): (per person, per camera
+        (h, w) float32 views of ``packed``, ``packed`` (people, n_pix) float32)."""
+        P = len(self.views)
+        if len(people_points) != P:
+            raise ValueError(f"OccluderBuffer: expected {P} people, got {len(people_points)}")
+        if P != 2:
+            occluder_maps(self.cams, people_points, spacing, out=self.packed)
+            return self.views, self.packed
+        for i in range(2):
+            for c, cam in enumerate(self.cams):
+                view = self.views[i][c]
+                old = self._boxes.pop((i, c), None)
+                if old is not None:
+                    view[old] = np.inf
+                res = _splat_parts(cam, [people_points[1 - i]], [spacing])[0]
+                if res is not None:
+                    v0, u0, box = res
+                    sl = (slice(v0, v0 + box.shape[0]), slice(u0, u0 + box.shape[1]))
+                    view[sl] = box
+                    self._boxes[(i, c)] = sl
+        return self.views, self.packed
+
+
 def _splat_parts(camera, parts: Sequence[np.ndarray], spacings: Sequence[float], max_radius: int = 6):
     """:func:`splat_depth` of each part on its own, restricted to its splats' box: per part
     ``(v0, u0, depth (bh, bw) float32)`` with +inf where no splat lands, or None when no point
