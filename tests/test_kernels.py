@@ -12,7 +12,7 @@ import pytest
 
 from stratapose.backends.random_inputs import body_case
 from stratapose.backends.reference import NumpyBackend
-from stratapose.errors import BackendError
+from stratapose.errors import NoDeviceError
 
 LAYERS = [(0,), (1, 2, 3, 4)]
 CUES = ["overlap", "colour", "edge", "edge-dt"]
@@ -23,9 +23,7 @@ def _opencl(**kw):
 
     try:
         return OpenCLBackend(**kw)
-    except BackendError as exc:  # pragma: no cover - machines without OpenCL
-        if "no OpenCL" not in str(exc):
-            raise  # a device exists but the kernels do not build: a failure, not a skip
+    except NoDeviceError as exc:  # pragma: no cover - machines without OpenCL; a build failure raises
         pytest.skip(f"no OpenCL device: {exc}")
 
 

@@ -13,10 +13,10 @@ from stratapose.backends.inputs import PointGrid, SceneInputs, pack_cameras, pac
 from stratapose.backends.random_inputs import Surface, body_case, look_at, pack, toy_surfaces
 from stratapose.backends.reference import NumpyBackend
 from stratapose.backends.rings import ContourRings, segment_rings
-from stratapose.shapes import EllipticCylinder
 from stratapose.backends.settings import CueSettings
 from stratapose.camera import CameraRig
-from stratapose.errors import BackendError
+from stratapose.errors import NoDeviceError
+from stratapose.shapes import EllipticCylinder
 
 
 def _backends(settings=None):
@@ -25,9 +25,8 @@ def _backends(settings=None):
     out = [NumpyBackend(settings)]
     try:
         out.append(OpenCLBackend(settings))
-    except BackendError as exc:  # pragma: no cover - machines without OpenCL
-        if "no OpenCL" not in str(exc):
-            raise
+    except NoDeviceError:  # pragma: no cover - machines without OpenCL; a build failure raises
+        pass
     return out
 
 

@@ -15,7 +15,7 @@ from stratapose.backends.inputs import SceneInputs, pack_rig
 from stratapose.backends.random_inputs import body_case
 from stratapose.backends.reference import NumpyBackend
 from stratapose.camera import Camera, CameraRig
-from stratapose.errors import BackendError, InputError
+from stratapose.errors import BackendError, InputError, NoDeviceError
 
 CUES = ["overlap", "colour", "edge", "edge-dt"]
 LAYERS = [(0,), (1, 2, 3, 4)]
@@ -26,9 +26,7 @@ def _opencl(**kw):
 
     try:
         return OpenCLBackend(**kw)
-    except BackendError as exc:  # pragma: no cover
-        if "no OpenCL" not in str(exc):
-            raise  # a device exists but the kernels do not build: a failure, not a skip
+    except NoDeviceError as exc:  # pragma: no cover - machines without OpenCL; a build failure raises
         pytest.skip(f"no OpenCL device: {exc}")
 
 

@@ -12,7 +12,7 @@ from stratapose.backends.frame import pack_frame
 from stratapose.backends.random_inputs import pack, rodrigues
 from stratapose.backends.reference import NumpyBackend
 from stratapose.backends.scene_inputs import build_scene_inputs
-from stratapose.errors import BackendError
+from stratapose.errors import NoDeviceError
 from stratapose.layout import PART_SEGMENTS
 
 CUES = ["overlap", "edge", "edge-dt", "colour"]
@@ -76,9 +76,8 @@ def _backends():
     out = [NumpyBackend()]
     try:
         out.append(OpenCLBackend())
-    except BackendError as exc:  # pragma: no cover - machines without OpenCL
-        if "no OpenCL" not in str(exc):
-            raise
+    except NoDeviceError:  # pragma: no cover - machines without OpenCL; a build failure raises
+        pass
     return out
 
 
