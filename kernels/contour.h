@@ -85,8 +85,8 @@ inline int16 sp_in_v16(const float16* u0, const float16* v0, const float16* du, 
  * no part.
  *
  * The 16 lanes walk 16 contour points at once, each at its own step k: a lane whose walk ends
- * (a crossing, or k = ns) is free, and free lanes take new points (sp_walk_start16) while the
- * others go on, so a point that crosses at the first step does not wait for one that walks
+ * (a crossing, or k = ns) is free, and free lanes take the next set-up batch's points
+ * (sp_walks_feed) while the others go on, so a point that crosses at the first step does not wait for one that walks
  * all ns steps (a third of the points, near the true pose, find no crossing).
  */
 #define SP_SLOTS 2 /* walk set-ups buffered per item (a power of two) */

@@ -45,33 +45,12 @@ def splat_depth(camera, points: np.ndarray, spacing: float, max_radius: int = 6,
     elif out.shape != (h, w) or out.dtype != np.float32 or not out.flags.c_contiguous:
         raise ValueError(f"splat_depth: out must be C-contiguous float32 ({h}, {w}), got "
                          f"{out.dtype} {out.shape}")
-    out = out.reshape(h * w)
-    out.fill(np.inf)
-    points = np.asarray(points, float).reshape(-1, 3)
-    z = camera.depth(points)
-    front = z > 1e-6
-    if not front.any():
-        return out.reshape(h, w)
-    P, z = points[front], z[front]
-    uv = camera.project(P)
-    cu = np.floor(uv[:, 0] + 0.5)
-    cv = np.floor(uv[:, 1] + 0.5)
-    inside = (cu >= 0) & (cu < w) & (cv >= 0) & (cv < h)
-    if not inside.any():
-        return out.reshape(h, w)
-    cu, cv, z = cu[inside].astype(np.int64), cv[inside].astype(np.int64), z[inside]
-    order = np.argsort(-z, kind="stable")  # far first: the nearest is written last
-    out[(cv * w + cu)[order]] = z[order]
     img = out.reshape(h, w)
-    f = 0.5 * (camera.K[0, 0] + camera.K[1, 1])
-    r = int(min(np.ceil(0.75 * spacing * f / np.median(z)), max_radius))
-    if r > 0:
-        # only the splats' bounding box grown by r can change: everything else stays +inf
-        u0, u1 = max(int(cu.min()) - r, 0), min(int(cu.max()) + r + 1, w)
-        v0, v1 = max(int(cv.min()) - r, 0), min(int(cv.max()) + r + 1, h)
-        box = img[v0:v1, u0:u1]
-        img[v0:v1, u0:u1] = cv2.erode(box, np.ones((2 * r + 1, 2 * r + 1), np.uint8),
-                                      borderType=cv2.BORDER_CONSTANT, borderValue=float("inf"))
+    img.fill(np.inf)
+    res = _splat_parts(camera, [points], [spacing], max_radius)[0]
+    if res is not None:  # only the splats' box can differ from +inf
+        v0, u0, box = res
+        img[v0:v0 + box.shape[0], u0:u0 + box.shape[1]] = box
     return img
 
 

@@ -34,7 +34,7 @@ def contour_points(scene: SceneInputs, T_person: np.ndarray, person: int, part: 
     mx, my, mz : (Q,) float32
         Ring normals in segment coordinates (not normalised).
     """
-    blk = _blocked(scene.rings)
+    blk = scene.rings.blocked()
     b0, b1 = int(blk.part_block[5 * person + part]), int(blk.part_block[5 * person + part + 1])
     cam = scene.cameras.cam_f[c]
     ecx, ecy, ecz = cam[22], cam[23], cam[24]
@@ -65,19 +65,6 @@ def contour_points(scene: SceneInputs, T_person: np.ndarray, person: int, part: 
     Tq = T[pi, bi, 0]
     X, Y, Z = ops.pose(Tq, qx, qy, qz)
     return pi, X, Y, Z, Tq, mx, my, mz
-
-
-_BLOCKED: dict[int, tuple[object, object]] = {}
-
-
-def _blocked(rings):
-    """``rings.blocked()``, cached per rings object (the reference calls it per part and view)."""
-    hit = _BLOCKED.get(id(rings))
-    if hit is None or hit[0] is not rings:
-        hit = (rings, rings.blocked())
-        _BLOCKED.clear()
-        _BLOCKED[id(rings)] = hit
-    return hit[1]
 
 
 def view_normals(cam: np.ndarray, X, Y, Z, Tq, mx, my, mz):

@@ -102,7 +102,15 @@ class ContourRings:
         return int(self.seg.shape[0])
 
     def blocked(self) -> RingBlocks:
-        """The kernels' layout: blocks of 16 rings of one segment (see :class:`RingBlocks`)."""
+        """The kernels' layout: blocks of 16 rings of one segment (see :class:`RingBlocks`);
+        built at the first call and kept (the reference asks for it per part and view)."""
+        cached = self.__dict__.get("_blocks")
+        if cached is None:
+            cached = self._make_blocks()
+            object.__setattr__(self, "_blocks", cached)
+        return cached
+
+    def _make_blocks(self) -> RingBlocks:
         order, seg, valid, part_block = [], [], [], [0]
         for pp in range(len(self.part_start) - 1):
             r0, r1 = int(self.part_start[pp]), int(self.part_start[pp + 1])
@@ -131,8 +139,8 @@ class ContourRings:
             if len(person) != N_PARTS:
                 raise InputError(f"rings[{i}]: expected {N_PARTS} parts, got {len(person)}")
             for k, (c, s) in enumerate(person):
-                c, s = np.asarray(c, np.float64).reshape(-1, N_COEFFS) if np.size(c) else \
-                    np.zeros((0, N_COEFFS)), np.asarray(s, np.int64).reshape(-1)
+                c = np.asarray(c, np.float64).reshape(-1, N_COEFFS)
+                s = np.asarray(s, np.int64).reshape(-1)
                 if c.shape[0] != s.shape[0] or not np.all(np.isfinite(c)):
                     raise InputError(f"rings[{i}][{k}]: expected finite coefficients (R, {N_COEFFS}) and "
                                      f"segments (R,), got {c.shape} and {s.shape}")
