@@ -223,14 +223,14 @@ class OpenCLBackend(CueBackend):
             results["colour"] = ("oc", outs)
         n_e = people * L * C * P
         dist = fb.get("dist", self._dummy)
-        for cue, kname, imgs, extra in (("edge", "edge", (fb["bits"],), ()), ("edge-dt", "edge_dt", (dist,), ())):
+        for cue, kname, image in (("edge", "edge", fb["bits"]), ("edge-dt", "edge_dt", dist)):
             if cue not in cues:
                 continue
             outs = self._outputs(kname, n_e, 2)
             self.kernels[kname](self.queue, (_round_up(n_e, ls),), (ls,), tbuf, sb["rings"], sb["ring_seg"],
                                 sb["ring_valid"], sb["ring_block"], lbuf, sb["cam_f"], sb["cam_i"],
-                                *imgs, occ, body, *outs, people, L, P, C, self._ring_total, n_pix,
-                                use_occ, use_body, margin, float(st.t_max), *extra)
+                                image, occ, body, *outs, people, L, P, C, self._ring_total, n_pix,
+                                use_occ, use_body, margin, float(st.t_max))
             results[cue] = ("e", outs)
         out: dict[str, CueSums] = {}
         for cue in cues:
