@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from stratapose import kinematics, shapes
-from stratapose.hookspecs import hookimpl
-from stratapose.person import Person
-from stratapose.records import BodyModelRecord
+from stratapose.body import kinematics
+from stratapose.body import shapes
+from stratapose.plugin.hookspecs import hookimpl
+from stratapose.body.person import Person
+from stratapose.plugin.records import BodyModelRecord
 
 
 class Paper22:

@@ -12,9 +12,9 @@ import weakref
 
 import numpy as np
 
-from stratapose.cue_protocol import CueContext, FrameData, ParticleBatch
-from stratapose.hookspecs import hookimpl
-from stratapose.records import CueRecord
+from stratapose.plugin.context import CueContext, FrameData, ParticleBatch
+from stratapose.plugin.hookspecs import hookimpl
+from stratapose.plugin.records import CueRecord
 
 BUILTIN_CUES = {
     "overlap": "fraction of surface points outside the silhouette in some camera",

@@ -21,10 +21,10 @@ from typing import Any
 import numpy as np
 
 from stratapose.errors import InputError
-from stratapose.hookspecs import hookimpl
-from stratapose.layout import LIMB_PARTS
-from stratapose.records import DynamicsRecord
-from stratapose.rotation import matrix_to_rotvec, rotvec_to_matrix
+from stratapose.plugin.hookspecs import hookimpl
+from stratapose.body.layout import LIMB_PARTS
+from stratapose.plugin.records import DynamicsRecord
+from stratapose.geometry.rotation import matrix_to_rotvec, rotvec_to_matrix
 
 LIMB_DEFAULT_SD = {"l_arm": 0.03, "r_arm": 0.03, "l_leg": 0.03, "r_leg": 0.03}
 

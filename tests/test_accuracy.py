@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from stratapose.cli import main
-from stratapose.evaluate import evaluate_run
-from stratapose.scene import joints_array, load_scene
+from stratapose.evaluation.metrics import evaluate_run
+from stratapose.scene.folder import joints_array, load_scene
 
 
 #: The issue's mismatched model: lengths off by 3 %, radii by 10 %, init joints with 2 cm noise.

@@ -1,9 +1,9 @@
 from __future__ import annotations
 
 from stratapose.cli import main
-from stratapose.config import load_config
-from stratapose.scene import load_scene
-from stratapose.tracker import Tracker
+from stratapose.tracking.config import load_config
+from stratapose.scene.folder import load_scene
+from stratapose.tracking.tracker import Tracker
 
 
 def test_builtin_cues_share_one_backend_call_per_layer(tmp_path):
@@ -29,7 +29,7 @@ def test_builtin_cues_share_one_backend_call_per_layer(tmp_path):
 def test_colour_model_file_is_saved_and_then_used(tmp_path):
     import numpy as np
 
-    from stratapose.colour_model import ColourModel
+    from stratapose.backends.colour_model import ColourModel
 
     scene = tmp_path / "s"
     assert main(["synth", str(scene), "--num-frames", "3", "--cameras", "2", "--size", "160x120",

@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 import pytest
 
-from stratapose.calibration import (
+from stratapose.cameras.calibration.load import (
     detect_format,
     load_calibration,
     read_anipose,
@@ -19,7 +19,7 @@ from stratapose.calibration import (
     read_surrey,
     write_anipose,
 )
-from stratapose.camera import Camera, CameraRig
+from stratapose.cameras.camera import Camera, CameraRig
 from stratapose.errors import CalibrationError
 
 

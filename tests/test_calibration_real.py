@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from stratapose.calibration import detect_format, load_calibration
+from stratapose.cameras.calibration.load import detect_format, load_calibration
 
 pytestmark = pytest.mark.realdata
 
@@ -122,7 +122,7 @@ def test_pose2sim(shared):
 
 
 def test_pose2sim_round_trips_through_the_writer(shared, tmp_path):
-    from stratapose.calibration import write_anipose
+    from stratapose.cameras.calibration.load import write_anipose
 
     rig = load_calibration(shared("real", "pose2sim-demo", "calibration", "Calib_qualisys.toml"))
     write_anipose(rig, tmp_path / "calib.toml")

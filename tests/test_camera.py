@@ -8,7 +8,7 @@ import cv2
 import numpy as np
 import pytest
 
-from stratapose.camera import Camera, CameraRig
+from stratapose.cameras.camera import Camera, CameraRig
 from stratapose.errors import CalibrationError
 
 

@@ -7,11 +7,12 @@ import colorsys
 import numpy as np
 import pytest
 
-from stratapose import kinematics, shapes
-from stratapose.backends.random_inputs import body_case
-from stratapose.colour_model import ColourModel, _mean_colour, build_colour_model, build_colour_models
+from stratapose.body import kinematics
+from stratapose.body import shapes
+from stratapose.bench.fixtures import body_case
+from stratapose.backends.colour_model import ColourModel, _mean_colour, build_colour_model, build_colour_models
 from stratapose.errors import InputError
-from stratapose.layout import PARTS
+from stratapose.body.layout import PARTS
 
 
 @pytest.fixture(scope="module")
@@ -136,9 +137,9 @@ def test_hidden_and_noisy_points_get_no_colour(posed):
 def test_synth_clothing_colours(tmp_path):
     """On a rendered scene the model finds the palette: a red shirt, dark trousers."""
     from stratapose.cli import main
-    from stratapose.frames import FrameReader
-    from stratapose.kinematics import segment_transforms_from_joints
-    from stratapose.scene import load_scene
+    from stratapose.scene.sources import FrameReader
+    from stratapose.body.kinematics import segment_transforms_from_joints
+    from stratapose.scene.folder import load_scene
     from stratapose.synth.render import PALETTES
 
     out = tmp_path / "walk"

@@ -2,7 +2,7 @@ from __future__ import annotations
 
 import pytest
 
-from stratapose.config import DEFAULTS, load_config
+from stratapose.tracking.config import DEFAULTS, load_config
 from stratapose.errors import InputError
 
 

@@ -13,8 +13,8 @@ import pytest
 from scipy.optimize import minimize_scalar
 from scipy.spatial.transform import Rotation
 
-from stratapose.estimate import mean_pose
-from stratapose.particles import ParticleSet
+from stratapose.tracking.estimate import mean_pose
+from stratapose.tracking.particles import ParticleSet
 
 SWIVELS = [9, 13, 17, 21]
 

@@ -317,7 +317,7 @@ def test_missing_truth(scene2, tmp_path, capsys):
 # plot
 # --------------------------------------------------------------------------------------------
 def test_plot_png(scene2, tmp_path, capsys):
-    from stratapose.plot import PALETTE, PLOT_SIZE, THRESHOLD_COLOUR
+    from stratapose.evaluation.plot import PALETTE, PLOT_SIZE, THRESHOLD_COLOUR
 
     truth = read_truth(scene2 / "groundtruth.jsonl")
     poses = {f: {pid: x + 0.03 for pid, x in p.items()} for f, p in truth.items()}
@@ -345,7 +345,7 @@ def test_plot_png(scene2, tmp_path, capsys):
 # building blocks against brute force
 # --------------------------------------------------------------------------------------------
 def test_longest_run_matches_brute_force():
-    from stratapose.evaluate import longest_run
+    from stratapose.evaluation.metrics import longest_run
 
     rng = np.random.default_rng(11)
     for _ in range(200):
@@ -361,7 +361,7 @@ def test_longest_run_matches_brute_force():
 
 
 def test_acceleration_matches_np_diff():
-    from stratapose.evaluate import acceleration_mm_s2
+    from stratapose.evaluation.metrics import acceleration_mm_s2
 
     rng = np.random.default_rng(2)
     pos = rng.normal(size=(9, 15, 3))

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from stratapose.errors import InputError, SceneError
-from stratapose.frames import FrameReader, frame_ranges, image_info
-from stratapose.layout import JOINTS
-from stratapose.scene import load_scene
+from stratapose.scene.sources import FrameReader, frame_ranges, image_info
+from stratapose.body.layout import JOINTS
+from stratapose.scene.folder import load_scene
 
 W, H = 48, 32
 

@@ -10,8 +10,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stratapose.backends.random_inputs import body_case
-from stratapose.backends.reference import NumpyBackend
+from stratapose.bench.fixtures import body_case
+from stratapose.backends.reference.backend import NumpyBackend
 from stratapose.errors import NoDeviceError
 
 LAYERS = [(0,), (1, 2, 3, 4)]
@@ -131,7 +131,8 @@ def _body_frame(case):
     """The case's frame with body maps of its true poses (and occluder maps for two people)."""
     import dataclasses
 
-    from stratapose import kinematics, shapes
+    from stratapose.body import kinematics
+    from stratapose.body import shapes
     from stratapose.backends.depth import body_maps, occluder_maps
 
     parts = []

@@ -8,15 +8,15 @@ import numpy as np
 import pytest
 
 from stratapose.backends.costs import part_costs
-from stratapose.backends.frame import pack_frame
-from stratapose.backends.inputs import PointGrid, SceneInputs, pack_cameras, pack_rig
-from stratapose.backends.random_inputs import Surface, body_case, look_at, pack, toy_surfaces
-from stratapose.backends.reference import NumpyBackend
-from stratapose.backends.rings import ContourRings, segment_rings
+from stratapose.backends.packing.frame import pack_frame
+from stratapose.backends.packing.inputs import PointGrid, SceneInputs, pack_cameras, pack_rig
+from stratapose.bench.fixtures import Surface, body_case, look_at, pack, toy_surfaces
+from stratapose.backends.reference.backend import NumpyBackend
+from stratapose.backends.packing.rings import ContourRings, segment_rings
 from stratapose.backends.settings import CueSettings
-from stratapose.camera import CameraRig
+from stratapose.cameras.camera import CameraRig
 from stratapose.errors import NoDeviceError
-from stratapose.shapes import EllipticCylinder
+from stratapose.body.shapes import EllipticCylinder
 
 
 def _backends(settings=None):
@@ -199,8 +199,9 @@ def test_edge_cost_measures_a_sideways_shift(cue):
 
 # -- contour rings against the analytic contours ----------------------------------------------
 def test_ring_contours_lie_on_the_analytic_contours():
-    from stratapose import contours, kinematics
-    from stratapose.backends.reference_edge import contour_points
+    from stratapose.body import contours
+    from stratapose.body import kinematics
+    from stratapose.backends.reference.edge import contour_points
 
     case = body_case(1, cameras=3, particles=1, size=(161, 121), rng=np.random.default_rng(2), colour=False)
     person = case.persons[0]
@@ -224,7 +225,7 @@ def test_ring_contours_lie_on_the_analytic_contours():
 def test_overlap_matches_an_opencv_projection():
     case = body_case(1, cameras=4, particles=23, size=(241, 181), rng=np.random.default_rng(8), colour=False,
                      rings=False)
-    from stratapose import shapes
+    from stratapose.body import shapes
 
     grid = shapes.surface_grid(case.persons[0])
     T = case.transforms[0].astype(np.float64)

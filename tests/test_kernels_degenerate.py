@@ -10,11 +10,11 @@ import pytest
 
 from stratapose.backends.base import make_backend
 from stratapose.backends.costs import CueSums, part_costs
-from stratapose.backends.frame import pack_frame
-from stratapose.backends.inputs import SceneInputs, pack_rig
-from stratapose.backends.random_inputs import body_case
-from stratapose.backends.reference import NumpyBackend
-from stratapose.camera import Camera, CameraRig
+from stratapose.backends.packing.frame import pack_frame
+from stratapose.backends.packing.inputs import SceneInputs, pack_rig
+from stratapose.bench.fixtures import body_case
+from stratapose.backends.reference.backend import NumpyBackend
+from stratapose.cameras.camera import Camera, CameraRig
 from stratapose.errors import BackendError, InputError, NoDeviceError
 
 CUES = ["overlap", "colour", "edge", "edge-dt"]

@@ -6,7 +6,7 @@ import colorsys
 
 import numpy as np
 
-from stratapose.backends.frame import boundary_distance, pack_bgr, pack_bits, pack_hsv, unpack_hsv
+from stratapose.backends.packing.frame import boundary_distance, pack_bgr, pack_bits, pack_hsv, unpack_hsv
 
 
 def test_bits_match_the_pixels():

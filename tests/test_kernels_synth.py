@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 
 from stratapose.backends.costs import part_costs
-from stratapose.backends.frame import pack_frame
-from stratapose.backends.random_inputs import pack, rodrigues
-from stratapose.backends.reference import NumpyBackend
-from stratapose.backends.scene_inputs import build_scene_inputs
+from stratapose.backends.packing.frame import pack_frame
+from stratapose.bench.fixtures import pack, rodrigues
+from stratapose.backends.reference.backend import NumpyBackend
+from stratapose.backends.packing.scene import build_scene_inputs
 from stratapose.errors import NoDeviceError
-from stratapose.layout import PART_SEGMENTS
+from stratapose.body.layout import PART_SEGMENTS
 
 CUES = ["overlap", "edge", "edge-dt", "colour"]
 
@@ -21,11 +21,11 @@ CUES = ["overlap", "edge", "edge-dt", "colour"]
 @pytest.fixture(scope="module")
 def synth(tmp_path_factory):
     from stratapose.cli import main
-    from stratapose.colour_model import build_colour_models
-    from stratapose.frames import FrameReader
-    from stratapose.kinematics import segment_transforms_from_joints
-    from stratapose.scene import load_scene
-    from stratapose.segmentation import SegmentationSettings, segment
+    from stratapose.backends.colour_model import build_colour_models
+    from stratapose.scene.sources import FrameReader
+    from stratapose.body.kinematics import segment_transforms_from_joints
+    from stratapose.scene.folder import load_scene
+    from stratapose.scene.segmentation import SegmentationSettings, segment
 
     out = tmp_path_factory.mktemp("synth") / "walk"
     assert main(["synth", str(out), "--people", "1", "--num-frames", "1", "--motion", "walk", "--seed", "4",

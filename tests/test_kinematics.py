@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stratapose import kinematics as K
-from stratapose.layout import JOINT_INDEX, JOINTS, LIMBS, SEGMENTS
-from stratapose.person import Person
-from stratapose.rotation import rotvec_to_matrix
+from stratapose.body import kinematics as K
+from stratapose.body.layout import JOINT_INDEX, JOINTS, LIMBS, SEGMENTS
+from stratapose.body.person import Person
+from stratapose.geometry.rotation import rotvec_to_matrix
 
 PERSON = Person.from_height("test", 1.75)
 

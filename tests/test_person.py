@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from stratapose.errors import InputError, PersonFileError
-from stratapose.person import LENGTH_KEYS, RADIUS_KEYS, Person, load_person
+from stratapose.body.person import LENGTH_KEYS, RADIUS_KEYS, Person, load_person
 
 EXAMPLE = """\
 format_version = 1

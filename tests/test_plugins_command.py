@@ -19,8 +19,8 @@ BUILTINS = {
 }
 
 GOOD = """
-from stratapose.hookspecs import hookimpl
-from stratapose.records import CueRecord, DynamicsRecord
+from stratapose.plugin.hookspecs import hookimpl
+from stratapose.plugin.records import CueRecord, DynamicsRecord
 
 class Thing:
     pass
@@ -35,7 +35,7 @@ def stratapose_register_dynamics():
 """
 
 TYPO = """
-from stratapose.hookspecs import hookimpl
+from stratapose.plugin.hookspecs import hookimpl
 
 @hookimpl
 def stratapose_register_cuez():

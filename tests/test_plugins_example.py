@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from stratapose.cli import main
-from stratapose.cue_protocol import CueContext, FrameData, ParticleBatch, check_cue_output
-from stratapose.registry import load_registry
+from stratapose.plugin.context import CueContext, FrameData, ParticleBatch, check_cue_output
+from stratapose.plugin.registry import load_registry
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "stratapose-redness"
 DIST = "stratapose-redness"
@@ -89,7 +89,7 @@ def test_registry_finds_the_example_and_reports_the_broken_plugin(plugins_on_pat
 
 def _brute_force(rig, person, transforms, images, sils, parts, n_points, min_redness):
     """Per (particle, part, camera): loops over points, cv2.projectPoints, per-pixel tests."""
-    from stratapose.shapes import surface_grid
+    from stratapose.body.shapes import surface_grid
 
     grids = surface_grid(person, n_points)
     N = transforms.shape[0]
@@ -122,7 +122,7 @@ def _brute_force(rig, person, transforms, images, sils, parts, n_points, min_red
 def test_cue_matches_a_brute_force_count(scene, plugins_on_path):
     import stratapose_redness as sr
 
-    from stratapose.scene import load_scene
+    from stratapose.scene.folder import load_scene
     from stratapose.plugins.body_models import Paper22
 
     sc = load_scene(scene)

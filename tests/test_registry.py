@@ -7,9 +7,9 @@ from pathlib import Path
 import pytest
 
 from stratapose.errors import PluginError
-from stratapose.hookspecs import hookimpl
-from stratapose.records import CueRecord, DynamicsRecord
-from stratapose.registry import load_registry
+from stratapose.plugin.hookspecs import hookimpl
+from stratapose.plugin.records import CueRecord, DynamicsRecord
+from stratapose.plugin.registry import load_registry
 
 
 def _make_dist(site: Path, dist: str, entries: dict[str, str], modules: dict[str, str]) -> None:
@@ -23,8 +23,8 @@ def _make_dist(site: Path, dist: str, entries: dict[str, str], modules: dict[str
 
 
 GOOD = """
-from stratapose.hookspecs import hookimpl
-from stratapose.records import CueRecord
+from stratapose.plugin.hookspecs import hookimpl
+from stratapose.plugin.records import CueRecord
 
 class Cue:
     pass
@@ -54,7 +54,7 @@ def test_entry_point_plugin_is_found_and_broken_ones_are_skipped(site):
         {"typo": "sp_test_typo"},
         {
             "sp_test_typo": """
-            from stratapose.hookspecs import hookimpl
+            from stratapose.plugin.hookspecs import hookimpl
             @hookimpl
             def stratapose_register_cuez():
                 return []

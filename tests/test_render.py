@@ -13,11 +13,11 @@ import cv2
 import numpy as np
 import pytest
 
-from stratapose.kinematics import forward, segment_transforms_from_joints
-from stratapose.layout import NUM_PARAMS
-from stratapose.person import Person
-from stratapose.rotation import matrix_to_rotvec
-from stratapose.shapes import segment_shapes, surface_grid
+from stratapose.body.kinematics import forward, segment_transforms_from_joints
+from stratapose.body.layout import NUM_PARAMS
+from stratapose.body.person import Person
+from stratapose.geometry.rotation import matrix_to_rotvec
+from stratapose.body.shapes import segment_shapes, surface_grid
 from stratapose.synth.render import Body, Renderer, clothing_for
 from stratapose.synth.studio import camera_ring
 

@@ -3,7 +3,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stratapose.resampling import get_resampler, multinomial, normalise_log_weights, residual, systematic
+from stratapose.tracking.resampling import get_resampler, multinomial, normalise_log_weights, residual, systematic
 
 
 def test_normalise_log_weights_is_softmax_and_stable():

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stratapose import shapes
-from stratapose.backends.rings import ContourRings, primitive_rings, ring_points, segment_rings
+from stratapose.body import shapes
+from stratapose.backends.packing.rings import ContourRings, primitive_rings, ring_points, segment_rings
 from stratapose.errors import InputError
-from stratapose.layout import PART_SEGMENTS
-from stratapose.person import Person
+from stratapose.body.layout import PART_SEGMENTS
+from stratapose.body.person import Person
 
 PRIMITIVES = [
     (shapes.Frustum(0.0, 0.3, 0.06, 0.04), 2),

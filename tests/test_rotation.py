@@ -6,7 +6,7 @@ import cv2
 import numpy as np
 import pytest
 
-from stratapose import rotation as rot
+from stratapose.geometry import rotation as rot
 
 
 def _random_rotvecs(rng: np.random.Generator, n: int, max_angle: float = np.pi) -> np.ndarray:

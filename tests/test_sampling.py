@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 from scipy.special import logsumexp
 
-from stratapose.estimate import mean_pose
-from stratapose.particles import ParticleSet
+from stratapose.tracking.estimate import mean_pose
+from stratapose.tracking.particles import ParticleSet
 from stratapose.plugins.dynamics import PaperDynamics
-from stratapose.resampling import systematic
-from stratapose.sampling import compromise, recombine, sample_frame
+from stratapose.tracking.resampling import systematic
+from stratapose.tracking.sampling import compromise, recombine, sample_frame
 
 LIMB_COLS = [list(range(6 + 4 * k, 10 + 4 * k)) for k in range(4)]
 

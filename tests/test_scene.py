@@ -12,8 +12,8 @@ import pytest
 
 from stratapose.cli import main
 from stratapose.errors import SceneError
-from stratapose.layout import JOINTS
-from stratapose.scene import joints_array, load_scene, read_frame_objects
+from stratapose.body.layout import JOINTS
+from stratapose.scene.folder import joints_array, load_scene, read_frame_objects
 
 SIZE = (32, 24)
 

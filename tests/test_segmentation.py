@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from stratapose.errors import InputError
-from stratapose.layout import JOINTS
-from stratapose.scene import load_scene
-from stratapose.segmentation import (
+from stratapose.body.layout import JOINTS
+from stratapose.scene.folder import load_scene
+from stratapose.scene.segmentation import (
     ChromaKeyer, ChromaSettings, SegmentationSettings, Silhouettes, clean_mask, estimate_thresholds,
     hue_distance, segment,
 )
@@ -109,7 +109,7 @@ def test_keying_without_cleaning_shows_hole_and_speck():
     rng = np.random.default_rng(2)
     img, truth = draw_scene(rng)
     th = estimate_thresholds(img, ChromaSettings())
-    from stratapose.segmentation import to_hsv
+    from stratapose.scene.segmentation import to_hsv
 
     raw = ~th.background(to_hsv(img))
     assert raw[160, 250] == 0 and raw[20:22, 20:22].all()

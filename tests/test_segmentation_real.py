@@ -16,9 +16,9 @@ import cv2
 import numpy as np
 import pytest
 
-from stratapose.layout import JOINTS
-from stratapose.scene import load_scene
-from stratapose.segmentation import Silhouettes
+from stratapose.body.layout import JOINTS
+from stratapose.scene.folder import load_scene
+from stratapose.scene.segmentation import Silhouettes
 
 pytestmark = pytest.mark.realdata
 

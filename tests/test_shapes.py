@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from stratapose import kinematics as K
-from stratapose import shapes as S
-from stratapose import contours as C
-from stratapose.layout import LIMBS, PART_SEGMENTS, PARTS, SEGMENT_INDEX
-from stratapose.person import Person
+from stratapose.body import kinematics as K
+from stratapose.body import shapes as S
+from stratapose.body import contours as C
+from stratapose.body.layout import LIMBS, PART_SEGMENTS, PARTS, SEGMENT_INDEX
+from stratapose.body.person import Person
 
 PERSON = Person.from_height("shape", 1.75)
 

@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from stratapose.cli import main
-from stratapose.layout import JOINTS, PARTS
-from stratapose.scene import check_frame_object, read_frame_objects
+from stratapose.body.layout import JOINTS, PARTS
+from stratapose.scene.folder import check_frame_object, read_frame_objects
 
 N_FRAMES = 6
 BASE = ["--particles", "40", "--no-progress"]

@@ -24,9 +24,9 @@ import numpy as np
 
 from stratapose.backends.checks import check_array
 from stratapose.backends.costs import CueSums
-from stratapose.backends.frame import FrameInputs
-from stratapose.backends.inputs import N_PARTS, N_SEGMENTS, SceneInputs
-from stratapose.backends.rings import N_COEFFS
+from stratapose.backends.packing.frame import FrameInputs
+from stratapose.backends.packing.inputs import N_PARTS, N_SEGMENTS, SceneInputs
+from stratapose.backends.packing.rings import N_COEFFS
 from stratapose.backends.settings import CueSettings, check_cues
 from stratapose.errors import InputError, NoDeviceError
 
@@ -136,7 +136,7 @@ def make_backend(name: str = "auto", settings: CueSettings | None = None, device
     if name not in ("auto", "opencl", "numpy"):
         raise InputError(f"--backend: expected auto, opencl or numpy, got {name!r}")
     if name == "numpy":
-        from stratapose.backends.reference import NumpyBackend
+        from stratapose.backends.reference.backend import NumpyBackend
 
         return NumpyBackend(settings)
     try:
@@ -147,6 +147,6 @@ def make_backend(name: str = "auto", settings: CueSettings | None = None, device
         if name == "opencl":
             raise
         log.warning("no OpenCL device (%s); using the NumPy backend", exc)
-        from stratapose.backends.reference import NumpyBackend
+        from stratapose.backends.reference.backend import NumpyBackend
 
         return NumpyBackend(settings)

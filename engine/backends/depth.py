@@ -22,7 +22,7 @@ def splat_depth(camera, points: np.ndarray, spacing: float, max_radius: int = 6,
     Parameters
     ----------
     camera
-        A :class:`stratapose.camera.Camera` (``size``, ``project``, ``depth``, ``K``).
+        A :class:`stratapose.cameras.camera.Camera` (``size``, ``project``, ``depth``, ``K``).
     points : (N, 3)
         World points on the surfaces (float64).
     spacing

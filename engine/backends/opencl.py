@@ -2,7 +2,7 @@
 
 One context and queue per backend; every program built once per context (headers inlined,
 ``#pragma OPENCL FP_CONTRACT OFF``, no fast-math or mad options; PoCL's cache under the user's
-cache directory via :func:`stratapose.opencl_env.prepare_pocl`); kernels fetched once as
+cache directory via :func:`stratapose.backends.opencl_env.prepare_pocl`); kernels fetched once as
 ``cl.Kernel`` objects with their scalar argument dtypes set once; explicit local sizes with
 padded global sizes. Scene arrays are uploaded by ``set_scene``, frame arrays by
 ``set_frame``; ``evaluate`` uploads the transforms, launches one kernel per cue (the fused
@@ -22,7 +22,7 @@ from stratapose.backends.checks import check_array
 from stratapose.backends.costs import CueSums
 from stratapose.backends.settings import CueSettings
 from stratapose.errors import BackendError, NoDeviceError
-from stratapose.opencl_env import prepare_pocl
+from stratapose.backends.opencl_env import prepare_pocl
 
 log = logging.getLogger(__name__)
 

@@ -60,7 +60,7 @@ def register(sub) -> argparse.ArgumentParser:
 
 
 def _run_track(args: argparse.Namespace) -> int:
-    from stratapose.bench_track import HEAVY, LIGHT, format_records, run_track_bench
+    from stratapose.bench.track import HEAVY, LIGHT, format_records, run_track_bench
 
     if args.frames < 2 or args.repeats < 1 or args.reference_frames < 0:
         raise InputError("--frames must be >= 2, --repeats >= 1, --reference-frames >= 0")
@@ -77,7 +77,7 @@ def _run_track(args: argparse.Namespace) -> int:
 
 
 def _cases(args):
-    from stratapose.bench import HEAVY, LIGHT, Case
+    from stratapose.bench.kernels import HEAVY, LIGHT, Case
     from stratapose.commands.synth import parse_size
 
     custom = any(v is not None for v in (args.people, args.cameras, args.particles, args.size))
@@ -107,7 +107,7 @@ def run(args: argparse.Namespace) -> int:
     if not 1 <= args.local_size <= 1024:
         raise InputError(f"--local-size must be 1..1024, got {args.local_size}")
     from stratapose.backends.base import make_backend
-    from stratapose.bench import format_table, run_bench
+    from stratapose.bench.kernels import format_table, run_bench
 
     cases = _cases(args)
 

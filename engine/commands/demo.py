@@ -50,7 +50,7 @@ def _prepare(out: Path) -> None:
 
 def _opencl_available() -> bool:
     """True when an OpenCL device is found (a platform query; no kernels are built)."""
-    from stratapose.opencl_env import prepare_pocl
+    from stratapose.backends.opencl_env import prepare_pocl
 
     prepare_pocl()
     try:
@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     from stratapose.cli import run_command
-    from stratapose.evaluate import evaluate_run
+    from stratapose.evaluation.metrics import evaluate_run
 
     out = Path(args.out)
     _prepare(out)

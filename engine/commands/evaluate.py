@@ -1,8 +1,8 @@
 """`stratapose evaluate OUT SCENE [--truth FILE] [--json] [--plot FILE]`: tracked poses against truth.
 
-Metrics and their exact meanings: :mod:`stratapose.evaluate`. With ``--json``
+Metrics and their exact meanings: :mod:`stratapose.evaluation.metrics`. With ``--json``
 stdout is exactly one JSON object (notes go to stderr); without it a table.
-``--plot`` writes a :data:`stratapose.plot.PLOT_SIZE` PNG of each person's
+``--plot`` writes a :data:`stratapose.evaluation.plot.PLOT_SIZE` PNG of each person's
 mean joint error per frame.
 """
 
@@ -12,7 +12,7 @@ import argparse
 import json
 import sys
 
-from stratapose.layout import JOINTS, PARTS
+from stratapose.body.layout import JOINTS, PARTS
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -95,8 +95,8 @@ def _spans(frames: list[int]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from stratapose.evaluate import LOST_MM, evaluate_run
-    from stratapose.plot import Series, error_plot, write_png
+    from stratapose.evaluation.metrics import LOST_MM, evaluate_run
+    from stratapose.evaluation.plot import Series, error_plot, write_png
 
     evaluation = evaluate_run(args.out, args.scene, args.truth)
     result = evaluation.to_json()

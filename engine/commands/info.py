@@ -7,7 +7,7 @@ import platform
 import sys
 
 from stratapose import __version__
-from stratapose.opencl_env import prepare_pocl
+from stratapose.backends.opencl_env import prepare_pocl
 from stratapose.versions import package_versions
 
 

@@ -84,7 +84,7 @@ def format_text(info: dict[str, Any]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from stratapose.registry import load_registry
+    from stratapose.plugin.registry import load_registry
 
     registry = load_registry(strict=False)
     info = describe(registry)

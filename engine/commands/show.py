@@ -11,7 +11,7 @@ from pathlib import Path
 import cv2
 
 from stratapose.errors import InputError
-from stratapose.layout import NUM_PARAMS, PARTS
+from stratapose.body.layout import NUM_PARAMS, PARTS
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -74,9 +74,9 @@ def check_poses(obj: dict, where: str, people: dict) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from stratapose.frames import FrameReader
-    from stratapose.scene import load_scene
-    from stratapose.sheet import contact_sheet
+    from stratapose.scene.sources import FrameReader
+    from stratapose.scene.folder import load_scene
+    from stratapose.evaluation.sheet import contact_sheet
 
     scene = load_scene(args.scene)
     frame = scene.init_frame if args.frame is None else args.frame

@@ -151,6 +151,6 @@ def run(args: argparse.Namespace) -> int:
 
 def _renamed(person, pid: str):
     """The same body model under the scene's person id."""
-    from stratapose.person import Person
+    from stratapose.body.person import Person
 
     return Person(id=pid, height=person.height, lengths=dict(person.lengths), radii=dict(person.radii))

@@ -77,10 +77,10 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from stratapose import output
-    from stratapose.config import load_config
-    from stratapose.scene import load_scene
-    from stratapose.tracker import Tracker
+    from stratapose.tracking import output
+    from stratapose.tracking.config import load_config
+    from stratapose.scene.folder import load_scene
+    from stratapose.tracking.tracker import Tracker
 
     scene = load_scene(args.scene, truth=False)  # the tracker never opens groundtruth.jsonl
     cfg = load_config(args.config, preset=args.preset)

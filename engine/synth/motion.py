@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from stratapose import kinematics
+from stratapose.body import kinematics
 from stratapose.errors import InputError
-from stratapose.person import Person
-from stratapose.rotation import matrix_to_rotvec, rotvec_to_matrix
+from stratapose.body.person import Person
+from stratapose.geometry.rotation import matrix_to_rotvec, rotvec_to_matrix
 from stratapose.synth.bvh import read_bvh
 from stratapose.synth.retarget import ankle_height, bvh_motion, person_from_joints, place, up_rotation
 

@@ -32,8 +32,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from stratapose.errors import InputError
-from stratapose.layout import JOINTS
-from stratapose.person import LENGTH_RATIOS, RADIUS_RATIOS, Person
+from stratapose.body.layout import JOINTS
+from stratapose.body.person import LENGTH_RATIOS, RADIUS_RATIOS, Person
 from stratapose.synth.bvh import Bvh
 
 __all__ = [
@@ -358,7 +358,7 @@ def person_from_joints(joints: np.ndarray, id: str):
 
     Returns
     -------
-    stratapose.person.Person
+    stratapose.body.person.Person
     """
     lengths = measure_lengths(joints)
     stature = (lengths["thigh"] + lengths["shin"]) / LEG_RATIO

@@ -26,13 +26,13 @@ from typing import Callable, Iterable, Sequence
 import cv2
 import numpy as np
 
-from stratapose.calibration import write_anipose
-from stratapose.camera import CameraRig
+from stratapose.cameras.calibration.load import write_anipose
+from stratapose.cameras.camera import CameraRig
 from stratapose.errors import InputError
-from stratapose.kinematics import segment_transforms_from_joints
-from stratapose.layout import JOINTS
-from stratapose.person import Person
-from stratapose.shapes import segment_shapes
+from stratapose.body.kinematics import segment_transforms_from_joints
+from stratapose.body.layout import JOINTS
+from stratapose.body.person import Person
+from stratapose.body.shapes import segment_shapes
 from stratapose.synth.render import Body, Renderer, clothing_for
 
 #: Person ids handed out in order.

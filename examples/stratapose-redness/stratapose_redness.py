@@ -34,11 +34,11 @@ from typing import Any
 
 import numpy as np
 
-from stratapose.cue_protocol import CueContext, FrameData, ParticleBatch
+from stratapose.plugin.context import CueContext, FrameData, ParticleBatch
 from stratapose.errors import InputError
-from stratapose.hookspecs import hookimpl
-from stratapose.records import CueRecord
-from stratapose.shapes import surface_grid
+from stratapose.plugin.hookspecs import hookimpl
+from stratapose.plugin.records import CueRecord
+from stratapose.body.shapes import surface_grid
 
 __version__ = "0.1"
 

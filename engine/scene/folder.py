@@ -1,0 +1,450 @@
+"""Reading and validating a scene folder (frame objects are in :mod:`stratapose.scene.frame_objects`).
+
+:func:`load_scene` reads ``scene.toml``, the calibration, the people, the
+frame sources and the frame objects of a scene folder (formats in the
+conventions, "Scene folder"), collects every problem it finds, each with its
+path (file, and key or line number), and raises one
+:class:`~stratapose.errors.SceneError` listing them all.
+
+Choices where the conventions are silent:
+
+- ``format_version`` (= 1), ``fps`` (> 0), ``up`` and ``calibration`` are
+  required; ``name`` defaults to the folder's name; ``size_policy`` to
+  ``"error"``.
+- ``init.json`` is required (tracking starts from it) and so is at least one
+  ``[[people]]`` entry. Extra keys of a person in a frame object (``params``,
+  ``confidence``, ``lost`` of a tracker line) are allowed; unknown joint
+  names and people not in ``[[people]]`` are problems.
+- ``groundtruth.jsonl``: blank lines are skipped; two lines for one frame are
+  a problem; frames outside the scene's frames are allowed.
+- A video's frame count is the container's (``CAP_PROP_FRAME_COUNT``).
+- Method ``masks`` needs ``masks/<camera>/<frame:06d>.png`` for every camera
+  and scene frame; ``background`` needs ``backgrounds/<camera>.png`` for
+  every camera.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import re
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stratapose.cameras.calibration.load import load_calibration
+from stratapose.cameras.camera import CameraRig
+from stratapose.errors import CalibrationError, PersonFileError, SceneError
+from stratapose.scene.sources import (
+    SIZE_POLICIES, CameraSource, discover_source, frame_ranges, image_info, size_problem,
+)
+from stratapose.scene.frame_objects import (  # noqa: F401  (re-exported: part of the scene API)
+    _frame_objects, _is_number, _read_json, check_frame_object, joints_array, read_frame_objects,
+)
+from stratapose.body.person import Person, load_person
+from stratapose.scene.segmentation import SegmentationSettings, parse_segmentation
+
+log = logging.getLogger(__name__)
+
+FORMAT_VERSION = 1
+UP_AXES = ("+x", "-x", "+y", "-y", "+z", "-z")
+CALIBRATION_FORMATS = ("anipose", "easymocap", "panoptic", "surrey")
+SCENE_KEYS = ("format_version", "name", "fps", "up", "calibration", "calibration_format", "cameras",
+              "frames", "size_policy", "files", "segmentation", "people")
+PERSON_ID = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+@dataclass(frozen=True)
+class ScenePerson:
+    """One ``[[people]]`` entry: ``id``, the model file and the loaded ``Person``."""
+
+    id: str
+    model_path: Path
+    person: Person
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A validated scene folder.
+
+    Attributes
+    ----------
+    folder : the scene folder.
+    config : the parsed ``scene.toml``.
+    name, fps, up, size_policy : from ``scene.toml``.
+    rig : the ``CameraRig``, selected and ordered by ``cameras``.
+    people : the people in ``[[people]]`` order.
+    frames : the scene's frame numbers (a contiguous ``range``).
+    sources : camera name -> :class:`~stratapose.scene.sources.CameraSource`, in rig order.
+    segmentation : the ``[segmentation]`` settings.
+    init : the ``init.json`` frame object.
+    groundtruth_path : ``groundtruth.jsonl`` when present.
+    padded_cameras : cameras whose first image is smaller than the calibration (policy ``pad``).
+    """
+
+    folder: Path
+    config: Mapping[str, Any]
+    name: str
+    fps: float
+    up: str
+    rig: CameraRig
+    people: tuple[ScenePerson, ...]
+    frames: range
+    sources: Mapping[str, CameraSource]
+    segmentation: SegmentationSettings
+    size_policy: str
+    init: dict
+    groundtruth_path: Path | None = None
+    padded_cameras: tuple[str, ...] = field(default=())
+
+    @property
+    def camera_names(self) -> tuple[str, ...]:
+        return tuple(self.rig.names)
+
+    @property
+    def person_ids(self) -> tuple[str, ...]:
+        return tuple(p.id for p in self.people)
+
+    @property
+    def init_frame(self) -> int:
+        return int(self.init["frame"])
+
+    def person(self, person_id: str) -> Person:
+        """The ``Person`` of ``person_id``."""
+        for p in self.people:
+            if p.id == person_id:
+                return p.person
+        raise KeyError(person_id)
+
+    def init_joints(self) -> np.ndarray:
+        """(P, 15, 3) float64: the init joints of every person, in ``[[people]]`` order."""
+        return np.stack([joints_array(self.init, p.id) for p in self.people])
+
+    def groundtruth(self) -> list[dict]:
+        """The ``groundtruth.jsonl`` frame objects (empty when the file is absent)."""
+        if self.groundtruth_path is None:
+            return []
+        return read_frame_objects(self.groundtruth_path, self.person_ids)
+
+    def describe(self) -> str:
+        """A short summary: cameras, frames, people, segmentation method."""
+        return (f"scene {self.name!r} ({self.folder}): {len(self.rig)} cameras "
+                f"({', '.join(self.rig.names)}), frames {self.frames.start}-{self.frames.stop - 1} "
+                f"({len(self.frames)}), {len(self.people)} people ({', '.join(self.person_ids)}), "
+                f"segmentation {self.segmentation.method}, init frame {self.init_frame}")
+
+
+# --------------------------------------------------------------------------------------------
+# frame objects
+# --------------------------------------------------------------------------------------------
+def _load_person(path: Path, person_id: str, where: str, problems: list[str]) -> Person | None:
+    try:
+        person = load_person(path)
+    except PersonFileError as exc:
+        problems.append(str(exc))
+        return None
+    got = getattr(person, "id", person_id)
+    if got != person_id:
+        problems.append(f"{path}: id: {got!r} differs from the scene's id {person_id!r} ({where})")
+    return person
+
+
+def _people(cfg: dict, folder: Path, where: str, problems: list[str]) -> list[ScenePerson]:
+    entries = cfg.get("people")
+    if entries is None:
+        problems.append(f"{where}: people: a scene needs at least one [[people]] entry (id, model)")
+        return []
+    if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries) or not entries:
+        problems.append(f"{where}: people: expected [[people]] tables with id and model, got {entries!r}")
+        return []
+    out: list[ScenePerson] = []
+    seen: set[str] = set()
+    for i, entry in enumerate(entries):
+        key = f"{where}: people[{i}]"
+        for k in entry:
+            if k not in ("id", "model"):
+                problems.append(f"{key}.{k}: unknown key (known: id, model)")
+        pid, model = entry.get("id"), entry.get("model")
+        ok = True
+        if not isinstance(pid, str) or not PERSON_ID.match(pid):
+            problems.append(f"{key}.id: expected a name matching ^[A-Za-z0-9_-]+$, got {pid!r}")
+            ok = False
+        elif pid in seen:
+            problems.append(f"{key}.id: {pid!r} appears twice")
+            ok = False
+        if not isinstance(model, str):
+            problems.append(f"{key}.model: expected a path relative to the scene folder, got {model!r}")
+            continue
+        path = folder / model
+        if not path.is_file():
+            problems.append(f"{path}: missing: model file of person {pid!r} ({key}.model)")
+            continue
+        if ok:
+            seen.add(pid)
+            person = _load_person(path, pid, f"{key}.id", problems)
+            if person is not None:
+                out.append(ScenePerson(pid, path, person))
+    return out
+
+
+def _rig(cfg: dict, folder: Path, where: str, problems: list[str]) -> CameraRig | None:
+    calib = cfg.get("calibration")
+    if isinstance(calib, str):
+        paths = [folder / calib]
+    elif isinstance(calib, list) and calib and all(isinstance(p, str) for p in calib):
+        paths = [folder / p for p in calib]
+    else:
+        problems.append(f"{where}: calibration: expected a path or a list of paths relative to the "
+                        f"scene folder, got {calib!r}")
+        return None
+    fmt = cfg.get("calibration_format")
+    if fmt is not None and fmt not in CALIBRATION_FORMATS:
+        problems.append(f"{where}: calibration_format: expected one of {' | '.join(CALIBRATION_FORMATS)}, "
+                        f"got {fmt!r}")
+        fmt = None
+    missing = [p for p in paths if not p.is_file()]
+    for p in missing:
+        problems.append(f"{p}: missing: calibration file named in {where}")
+    if missing:
+        return None
+    try:
+        rig = load_calibration(paths if len(paths) > 1 else paths[0], fmt)
+    except CalibrationError as exc:
+        problems.append(str(exc))
+        return None
+    cams = cfg.get("cameras")
+    if cams is None:
+        return rig
+    if not isinstance(cams, list) or not cams or not all(isinstance(c, str) for c in cams):
+        problems.append(f"{where}: cameras: expected a non-empty list of camera names, got {cams!r}")
+        return rig
+    names = []
+    for c in cams:
+        if c not in rig.names:
+            problems.append(f"{where}: cameras: {c!r} is not in {', '.join(map(str, paths))} "
+                            f"(cameras there: {', '.join(rig.names)})")
+        elif c in names:
+            problems.append(f"{where}: cameras: {c!r} appears twice")
+        else:
+            names.append(c)
+    return rig.select(names) if names else rig
+
+
+def _frames(cfg: dict, sources: dict[str, CameraSource], where: str, problems: list[str]) -> range | None:
+    given = cfg.get("frames")
+    if given is not None:
+        if (not isinstance(given, list) or len(given) != 2
+                or not all(isinstance(v, int) and not isinstance(v, bool) for v in given)
+                or given[0] < 0 or given[0] > given[1]):
+            problems.append(f"{where}: frames: expected [first, last] (inclusive, 0 <= first <= last), "
+                            f"got {given!r}")
+            given = None
+    if not sources:
+        return range(given[0], given[1] + 1) if given else None
+    if given is not None:
+        frames = range(given[0], given[1] + 1)
+        for src in sources.values():
+            missing = set(frames) - set(src.frames)
+            if missing:
+                problems.append(f"{src.path}: camera {src.camera}: frames {frame_ranges(missing)} of "
+                                f"frames = {given} in {where} are missing (present: {frame_ranges(src.frames)})")
+        return frames
+    common = set.intersection(*(set(s.frames) for s in sources.values()))
+    if not common:
+        problems.append(f"{where}: no frame is present in every camera ("
+                        + "; ".join(f"{s.camera}: {frame_ranges(s.frames)}" for s in sources.values()) + ")")
+        return None
+    frames = range(min(common), max(common) + 1)
+    gaps = set(frames) - common
+    if gaps:
+        for src in sources.values():
+            lack = gaps - set(src.frames)
+            if lack:
+                problems.append(
+                    f"{src.path}: camera {src.camera} lacks frames {frame_ranges(lack)}, so the frames "
+                    f"present in every camera ({frame_ranges(common)}) are not contiguous (gaps "
+                    f"{frame_ranges(gaps)}); add them or set frames = [first, last] in {where}")
+        return None
+    return frames
+
+
+def _check_masks(folder: Path, rig: CameraRig, frames: range, policy: str, problems: list[str]) -> None:
+    for cam in rig:
+        mdir = folder / "masks" / cam.name
+        if not mdir.is_dir():
+            problems.append(f"{mdir}: missing: segmentation method 'masks' needs masks for camera {cam.name}")
+            continue
+        missing = [f for f in frames if not (mdir / f"{f:06d}.png").is_file()]
+        if missing:
+            problems.append(f"{mdir}: masks of frames {frame_ranges(missing)} are missing "
+                            f"(expected <frame:06d>.png)")
+        first = mdir / f"{frames.start:06d}.png"
+        info = image_info(first) if first.is_file() else None
+        if info is None:
+            if first.is_file():
+                problems.append(f"{first}: not a PNG mask")
+            continue
+        if info.channels != 1 or info.depth != 8:
+            problems.append(f"{first}: a mask must be an 8-bit single-channel PNG, got {info.channels} "
+                            f"channel(s) of {info.depth} bits")
+        p = size_problem(info.size, cam.size, policy, str(first))
+        if p:
+            problems.append(p)
+
+
+def _top_level(cfg: dict, folder: Path, where: str, problems: list[str]) -> dict[str, Any]:
+    for key in cfg:
+        if key not in SCENE_KEYS:
+            problems.append(f"{where}: {key}: unknown key (known: {', '.join(SCENE_KEYS)})")
+    out: dict[str, Any] = {}
+    version = cfg.get("format_version")
+    if version != FORMAT_VERSION or isinstance(version, bool):
+        problems.append(f"{where}: format_version: expected {FORMAT_VERSION}, got {version!r}")
+    name = cfg.get("name", folder.resolve().name)
+    if not isinstance(name, str):
+        problems.append(f"{where}: name: expected a string, got {name!r}")
+    out["name"] = str(name)
+    fps = cfg.get("fps")
+    if not _is_number(fps) or not math.isfinite(fps) or fps <= 0:
+        problems.append(f"{where}: fps: expected a positive number, got {fps!r}")
+        fps = 0.0
+    out["fps"] = float(fps)
+    up = cfg.get("up")
+    if up not in UP_AXES:
+        problems.append(f"{where}: up: expected one of {' '.join(UP_AXES)}, got {up!r}")
+    out["up"] = up
+    policy = cfg.get("size_policy", "error")
+    if policy not in SIZE_POLICIES:
+        problems.append(f"{where}: size_policy: expected \"error\" or \"pad\", got {policy!r}")
+        policy = "error"
+    out["size_policy"] = policy
+    files = cfg.get("files", {})
+    if not isinstance(files, dict) or not all(isinstance(v, str) for v in files.values()):
+        problems.append(f"{where}: files: expected a table camera name -> path, got {files!r}")
+        files = {}
+    out["files"] = files
+    return out
+
+
+def _sources(cfg: dict, folder: Path, rig: CameraRig | None, top: dict[str, Any], where: str,
+             problems: list[str]) -> tuple[dict[str, CameraSource], list[str]]:
+    """The frame source of every camera (rig order) and the cameras to pad; checks first-frame sizes."""
+    sources: dict[str, CameraSource] = {}
+    padded: list[str] = []
+    if rig is None:
+        # no usable calibration: still look for the frames of the cameras the scene names
+        names = cfg.get("cameras") if isinstance(cfg.get("cameras"), list) else []
+        for name in names:
+            if isinstance(name, str):
+                problems.extend(discover_source(folder, name, top["files"].get(name), where)[1])
+        return sources, padded
+    for name in top["files"]:
+        if name not in rig.names:
+            problems.append(f"{where}: files.{name}: {name!r} is not a camera of the scene "
+                            f"({', '.join(rig.names)})")
+    for cam in rig:
+        src, found = discover_source(folder, cam.name, top["files"].get(cam.name), where)
+        problems.extend(found)
+        if src is None:
+            continue
+        sources[cam.name] = src
+        if src.size is not None:
+            p = size_problem(src.size, cam.size, top["size_policy"], src.describe(src.frames[0]))
+            if p:
+                problems.append(p)
+            elif src.size != cam.size:
+                padded.append(cam.name)
+    return sources, padded
+
+
+def load_scene(folder: str | Path, truth: bool = True) -> Scene:
+    """Read and validate a scene folder.
+
+    Parameters
+    ----------
+    folder
+        The scene folder.
+    truth
+        Validate ``groundtruth.jsonl`` too (False for the tracker, which never opens it:
+        then ``groundtruth_path`` is None).
+
+    Raises
+    ------
+    SceneError
+        listing every problem found, each with its path (file and key or line).
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise SceneError([f"{folder}: scene folder does not exist"])
+    toml_path = folder / "scene.toml"
+    where = str(toml_path)
+    if not toml_path.is_file():
+        raise SceneError([f"{toml_path}: missing (a scene folder needs scene.toml)"])
+    try:
+        cfg = tomllib.loads(toml_path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise SceneError([f"{toml_path}: invalid TOML: {exc}"]) from None
+    problems: list[str] = []
+    top = _top_level(cfg, folder, where, problems)
+    rig = _rig(cfg, folder, where, problems)
+    people = _people(cfg, folder, where, problems)
+    default_method = "masks" if (folder / "masks").is_dir() else "chroma"
+    seg, found = parse_segmentation(cfg.get("segmentation"), f"{where}: segmentation", default_method)
+    problems += found
+
+    sources, padded = _sources(cfg, folder, rig, top, where, problems)
+    complete = rig is not None and len(sources) == len(rig)
+    frames = _frames(cfg, sources if complete else {}, where, problems)
+    if rig is not None and frames is not None and seg.method == "masks":
+        _check_masks(folder, rig, frames, top["size_policy"], problems)
+    if rig is not None and seg.method == "background":
+        for cam in rig:
+            plate = folder / "backgrounds" / f"{cam.name}.png"
+            if not plate.is_file():
+                problems.append(f"{plate}: missing: segmentation method 'background' needs a clean "
+                                f"plate per camera")
+
+    init = None
+    init_path = folder / "init.json"
+    # cross-check the people of init.json / groundtruth.jsonl only when every [[people]] id is valid
+    entries = cfg.get("people") if isinstance(cfg.get("people"), list) else []
+    ids = [e.get("id") if isinstance(e, dict) else None for e in entries]
+    ids = ids if ids and all(isinstance(i, str) and PERSON_ID.match(i) for i in ids) else None
+    if not init_path.is_file():
+        problems.append(f"{init_path}: missing: tracking starts from init.json (all 15 joints of "
+                        f"every person at the first tracked frame)")
+    else:
+        init = _read_json(init_path, problems)
+        if init is not None:
+            found = check_frame_object(init, str(init_path), ids, complete=True)
+            problems += found
+            f = init.get("frame") if isinstance(init, dict) else None
+            if not found and frames is not None and f not in frames:
+                problems.append(f"{init_path}: frame: {f} is outside the scene's frames "
+                                f"{frames.start}-{frames.stop - 1}")
+    gt_path = folder / "groundtruth.jsonl"
+    has_truth = truth and gt_path.is_file()
+    if has_truth:
+        _frame_objects(gt_path, ids, problems)
+
+    if problems:
+        raise SceneError(problems)
+    if padded:
+        log.warning("%s: images smaller than the calibration are padded at the right/bottom "
+                    "(size_policy = \"pad\") for cameras: %s", folder, ", ".join(padded))
+    return Scene(
+        folder=folder, config=cfg, name=top["name"], fps=top["fps"], up=top["up"], rig=rig,
+        people=tuple(people), frames=frames, sources=sources, segmentation=seg,
+        size_policy=top["size_policy"], init=init, groundtruth_path=gt_path if has_truth else None,
+        padded_cameras=tuple(padded),
+    )
+
+
+__all__ = [
+    "Scene", "ScenePerson", "load_scene", "read_frame_objects", "check_frame_object", "joints_array",
+    "UP_AXES", "SCENE_KEYS", "FORMAT_VERSION",
+]

@@ -1,0 +1,395 @@
+"""Frame sources per camera (image folders, videos), image sizes, and decoding.
+
+A scene's frames live in ``images/<camera>/<frame:06d>.png|jpg`` or in
+``videos/<camera>.<mp4|avi|mov|mkv>`` (``[files]`` in ``scene.toml`` may name
+another source for a camera). :func:`discover_source` finds a camera's source
+and its frame numbers; :class:`FrameReader` decodes colour frames and label
+masks of a loaded scene, in rig order, applying the scene's size policy.
+
+Size policy ``pad``: an image smaller than the calibration's size gets the
+missing columns / rows at the right / bottom. Colour images are padded by
+replicating their last column / row (so that a plain background stays plain
+for keying and no artificial edge appears); masks are padded with 0
+(background). An image larger than the calibration's size is an error under
+either policy.
+"""
+
+from __future__ import annotations
+
+import re
+import struct
+from collections.abc import Iterable, Iterator, Mapping
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import cv2
+import numpy as np
+
+from stratapose.errors import InputError
+
+if TYPE_CHECKING:
+    from stratapose.scene.folder import Scene
+
+IMAGE_NAME = re.compile(r"^(\d{6,})\.(png|jpg)$", re.IGNORECASE)
+IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
+VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv")
+SIZE_POLICIES = ("error", "pad")
+#: forward gaps up to this many frames are skipped by decoding, not by seeking
+MAX_GRAB_AHEAD = 16
+
+
+@dataclass(frozen=True)
+class ImageInfo:
+    """Header facts of an image file: ``width``, ``height``, ``channels``, bits per channel ``depth``."""
+
+    width: int
+    height: int
+    channels: int
+    depth: int
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(w, h)."""
+        return (self.width, self.height)
+
+
+def image_info(path: Path) -> ImageInfo | None:
+    """Read the size of a PNG or JPEG from its header only (cheap); None if unrecognised."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(26)
+            if head[:8] == b"\x89PNG\r\n\x1a\n" and head[12:16] == b"IHDR" and len(head) >= 26:
+                w, h = struct.unpack(">II", head[16:24])
+                channels = {0: 1, 2: 3, 3: 3, 4: 2, 6: 4}.get(head[25], 0)
+                return ImageInfo(int(w), int(h), channels, int(head[24]))
+            if head[:2] != b"\xff\xd8":
+                return None
+            f.seek(2)
+            while True:
+                byte = f.read(1)
+                while byte == b"\xff":
+                    byte = f.read(1)
+                if not byte:
+                    return None
+                marker = byte[0]
+                if marker in (0xD8, 0x01) or 0xD0 <= marker <= 0xD7:
+                    continue
+                seg = f.read(2)
+                if len(seg) < 2:
+                    return None
+                length = struct.unpack(">H", seg)[0]
+                if 0xC0 <= marker <= 0xCF and marker not in (0xC4, 0xC8, 0xCC):
+                    data = f.read(6)
+                    if len(data) < 6:
+                        return None
+                    depth, h, w, n = struct.unpack(">BHHB", data)
+                    return ImageInfo(int(w), int(h), int(n), int(depth))
+                f.seek(length - 2, 1)
+    except OSError:
+        return None
+
+
+def frame_ranges(frames: Iterable[int]) -> str:
+    """Compact text of frame numbers: ``[0, 1, 2, 5, 7, 8] -> "0-2, 5, 7-8"``."""
+    values = sorted(set(int(v) for v in frames))
+    if not values:
+        return "none"
+    parts = []
+    start = prev = values[0]
+    for v in values[1:] + [None]:
+        if v is not None and v == prev + 1:
+            prev = v
+            continue
+        parts.append(f"{start}" if start == prev else f"{start}-{prev}")
+        if v is not None:
+            start = prev = v
+    return ", ".join(parts)
+
+
+@dataclass(frozen=True)
+class CameraSource:
+    """Where one camera's frames come from.
+
+    ``kind`` is ``"images"`` (``path`` a folder, ``files`` frame -> file) or
+    ``"video"`` (``path`` the file, frames are 0-based decode indices).
+    ``frames`` are the frame numbers present, sorted; ``size`` (w, h) of the
+    first frame, None when it could not be read.
+    """
+
+    camera: str
+    kind: str
+    path: Path
+    frames: tuple[int, ...]
+    files: Mapping[int, Path] = field(default_factory=dict)
+    size: tuple[int, int] | None = None
+
+    def file(self, frame: int) -> Path:
+        """The image file of ``frame`` (image sources only)."""
+        return self.files[frame]
+
+    def describe(self, frame: int | None = None) -> str:
+        """The file a frame is read from, for messages."""
+        if self.kind == "images" and frame is not None and frame in self.files:
+            return str(self.files[frame])
+        if self.kind == "video" and frame is not None:
+            return f"{self.path} (frame {frame})"
+        return str(self.path)
+
+
+def _list_images(camera: str, folder: Path) -> tuple[CameraSource | None, list[str]]:
+    problems: list[str] = []
+    files: dict[int, Path] = {}
+    for entry in sorted(folder.iterdir()):
+        if not entry.is_file() or entry.suffix.lower() not in IMAGE_SUFFIXES:
+            continue
+        m = IMAGE_NAME.match(entry.name)
+        if not m:
+            problems.append(f"{entry}: image name is not a frame number <frame:06d>.png|jpg")
+            continue
+        frame = int(m.group(1))
+        if frame in files:
+            problems.append(f"{entry}: frame {frame} also exists as {files[frame].name}")
+            continue
+        files[frame] = entry
+    if not files:
+        problems.append(f"{folder}: no frames for camera {camera} (expected 000000.png or .jpg files)")
+        return None, problems
+    frames = tuple(sorted(files))
+    info = image_info(files[frames[0]])
+    if info is None:
+        img = cv2.imread(str(files[frames[0]]), cv2.IMREAD_UNCHANGED)
+        if img is None:
+            problems.append(f"{files[frames[0]]}: cannot read image")
+        else:
+            info = ImageInfo(img.shape[1], img.shape[0], 1 if img.ndim == 2 else img.shape[2], 8)
+    size = info.size if info else None
+    return CameraSource(camera, "images", folder, frames, files, size), problems
+
+
+def _probe_video(camera: str, path: Path) -> tuple[CameraSource | None, list[str]]:
+    cap = cv2.VideoCapture(str(path))
+    try:
+        if not cap.isOpened():
+            return None, [f"{path}: cannot open video for camera {camera}"]
+        count = int(round(cap.get(cv2.CAP_PROP_FRAME_COUNT)))
+        w = int(round(cap.get(cv2.CAP_PROP_FRAME_WIDTH)))
+        h = int(round(cap.get(cv2.CAP_PROP_FRAME_HEIGHT)))
+    finally:
+        cap.release()
+    if count <= 0:
+        return None, [f"{path}: the video reports no frames (frame count {count})"]
+    size = (w, h) if w > 0 and h > 0 else None
+    return CameraSource(camera, "video", path, tuple(range(count)), {}, size), []
+
+
+def discover_source(
+    folder: Path, camera: str, override: str | None = None, where: str = "scene.toml"
+) -> tuple[CameraSource | None, list[str]]:
+    """Find the frame source of ``camera`` in a scene folder.
+
+    Parameters
+    ----------
+    folder : the scene folder.
+    camera : camera name.
+    override : the ``[files]`` entry for this camera (relative to ``folder``), if any:
+        an image folder or a video file.
+    where : how to name ``scene.toml`` in messages.
+
+    Returns
+    -------
+    (source or None, problems) ; every problem names its path.
+    """
+    if override is not None:
+        path = folder / override
+        if path.is_dir():
+            return _list_images(camera, path)
+        if path.is_file():
+            if path.suffix.lower() in VIDEO_SUFFIXES:
+                return _probe_video(camera, path)
+            return None, [f"{where}: files.{camera}: {path} is neither an image folder nor a "
+                          f"video ({'|'.join(s[1:] for s in VIDEO_SUFFIXES)})"]
+        return None, [f"{where}: files.{camera}: {path} does not exist"]
+    images = folder / "images" / camera
+    videos = [folder / "videos" / f"{camera}{s}" for s in VIDEO_SUFFIXES]
+    videos = [v for v in videos if v.is_file()]
+    if images.is_dir() and videos:
+        return None, [f"{images}: camera {camera} has both an image folder and {videos[0]}; "
+                      f"keep one of them"]
+    if len(videos) > 1:
+        return None, [f"{folder / 'videos'}: camera {camera} has several videos: "
+                      + ", ".join(v.name for v in videos)]
+    if images.is_dir():
+        return _list_images(camera, images)
+    if videos:
+        return _probe_video(camera, videos[0])
+    return None, [f"{images}: missing: no frames for camera {camera} (expected the folder "
+                  f"images/{camera}/ or videos/{camera}.<{'|'.join(s[1:] for s in VIDEO_SUFFIXES)}>)"]
+
+
+def size_problem(actual: tuple[int, int], expected: tuple[int, int], policy: str, where: str) -> str | None:
+    """The problem with an image of size ``actual`` (w, h) where the calibration says
+    ``expected`` under ``policy``; None when it is acceptable (equal, or smaller with ``pad``)."""
+    if tuple(actual) == tuple(expected):
+        return None
+    if policy == "pad" and actual[0] <= expected[0] and actual[1] <= expected[1]:
+        return None
+    text = f"{where}: image size {actual[0]}x{actual[1]}, the calibration says {expected[0]}x{expected[1]}"
+    if policy == "pad":
+        return text + " (size_policy 'pad' only adds columns/rows; the image is larger)"
+    return text + " (set size_policy = \"pad\" in scene.toml to pad at the right/bottom)"
+
+
+def fit_image(image: np.ndarray, expected: tuple[int, int], policy: str, where: str,
+              replicate: bool = True) -> np.ndarray:
+    """Return ``image`` (h, w[, c]) at the calibration size ``expected`` (w, h).
+
+    Raises :class:`InputError` naming ``where`` when the size is wrong under
+    ``policy``; with ``pad``, missing columns / rows are added at the right /
+    bottom, replicating the edge (``replicate``) or with zeros.
+    """
+    h, w = image.shape[:2]
+    problem = size_problem((w, h), expected, policy, where)
+    if problem:
+        raise InputError(problem)
+    if (w, h) == tuple(expected):
+        return image
+    border = cv2.BORDER_REPLICATE if replicate else cv2.BORDER_CONSTANT
+    return cv2.copyMakeBorder(image, 0, expected[1] - h, 0, expected[0] - w, border, value=0)
+
+
+class _VideoStream:
+    """One open video: sequential decoding, seeking only when the wanted frame is not next."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.cap = cv2.VideoCapture(str(path))
+        if not self.cap.isOpened():
+            raise InputError(f"{path}: cannot open video")
+        self.next_index: int | None = 0
+        self.seeks = 0
+
+    def read(self, index: int) -> np.ndarray:
+        if index != self.next_index:
+            if self.next_index is not None and self.next_index < index <= self.next_index + MAX_GRAB_AHEAD:
+                while self.next_index < index:
+                    if not self.cap.grab():
+                        raise InputError(f"{self.path}: cannot decode frame {self.next_index} "
+                                         f"(the video ends early?)")
+                    self.next_index += 1
+            else:
+                self.cap.set(cv2.CAP_PROP_POS_FRAMES, float(index))
+                self.seeks += 1
+                self.next_index = index
+        ok, img = self.cap.read()
+        if not ok or img is None:
+            self.next_index = None  # position unknown: seek next time
+            raise InputError(f"{self.path}: cannot decode frame {index}")
+        self.next_index = index + 1
+        return img
+
+    def close(self) -> None:
+        self.cap.release()
+
+
+class FrameReader:
+    """Decodes a scene's colour frames and label masks, per frame, in rig order.
+
+    Video captures are opened once per camera and decoded sequentially;
+    image sizes are checked (and padded under ``size_policy = "pad"``) on
+    every frame. Not thread-safe; :meth:`iter_frames` reads ahead in one
+    background thread.
+    """
+
+    def __init__(self, scene: "Scene"):
+        self.scene = scene
+        self._videos: dict[str, _VideoStream] = {}
+
+    def _check_frame(self, frame: int) -> int:
+        frame = int(frame)
+        frames = self.scene.frames
+        if frame not in frames:
+            raise InputError(f"{self.scene.folder}: frame {frame} is outside the scene's frames "
+                             f"{frame_ranges(frames)}")
+        return frame
+
+    def read_camera(self, camera: str, frame: int) -> np.ndarray:
+        """BGR uint8 image (h, w, 3) of one camera at ``frame`` (at the calibration size)."""
+        frame = self._check_frame(frame)
+        src = self.scene.sources[camera]
+        if src.kind == "images":
+            path = src.files.get(frame)
+            if path is None:
+                raise InputError(f"{src.path}: frame {frame} of camera {camera} is missing")
+            # pixels as stored: an EXIF orientation tag must not rotate a calibrated view
+            img = cv2.imread(str(path), cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION)
+            if img is None:
+                raise InputError(f"{path}: cannot read image (missing or corrupt)")
+        else:
+            stream = self._videos.get(camera)
+            if stream is None:
+                stream = self._videos[camera] = _VideoStream(src.path)
+            img = stream.read(frame)
+        where = src.describe(frame)
+        return fit_image(img, self.scene.rig[camera].size, self.scene.size_policy, where, replicate=True)
+
+    def read(self, frame: int) -> list[np.ndarray]:
+        """BGR uint8 images, one (h, w, 3) per camera in rig order, at ``frame``."""
+        return [self.read_camera(name, frame) for name in self.scene.rig.names]
+
+    def mask_path(self, camera: str, frame: int) -> Path:
+        """``masks/<camera>/<frame:06d>.png``."""
+        return self.scene.folder / "masks" / camera / f"{int(frame):06d}.png"
+
+    def read_masks(self, frame: int) -> list[np.ndarray]:
+        """Label masks, one (h, w) uint8 per camera in rig order: 0 background,
+        1..P people in ``[[people]]`` order, 255 a person unlabelled."""
+        frame = self._check_frame(frame)
+        people = len(self.scene.people)
+        out = []
+        for name in self.scene.rig.names:
+            path = self.mask_path(name, frame)
+            m = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+            if m is None:
+                raise InputError(f"{path}: cannot read mask (missing or corrupt)")
+            if m.dtype != np.uint8 or m.ndim != 2:
+                raise InputError(f"{path}: a mask must be 8-bit single channel, got "
+                                 f"{m.dtype} with shape {m.shape}")
+            bad = (m > people) & (m != 255)
+            if bad.any():
+                raise InputError(f"{path}: label {int(m[bad].max())} found; expected 0, 1..{people} "
+                                 f"(one per person) or 255")
+            out.append(fit_image(m, self.scene.rig[name].size, self.scene.size_policy, str(path),
+                                 replicate=False))
+        return out
+
+    def iter_frames(self, frames: Iterable[int] | None = None, prefetch: int = 2
+                    ) -> Iterator[tuple[int, list[np.ndarray]]]:
+        """Yield ``(frame, images)`` for ``frames`` (default: all the scene's), decoding
+        up to ``prefetch`` frames ahead in a background thread."""
+        frames = list(self.scene.frames if frames is None else frames)
+        if not frames:
+            return
+        with ThreadPoolExecutor(max_workers=1) as pool:
+            pending = [pool.submit(self.read, f) for f in frames[: max(1, prefetch)]]
+            nxt = len(pending)
+            for i, frame in enumerate(frames):
+                images = pending[i].result()
+                pending[i] = None
+                if nxt < len(frames):
+                    pending.append(pool.submit(self.read, frames[nxt]))
+                    nxt += 1
+                yield frame, images
+
+    def close(self) -> None:
+        """Release the video captures."""
+        for stream in self._videos.values():
+            stream.close()
+        self._videos.clear()
+
+    def __enter__(self) -> "FrameReader":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()

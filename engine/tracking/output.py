@@ -1,0 +1,121 @@
+"""Tracker output: ``poses.jsonl`` (one line flushed per frame), ``run.json``, checkpoints.
+
+Resume (conventions, Tracker output): a line is written and flushed, then the
+particle and random-generator state of that frame is saved atomically to
+``checkpoint.npz``. A resumed run drops a trailing incomplete line and any
+complete line newer than the checkpoint (a kill between the two writes), loads
+the checkpoint and tracks only the later frames, so the file ends up
+byte-identical to an uninterrupted run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stratapose.errors import InputError
+from stratapose.body.layout import JOINTS, PARTS
+
+POSES = "poses.jsonl"
+RUN = "run.json"
+CHECKPOINT = "checkpoint.npz"
+
+
+def frame_line(frame: int, people: dict[str, dict[str, Any]]) -> str:
+    """One ``poses.jsonl`` line (with its newline).
+
+    Parameters
+    ----------
+    people
+        id -> {"joints": (15, 3), "params": (22,), "confidence": (5,), "lost": [part, ...]}.
+    """
+    obj = {"frame": int(frame), "people": {}}
+    for pid, est in people.items():
+        joints = np.asarray(est["joints"], float)
+        params = np.asarray(est["params"], float)
+        conf = np.asarray(est["confidence"], float)
+        if not (np.all(np.isfinite(joints)) and np.all(np.isfinite(params)) and np.all(np.isfinite(conf))):
+            raise ValueError(f"frame {frame}, person {pid}: non-finite estimate")
+        obj["people"][pid] = {
+            "joints": {name: [float(x) for x in joints[j]] for j, name in enumerate(JOINTS)},
+            "params": [float(x) for x in params],
+            "confidence": {part: float(conf[k]) for k, part in enumerate(PARTS)},
+            "lost": [p for p in PARTS if p in est["lost"]],
+        }
+    return json.dumps(obj) + "\n"
+
+
+def write_json_atomic(path: Path, obj: Any) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as fh:
+        json.dump(obj, fh, indent=2)
+        fh.write("\n")
+    os.replace(tmp, path)
+
+
+def save_checkpoint(out: Path, frame: int, state: dict[str, np.ndarray], rng_state: dict) -> None:
+    """Save the state after ``frame`` atomically (``checkpoint.npz``)."""
+    tmp = out / (CHECKPOINT + ".tmp.npz")
+    np.savez(tmp, frame=np.int64(frame), rng=np.array(json.dumps(rng_state)), **state)
+    os.replace(tmp, out / CHECKPOINT)
+
+
+def load_checkpoint(out: Path) -> tuple[int, dict[str, np.ndarray], dict]:
+    path = out / CHECKPOINT
+    try:
+        with np.load(path) as z:
+            data = {k: z[k] for k in z.files}
+    except FileNotFoundError:
+        raise InputError(f"{path}: no checkpoint to resume from (run without --resume, or --force)") from None
+    except Exception as exc:
+        raise InputError(f"{path}: unreadable checkpoint ({exc}); run with --force") from None
+    frame = int(data.pop("frame"))
+    rng = json.loads(str(data.pop("rng")))
+    return frame, data, rng
+
+
+def complete_lines(path: Path) -> list[bytes]:
+    """The complete lines of ``poses.jsonl`` (a trailing incomplete line dropped)."""
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        return []
+    lines = raw.split(b"\n")
+    return [ln + b"\n" for ln in lines[:-1]]  # the last piece has no newline: incomplete or empty
+
+
+def truncate_to_frame(path: Path, last_frame: int) -> int:
+    """Keep the complete lines up to ``last_frame``; returns how many lines remain."""
+    keep = []
+    for i, ln in enumerate(complete_lines(path)):
+        try:
+            frame = json.loads(ln)["frame"]
+        except (ValueError, KeyError, TypeError):
+            raise InputError(f"{path}: line {i + 1} is not a frame object; cannot resume (use --force)") from None
+        if frame > last_frame:
+            break
+        keep.append(ln)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_bytes(b"".join(keep))
+    os.replace(tmp, path)
+    return len(keep)
+
+
+class PosesWriter:
+    """Appends one line per frame and flushes it to disk."""
+
+    def __init__(self, path: Path, append: bool) -> None:
+        self.path = path
+        self.fh = open(path, "ab" if append else "wb")
+
+    def write(self, line: str) -> None:
+        self.fh.write(line.encode())
+        self.fh.flush()
+        os.fsync(self.fh.fileno())
+
+    def close(self) -> None:
+        self.fh.close()
