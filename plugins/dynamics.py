@@ -1,32 +1,54 @@
 """The paper's dynamics (``paper``), a built-in plugin.
 
-Method notes, Dynamics:
+Method notes, Dynamics, applied to each parameter group of the body model's layout by its
+kind (``stratapose.body.layout.GROUP_KINDS``):
 
-- torso translation: a 3D Gaussian; torso rotation: ``R' = R exp([w]x)`` with
-  ``w ~ N(0, diag(sigma^2))`` in torso axes, about the torso's geometric centre
-  (the parameters' position *is* that centre, so it stays fixed);
-- limbs, as numbers in the torso frame: ``x_b' = x_b + v_b + noise`` (3D
-  Gaussian); the swivel angle plus a 1D Gaussian; elbows and knees follow by IK.
+- ``translation`` (the torso centre): a 3D Gaussian, plus a damped constant velocity
+  (stratapose's addition; ``torso_velocity_damping = 0`` is the paper's pure Gaussian);
+- ``rotation``: ``R' = R exp([w]x)`` with ``w ~ N(0, diag(sigma^2))`` in the part's own axes
+  (the torso about its centre: the parameters' position *is* that centre; another part, such
+  as neck-25's head, about its joint);
+- ``position`` (a hand or foot in the torso frame): ``x' = x + v + noise`` (3D Gaussian),
+  with ``v`` the damped velocity of the last frame;
+- ``angle`` (a swivel): plus a 1D Gaussian; elbows and knees follow by the model's IK.
 
-Every standard deviation is a setting per part (metres or radians per frame at
-the scene's frame rate; they are given for 25 fps and scaled by ``25 / fps``).
-``scale`` arguments widen a part's noise (the tracker widens a lost part's).
+Every standard deviation is a setting per part (metres or radians per frame at 25 fps,
+scaled by ``25 / fps``). The per-part ``scale`` widens a part's noise (the tracker widens a
+lost part's). State: one velocity per translation and position group
+(``velocity:<group name>``), owned by the group's part.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
+from stratapose.body.layout import PAPER22_LAYOUT, BodyLayout, ParamGroup
 from stratapose.errors import InputError
-from stratapose.plugin.hookspecs import hookimpl
-from stratapose.body.layout import LIMB_PARTS
-from stratapose.plugin.records import DynamicsRecord
 from stratapose.geometry.rotation import matrix_to_rotvec, rotvec_to_matrix
+from stratapose.plugin.context import DynamicsContext
+from stratapose.plugin.hookspecs import hookimpl
+from stratapose.plugin.protocols import StateSpec
+from stratapose.plugin.records import DynamicsRecord
+
+__all__ = ["PaperDynamics", "make_paper_dynamics", "LIMB_DEFAULT_SD"]
 
 LIMB_DEFAULT_SD = {"l_arm": 0.03, "r_arm": 0.03, "l_leg": 0.03, "r_leg": 0.03}
+#: Rotation noise of a part other than the root (radians per frame at 25 fps).
+PART_ROTATION_DEFAULT_SD = 0.08
+_KNOWN = ("torso_translation_sd", "torso_rotation_sd", "limb_sd", "rotation_sd", "swivel_sd", "velocity_damping",
+          "torso_velocity_damping")
+
+
+def _number(key: str, v: Any, lo: float = 0.0, hi: float | None = None) -> float:
+    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and np.isfinite(v) and v >= lo
+    if not ok or (hi is not None and v > hi):
+        want = f"a number in [{lo}, {hi}]" if hi is not None else f"a number >= {lo}"
+        raise InputError(f"[dynamics.paper] {key}: expected {want}, got {v!r}")
+    return float(v)
 
 
 @dataclass
@@ -40,113 +62,136 @@ class PaperDynamics:
     torso_rotation_sd : float
         Per torso axis, radians (0.06).
     limb_sd : dict
-        Per limb part, metres per axis of the hand/foot position (0.03).
+        Per part with a position group (a hand or foot), metres per axis (0.03).
+    rotation_sd : dict
+        Per part other than the torso with a rotation group (e.g. neck-25's ``head``),
+        radians per axis (0.08).
     swivel_sd : float
         Radians (0.15).
     velocity_damping : float
-        The limb velocity kept from frame to frame, in [0, 1] (0.7); 0 turns the
+        The position velocity kept from frame to frame, in [0, 1] (0.7); 0 turns the
         constant-velocity term off.
     torso_velocity_damping : float
-        The same for the torso centre (0.8; stratapose's addition: the paper's torso
-        translation is a pure Gaussian, which ``--preset paper`` restores with 0).
+        The same for the torso centre (0.8; ``--preset paper`` gives 0, the paper's pure
+        Gaussian).
     fps : float
-        The scene's frame rate (set by the tracker).
+        The scene's frame rate.
+    layout : BodyLayout
+        The body model's layout (paper-22's by default).
     """
 
     torso_translation_sd: float = 0.015
     torso_rotation_sd: float = 0.06
-    limb_sd: dict[str, float] = field(default_factory=lambda: dict(LIMB_DEFAULT_SD))
+    limb_sd: dict[str, float] = field(default_factory=dict)
+    rotation_sd: dict[str, float] = field(default_factory=dict)
     swivel_sd: float = 0.15
     velocity_damping: float = 0.7
     torso_velocity_damping: float = 0.8
     fps: float = 25.0
+    layout: BodyLayout = PAPER22_LAYOUT
+    name: str = "paper"
 
     def __post_init__(self) -> None:
         for key in ("torso_translation_sd", "torso_rotation_sd", "swivel_sd"):
-            v = getattr(self, key)
-            if not (isinstance(v, (int, float)) and v >= 0):
-                raise InputError(f"dynamics.paper.{key}: expected a number >= 0, got {v!r}")
-        unknown = set(self.limb_sd) - set(LIMB_PARTS)
-        if unknown:
-            raise InputError(f"dynamics.paper.limb_sd: unknown parts {sorted(unknown)}; expected {list(LIMB_PARTS)}")
-        self.limb_sd = {**LIMB_DEFAULT_SD, **self.limb_sd}
+            setattr(self, key, _number(key, getattr(self, key)))
         for key in ("velocity_damping", "torso_velocity_damping"):
-            v = getattr(self, key)
-            if not (isinstance(v, (int, float)) and 0 <= v <= 1):
-                raise InputError(f"dynamics.paper.{key}: expected a value in [0, 1], got {v!r}")
-        if not self.fps > 0:
-            raise InputError(f"dynamics.paper: fps must be > 0, got {self.fps}")
+            setattr(self, key, _number(key, getattr(self, key), 0.0, 1.0))
+        if not (isinstance(self.fps, (int, float)) and self.fps > 0):
+            raise InputError(f"[dynamics.paper]: fps must be > 0, got {self.fps}")
+        L = self.layout
+        pos_parts = [L.parts[g.part] for g in L.groups if g.kind == "position"]
+        rot_parts = [L.parts[g.part] for g in L.groups if g.kind == "rotation" and g.part not in L.layers[0]]
+        for key, table, parts, default in (("limb_sd", self.limb_sd, pos_parts, 0.03),
+                                           ("rotation_sd", self.rotation_sd, rot_parts, PART_ROTATION_DEFAULT_SD)):
+            if not isinstance(table, dict):
+                raise InputError(f"[dynamics.paper] {key}: expected a table of part = number, got {table!r}")
+            unknown = set(table) - set(parts)
+            if unknown:
+                raise InputError(f"[dynamics.paper] {key}: unknown parts {sorted(unknown)} for body model "
+                                 f"{L.name!r}; expected some of {parts}")
+            full = {p: float(LIMB_DEFAULT_SD.get(p, default)) if key == "limb_sd" else default for p in parts}
+            full.update({p: _number(f"{key}.{p}", v) for p, v in table.items()})
+            setattr(self, key, full)
 
     @property
     def _time_scale(self) -> float:
         return 25.0 / float(self.fps)
 
-    def propagate_torso(self, params: np.ndarray, rng: np.random.Generator, scale: float = 1.0,
-                        torso_velocity: np.ndarray | None = None) -> np.ndarray:
-        """Step 1 (h_a): new (N, 22) parameters with the torso moved; limbs untouched.
+    def state_spec(self) -> list[StateSpec]:
+        """One velocity (3,) per translation and position group."""
+        return [StateSpec(f"velocity:{g.name}", self.layout.parts[g.part], (3,))
+                for g in self.layout.groups if g.kind in ("translation", "position")]
+
+    def _sd(self, g: ParamGroup) -> float:
+        part = self.layout.parts[g.part]
+        if g.kind == "translation":
+            return self.torso_translation_sd
+        if g.kind == "rotation":
+            return self.torso_rotation_sd if g.part in self.layout.layers[0] else self.rotation_sd[part]
+        if g.kind == "position":
+            return self.limb_sd[part]
+        return self.swivel_sd
+
+    def propagate(self, layer: int, params: np.ndarray, state: Mapping[str, np.ndarray],
+                  rng: np.random.Generator, scale: np.ndarray) -> np.ndarray:
+        """New (N, P) parameters with the layer's parts moved; the others untouched.
 
         Parameters
         ----------
-        params : (N, 22)
-        rng : numpy.random.Generator
-        scale : float or (N,)
-            Multiplies every torso standard deviation (per particle when an array).
-        torso_velocity : (N, 3) or None
-            Added to the torso centre before the noise.
-        """
-        n = params.shape[0]
-        s = (np.broadcast_to(np.asarray(scale, float), (n,)) * self._time_scale)[:, None]
-        out = params.copy()
-        if torso_velocity is not None:
-            out[:, 0:3] += torso_velocity
-        out[:, 0:3] += rng.standard_normal((n, 3)) * (self.torso_translation_sd * s)
-        w = rng.standard_normal((n, 3)) * (self.torso_rotation_sd * s)
-        R = rotvec_to_matrix(params[:, 3:6]) @ rotvec_to_matrix(w)  # noise in torso axes
-        out[:, 3:6] = matrix_to_rotvec(R)
-        return out
-
-    def propagate_limbs(self, params: np.ndarray, velocity: np.ndarray, rng: np.random.Generator,
-                        scale: np.ndarray | None = None) -> np.ndarray:
-        """Step 3 (h_b): new (N, 22) parameters with every limb moved in the torso frame.
-
-        Parameters
-        ----------
-        params : (N, 22)
-            Torso already propagated and resampled (step 2); limbs as before.
-        velocity : (N, 4, 3)
-            Per limb end-effector velocity, torso frame.
-        scale : (4,), (N, 4) or None
-            Multiplies each limb's standard deviations (per particle when (N, 4)).
+        layer : index into the layout's layers.
+        params : (N, P).
+        state : ``velocity:<group>`` -> (N, 3).
+        scale : (N, L) multiplies each part's standard deviations, per particle.
         """
         n = params.shape[0]
         out = params.copy()
         ts = self._time_scale
-        sc = np.broadcast_to(np.ones(4) if scale is None else np.asarray(scale, float), (n, 4))
-        for k, part in enumerate(LIMB_PARTS):
-            sl = slice(6 + 4 * k, 9 + 4 * k)
-            out[:, sl] += velocity[:, k] + rng.standard_normal((n, 3)) * (self.limb_sd[part] * ts * sc[:, k:k + 1])
-            out[:, 9 + 4 * k] += rng.standard_normal(n) * (self.swivel_sd * ts * sc[:, k])
+        parts = list(self.layout.layers[layer])
+        for k, part in enumerate(parts):
+            sc = np.broadcast_to(np.asarray(scale, float), (n, len(parts)))[:, k]
+            for g in self.layout.part_groups(part):
+                i0 = g.index[0]
+                sd = self._sd(g)
+                if g.kind == "translation":
+                    sl = slice(i0, i0 + 3)
+                    s = (sc * ts)[:, None]
+                    out[:, sl] += state[f"velocity:{g.name}"]
+                    out[:, sl] += rng.standard_normal((n, 3)) * (sd * s)
+                elif g.kind == "rotation":
+                    sl = slice(i0, i0 + 3)
+                    s = (sc * ts)[:, None]
+                    w = rng.standard_normal((n, 3)) * (sd * s)
+                    out[:, sl] = matrix_to_rotvec(rotvec_to_matrix(params[:, sl]) @ rotvec_to_matrix(w))
+                elif g.kind == "position":
+                    sl = slice(i0, i0 + 3)
+                    out[:, sl] += state[f"velocity:{g.name}"] + rng.standard_normal((n, 3)) * (sd * ts * sc[:, None])
+                else:
+                    out[:, i0] += rng.standard_normal(n) * (sd * ts * sc)
         return out
 
-    def update_torso_velocity(self, before: np.ndarray, after: np.ndarray) -> np.ndarray:
-        """Torso centre velocities (N, 3) from the centres before and after step 1."""
-        return self.torso_velocity_damping * (after[:, 0:3] - before[:, 0:3])
+    def update_state(self, layer: int, before: np.ndarray, after: np.ndarray,
+                     state: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """The layer's velocities (N, 3): damping times (after - before) of each group."""
+        out = {}
+        for part in self.layout.layers[layer]:
+            for g in self.layout.part_groups(part):
+                if g.kind in ("translation", "position"):
+                    sl = slice(g.index[0], g.index[0] + 3)
+                    damping = self.torso_velocity_damping if g.kind == "translation" else self.velocity_damping
+                    out[f"velocity:{g.name}"] = damping * (after[:, sl] - before[:, sl])
+        return out
 
-    def update_velocity(self, before: np.ndarray, after: np.ndarray) -> np.ndarray:
-        """Limb velocities (N, 4, 3) from the end effectors before and after a frame (torso frame)."""
-        idx = np.array([[6 + 4 * k + j for j in range(3)] for k in range(4)])
-        return self.velocity_damping * (after[:, idx] - before[:, idx])
 
-
-def make_paper_dynamics(settings: dict[str, Any] | None = None, fps: float = 25.0) -> PaperDynamics:
+def make_paper_dynamics(settings: dict[str, Any] | None = None,
+                        context: DynamicsContext | None = None) -> PaperDynamics:
     """Factory of the ``paper`` dynamics from its ``[dynamics.paper]`` settings."""
     settings = dict(settings or {})
-    known = {"torso_translation_sd", "torso_rotation_sd", "limb_sd", "swivel_sd", "velocity_damping",
-             "torso_velocity_damping"}
-    unknown = set(settings) - known
+    unknown = set(settings) - set(_KNOWN)
     if unknown:
-        raise InputError(f"[dynamics.paper]: unknown keys {sorted(unknown)}; expected some of {sorted(known)}")
-    return PaperDynamics(**settings, fps=fps)
+        raise InputError(f"[dynamics.paper]: unknown keys {sorted(unknown)}; expected some of {sorted(_KNOWN)}")
+    if context is None:
+        return PaperDynamics(**settings)
+    return PaperDynamics(**settings, fps=context.fps, layout=context.layout)
 
 
 @hookimpl

@@ -5,6 +5,8 @@ from __future__ import annotations
 import colorsys
 
 import numpy as np
+
+from stratapose.body.models.paper22 import Paper22
 import pytest
 
 from stratapose.body import kinematics
@@ -148,7 +150,7 @@ def test_synth_clothing_colours(tmp_path):
     images = FrameReader(scene).read(scene.init_frame)
     person = scene.people[0].person
     pose = segment_transforms_from_joints(scene.init_joints()[0], person)
-    m = build_colour_models(scene.rig, images, [person], [pose])[0]
+    m = build_colour_models(scene.rig, images, [Paper22(person)], [pose])[0]
     shirt_bgr, _, trousers_bgr = PALETTES[0][:3]
     sh, ss, sv = colorsys.rgb_to_hsv(shirt_bgr[2], shirt_bgr[1], shirt_bgr[0])
     torso = m.hsv[0][np.all(np.isfinite(m.hsv[0]), 1)]

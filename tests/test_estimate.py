@@ -13,7 +13,8 @@ import pytest
 from scipy.optimize import minimize_scalar
 from scipy.spatial.transform import Rotation
 
-from stratapose.tracking.estimate import mean_pose
+from stratapose.body.layout import PAPER22_LAYOUT
+from stratapose.tracking.estimate import mean_pose as _mean_pose
 from stratapose.tracking.particles import ParticleSet
 
 SWIVELS = [9, 13, 17, 21]
@@ -36,8 +37,16 @@ def wrap(a):
 def make_set(params, f_torso=None, f_limbs=None) -> ParticleSet:
     params = np.asarray(params, float)
     n = params.shape[0]
-    return ParticleSet(params, np.zeros((n, 4, 3)), np.ones(n) if f_torso is None else np.asarray(f_torso, float),
-                       np.ones((n, 4)) if f_limbs is None else np.asarray(f_limbs, float))
+    fitness = np.ones((n, 5))
+    if f_torso is not None:
+        fitness[:, 0] = f_torso
+    if f_limbs is not None:
+        fitness[:, 1:] = f_limbs
+    return ParticleSet(params, fitness)
+
+
+def mean_pose(ps):
+    return _mean_pose(PAPER22_LAYOUT, ps)
 
 
 def a_pose(rng) -> np.ndarray:

@@ -36,8 +36,11 @@ def synth(tmp_path_factory):
     persons = [p.person for p in scene.people]
     joints = scene.init_joints()
     poses = [segment_transforms_from_joints(joints[i], p) for i, p in enumerate(persons)]
-    models = build_colour_models(scene.rig, images, persons, poses)
-    inputs = build_scene_inputs(scene.rig, persons, models)
+    from stratapose.body.models.paper22 import Paper22
+
+    bodies = [Paper22(p) for p in persons]
+    models = build_colour_models(scene.rig, images, bodies, poses)
+    inputs = build_scene_inputs(scene.rig, bodies, models)
     frame = pack_frame(inputs.cameras, sils, images, distance=True)
     return inputs, frame, poses[0]
 

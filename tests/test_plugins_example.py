@@ -137,11 +137,11 @@ def test_cue_matches_a_brute_force_count(scene, plugins_on_path):
     # multiples of 10, so that R - B == min_redness (the boundary) is common
     images = [(10 * rng.integers(0, 26, (cam.size[1], cam.size[0], 3))).astype(np.uint8) for cam in rig]
     sils = [(rng.random((cam.size[1], cam.size[0])) < 0.7).astype(np.uint8) for cam in rig]
-    ctx = CueContext(rig=rig, persons=[person], person_ids=[sc.people[0].id], fps=sc.fps, backend=None,
-                     cl_context=None, cl_queue=None, cue_names=("redness",))
+    ctx = CueContext(rig=rig, bodies=(body,), person_ids=(sc.people[0].id,), fps=sc.fps, cue_names=("redness",),
+                     backend=None)
     cue = sr.make_redness(ctx, {"points_per_part": 16, "min_redness": -20})
     cue.prepare_frame(FrameData(0, images, sils, None))
-    for layer, parts in (("A", (0,)), ("B", (1, 2, 3, 4))):
+    for layer, parts in ((0, (0,)), (1, (1, 2, 3, 4))):
         batch = ParticleBatch(layer, parts, params[None], transforms)
         sums, counts = cue.evaluate(batch)
         check_cue_output("redness", (sums, counts), batch, True, len(rig))
@@ -149,7 +149,7 @@ def test_cue_matches_a_brute_force_count(scene, plugins_on_path):
         assert counts.sum() > 0 and 0 < sums.sum() < counts.sum()
         np.testing.assert_array_equal(counts[0], want_c)
         np.testing.assert_array_equal(sums[0], want_s)
-    assert cue.prepared == [0] and cue.evaluated == [(0, "A"), (0, "B")]
+    assert cue.prepared == [0] and cue.evaluated == [(0, 0), (0, 1)]
 
 
 def test_cue_settings_are_checked(scene, plugins_on_path):
@@ -181,7 +181,7 @@ def test_track_calls_the_plugin_once_per_frame_and_layer(scene, plugins_on_path,
     frames = [json.loads(line)["frame"] for line in lines]
     assert frames == [0, 1, 2, 3]
     assert cue.prepared == frames
-    assert cue.evaluated == [(f, layer) for f in frames for layer in ("A", "B")]
+    assert cue.evaluated == [(f, layer) for f in frames for layer in (0, 1)]
 
     assert _track(scene, tmp_path / "without", ["overlap", "edge-dt", "colour"]) == 0
     assert len(sr.INSTANCES) == 1  # not made when not named

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
+
+from stratapose.body.models.paper22 import Paper22
 import pytest
 
 from stratapose.body import shapes
@@ -69,7 +71,7 @@ def test_hidden_rings_are_dropped():
 
 
 def test_person_rings_cover_every_part():
-    r = ContourRings.from_persons([Person.from_height("a", 1.6), Person.from_height("b", 1.9)])
+    r = ContourRings.from_bodies([Paper22(Person.from_height("a", 1.6)), Paper22(Person.from_height("b", 1.9))])
     counts = np.diff(r.part_start)
     assert counts.shape == (10,) and counts.min() >= 20
     assert (counts[5:] > counts[:5]).all()  # the taller person has more rings everywhere

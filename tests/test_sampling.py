@@ -19,7 +19,9 @@ from stratapose.tracking.estimate import mean_pose
 from stratapose.tracking.particles import ParticleSet
 from stratapose.plugins.dynamics import PaperDynamics
 from stratapose.tracking.resampling import systematic
-from stratapose.tracking.sampling import compromise, recombine, sample_frame
+from stratapose.body.layout import PAPER22_LAYOUT
+from stratapose.tracking.sampling import compromise, recombine
+from stratapose.tracking.sampling import sample_frame as _sample_frame
 
 LIMB_COLS = [list(range(6 + 4 * k, 10 + 4 * k)) for k in range(4)]
 
@@ -65,32 +67,61 @@ def deterministic_systematic(weights, rng):
     return np.array(out, np.int64)
 
 
+LIMB_NAMES = ("l_arm", "r_arm", "l_leg", "r_leg")
+TORSO_V = "velocity:torso.position"
+LIMB_V = [f"velocity:{name}.target" for name in LIMB_NAMES]
+STATE_PARTS = {TORSO_V: 0, **{k: i + 1 for i, k in enumerate(LIMB_V)}}
+STATE_SHAPES = {k: (3,) for k in STATE_PARTS}
+
+
 class ShiftDynamics:
-    """Deterministic dynamics: slot i's torso moves by shift_a[i], its limbs by shift_b[i]."""
+    """Deterministic dynamics: slot i's torso moves by shift_a[i], its limbs by shift_b[i];
+    velocities are the steps taken (as the paper dynamics with damping 1)."""
+
+    name = "shift"
 
     def __init__(self, shift_a, shift_b):
         self.shift_a, self.shift_b = shift_a, shift_b
 
-    def propagate_torso(self, params, rng, scale=1.0, torso_velocity=None):
+    def state_spec(self):
+        return []
+
+    def propagate(self, layer, params, state, rng, scale):
         out = params.copy()
-        out[:, 0:6] += self.shift_a
+        if layer == 0:
+            out[:, 0:6] += self.shift_a
+        else:
+            out[:, 6:22] += self.shift_b
         return out
 
-    def propagate_limbs(self, params, velocity, rng, scale=None):
-        out = params.copy()
-        out[:, 6:22] += self.shift_b
-        return out
-
-    def update_torso_velocity(self, before, after):
-        return after[:, 0:3] - before[:, 0:3]
-
-    def update_velocity(self, before, after):
-        return np.stack([after[:, c[:3]] - before[:, c[:3]] for c in LIMB_COLS], axis=1)
+    def update_state(self, layer, before, after, state):
+        if layer == 0:
+            return {TORSO_V: after[:, 0:3] - before[:, 0:3]}
+        return {k: after[:, c[:3]] - before[:, c[:3]] for k, c in zip(LIMB_V, LIMB_COLS)}
 
 
 class NoiseFreeDynamics(ShiftDynamics):
     def __init__(self):
         super().__init__(0.0, 0.0)
+
+
+class Proposal:
+    """The tracker's proposal (dynamics, then their state update) without a body model."""
+
+    def __init__(self, dyn):
+        self.dyn = dyn
+
+    def propagate(self, person, layer, params, state, rng, scale):
+        x = self.dyn.propagate(layer, params, state, rng, scale)
+        return x, self.dyn.update_state(layer, params, x, state)
+
+
+def sample_frame(sets, ev, dyn, resampler, rng, **kw):
+    """The driver on paper-22's layers, with the A/B evaluator of these tests."""
+    layers = PAPER22_LAYOUT.layers
+    parts = [PAPER22_LAYOUT.part_params(p) for p in range(5)]
+    return _sample_frame(sets, lambda params, layer: ev(params, "AB"[layer]), Proposal(dyn), layers, parts,
+                         resampler, rng, state_parts=STATE_PARTS, **kw)
 
 
 class TargetEvaluator:
@@ -128,8 +159,8 @@ def random_set(rng, n, spread=0.1):
     base = np.zeros(22)
     base[0:3] = [1.0, -0.5, 1.0]
     base[3:6] = [0.1, 0.2, 0.3]
-    return ParticleSet(base + spread * rng.standard_normal((n, 22)), np.zeros((n, 4, 3)), np.ones(n),
-                       np.ones((n, 4)))
+    return ParticleSet(base + spread * rng.standard_normal((n, 22)), np.ones((n, 5)),
+                       {k: np.zeros((n, 3)) for k in STATE_PARTS})
 
 
 # ----------------------------------------------------------------------------------------
@@ -268,9 +299,9 @@ def test_sample_frame_matches_brute_force_steps(mode):
         # torso of slot j: step-3 torso of its step-5 ancestor
         for j in range(n):
             np.testing.assert_array_equal(got.params[j, 0:6], prop_b[a5[j]][0:6])
-            np.testing.assert_allclose(got.f_torso[j], math.exp(log_fit_a(targets[p], got.params[j], s)),
+            np.testing.assert_allclose(got.fitness[j, 0], math.exp(log_fit_a(targets[p], got.params[j], s)),
                                        rtol=1e-9)
-            np.testing.assert_allclose(got.torso_velocity[j], shift_a[idx2[a5[j]]][0:3], atol=1e-15)
+            np.testing.assert_allclose(got.state[TORSO_V][j], shift_a[idx2[a5[j]]][0:3], atol=1e-15)
         for k in range(4):
             cols = LIMB_COLS[k]
             matched = brute_recombine_matched(list(a5), list(b6[k]))
@@ -281,11 +312,11 @@ def test_sample_frame_matches_brute_force_steps(mode):
             want = sorted(tuple(prop_b[b6[k][jb]][cols]) for jb in rest)
             assert sorted(tuple(got.params[j, cols]) for j in free) == want
             for j in range(n):
-                np.testing.assert_allclose(got.f_limbs[j, k], math.exp(log_fit_b(targets[p], got.params[j], k, s)),
+                np.testing.assert_allclose(got.fitness[j, 1 + k], math.exp(log_fit_b(targets[p], got.params[j], k, s)),
                                            rtol=1e-9)
                 # the limb velocity is that particle's own end-effector step (its shift)
                 src = [i for i in range(n) if np.array_equal(prop_b[i][cols], got.params[j, cols])][0]
-                np.testing.assert_allclose(got.velocity[j, k], shift_b[src][4 * k:4 * k + 3], atol=1e-15)
+                np.testing.assert_allclose(got.state[LIMB_V[k]][j], shift_b[src][4 * k:4 * k + 3], atol=1e-15)
         # confidence: the best fitness of each part at its weighting step
         conf = [math.exp(max(log_fit_a(targets[p], r, s) for r in prop_a))]
         conf += [math.exp(max(lb[k])) for k in range(4)]
@@ -308,8 +339,9 @@ def test_torso_fitness_changes_only_the_torso():
     a, b = outs
     assert not np.array_equal(a.params[:, 0:6], b.params[:, 0:6]), "the torso fitness should matter"
     np.testing.assert_array_equal(a.params[:, 6:], b.params[:, 6:])
-    np.testing.assert_array_equal(a.velocity, b.velocity)
-    np.testing.assert_array_equal(a.f_limbs, b.f_limbs)
+    for k in LIMB_V:
+        np.testing.assert_array_equal(a.state[k], b.state[k])
+    np.testing.assert_array_equal(a.fitness[:, 1:], b.fitness[:, 1:])
 
 
 def test_one_limbs_fitness_leaves_the_other_limbs_resampling_alone():
@@ -339,7 +371,8 @@ def test_sample_frame_same_seed_same_output_different_seed_differs():
             for seed in (5, 5, 6)]
     for p in range(2):
         np.testing.assert_array_equal(runs[0].sets[p].params, runs[1].sets[p].params)
-        np.testing.assert_array_equal(runs[0].sets[p].velocity, runs[1].sets[p].velocity)
+        for k in STATE_PARTS:
+            np.testing.assert_array_equal(runs[0].sets[p].state[k], runs[1].sets[p].state[k])
         assert not np.array_equal(runs[0].sets[p].params, runs[2].sets[p].params)
 
 
@@ -360,7 +393,7 @@ def track_toy(n_frames, sets, targets0, step, s, seed, hold=False):
         targets = [moving_target(t, f, st) for t, st in zip(targets0, step)]
         if not hold:
             sets = sample_frame(sets, TargetEvaluator(targets, s), dyn, systematic, rng).sets
-        est = [mean_pose(ps) for ps in sets]
+        est = [mean_pose(PAPER22_LAYOUT, ps) for ps in sets]
         errs.append([(np.linalg.norm(e[0:3] - t[0:3]), max(np.linalg.norm(e[c[:3]] - t[c[:3]]) for c in LIMB_COLS),
                       np.linalg.norm(e[3:6] - t[3:6])) for e, t in zip(est, targets)])
     return np.array(errs)  # (frames, people, 3): torso position, worst limb, torso rotation
@@ -377,7 +410,7 @@ def test_toy_tracking_follows_a_moving_target():
         x = t.copy()
         x[0:3] += 0.04 / math.sqrt(3)
         x[6:] += 0.02
-        start.append(ParticleSet.at(x, 200))
+        start.append(ParticleSet.at(x, 200, 5, STATE_SHAPES))
     errs = track_toy(12, [s.copy() for s in start], t0, step, s=0.05, seed=0)
     late = errs[4:]  # after a few frames; the sampler's own scatter here is about 1.5 cm
     assert late[..., 0].mean() < 0.025 and late[..., 0].max() < 0.045, f"torso position errors {late[..., 0]}"
@@ -400,8 +433,7 @@ def test_weight_exponent_sharpens_sampling_but_not_the_confidence():
     sharp = sample_frame([s.copy() for s in sets], TargetEvaluator(target, 0.1), NoiseFreeDynamics(), systematic,
                          np.random.default_rng(1))
     np.testing.assert_array_equal(plain.sets[0].params, sharp.sets[0].params)
-    np.testing.assert_allclose(plain.sets[0].f_torso, sharp.sets[0].f_torso, rtol=1e-12)
-    np.testing.assert_allclose(plain.sets[0].f_limbs, sharp.sets[0].f_limbs, rtol=1e-12)
+    np.testing.assert_allclose(plain.sets[0].fitness, sharp.sets[0].fitness, rtol=1e-12)
     # confidence: f = exp(-d2 / s^2) at s = 0.2 is the 4th root of the sharp one
     np.testing.assert_allclose(plain.confidence, sharp.confidence ** (1.0 / g), rtol=1e-12)
     assert (plain.confidence > sharp.confidence).all()

@@ -34,17 +34,20 @@ MAX_VARIANCE = 0.02
 
 @dataclass(frozen=True)
 class ColourModel:
-    """Per part (in PARTS order): segment (M,) int8, points (M, 3) float32, hsv (M, 3) float32."""
+    """Per part (in the body model's part order): segment (M,) int8, points (M, 3) float32,
+    hsv (M, 3) float32."""
 
     segment: tuple[np.ndarray, ...]
     points: tuple[np.ndarray, ...]
     hsv: tuple[np.ndarray, ...]
 
-    def save(self, path: str | Path) -> Path:
-        """Write ``people/<id>.colour.npz``."""
+    def save(self, path: str | Path, parts: Sequence[str] = PARTS) -> Path:
+        """Write ``people/<id>.colour.npz`` (``parts``: the body model's part names)."""
         path = Path(path)
+        if len(parts) != len(self.segment):
+            raise ValueError(f"colour model: {len(self.segment)} parts, {len(parts)} names")
         arrays: dict[str, np.ndarray] = {"format_version": np.array(FORMAT_VERSION)}
-        for k, name in enumerate(PARTS):
+        for k, name in enumerate(parts):
             arrays[f"{name}_segment"] = np.asarray(self.segment[k], np.int8)
             arrays[f"{name}_points"] = np.asarray(self.points[k], np.float32)
             arrays[f"{name}_hsv"] = np.asarray(self.hsv[k], np.float32)
@@ -53,8 +56,9 @@ class ColourModel:
         return path
 
     @classmethod
-    def load(cls, path: str | Path) -> ColourModel:
-        """Read a colour model file; every problem is an :class:`InputError` naming the file."""
+    def load(cls, path: str | Path, parts: Sequence[str] = PARTS) -> ColourModel:
+        """Read a colour model file for a body model with ``parts``; every problem is an
+        :class:`InputError` naming the file."""
         path = Path(path)
         try:
             data = np.load(path, allow_pickle=False)
@@ -62,7 +66,7 @@ class ColourModel:
             raise InputError(f"{path}: cannot read a colour model ({exc})") from None
         with data:
             keys = set(data.files)
-            want = {"format_version"} | {f"{p}_{k}" for p in PARTS for k in ("segment", "points", "hsv")}
+            want = {"format_version"} | {f"{p}_{k}" for p in parts for k in ("segment", "points", "hsv")}
             problems = [f"{path}: missing key {k!r}" for k in sorted(want - keys)]
             problems += [f"{path}: unknown key {k!r}" for k in sorted(keys - want)]
             if problems:
@@ -70,7 +74,7 @@ class ColourModel:
             if int(data["format_version"]) != FORMAT_VERSION:
                 raise InputError(f"{path}: format_version {int(data['format_version'])}, expected {FORMAT_VERSION}")
             seg, pts, hsv = [], [], []
-            for p in PARTS:
+            for p in parts:
                 s, x, c = data[f"{p}_segment"], data[f"{p}_points"], data[f"{p}_hsv"]
                 M = len(s)
                 if s.shape != (M,) or x.shape != (M, 3) or c.shape != (M, 3):
@@ -218,36 +222,35 @@ def grid_spacing(points: np.ndarray) -> float:
     return float(np.sqrt(np.median(d2.min(1))))
 
 
-def build_colour_models(rig, images: Sequence[np.ndarray], persons: Sequence[object],
+def build_colour_models(rig, images: Sequence[np.ndarray], bodies: Sequence[object],
                         poses: Sequence[tuple[np.ndarray, np.ndarray]], points_per_part: int | None = None,
                         dense_points: int = 4000, **kwargs) -> list[ColourModel]:
     """Colour models of every person at one frame, with a z-buffer of all posed bodies.
 
     Parameters
     ----------
-    persons
-        ``stratapose.body.person.Person`` per person.
+    bodies
+        Each person's body model (``BodyModel.surface`` gives the grids).
     poses
-        Per person (R (13, 3, 3), t (13, 3)) at the frame.
+        Per person (R (S, 3, 3), t (S, 3)) at the frame.
     points_per_part
-        Grid size (``shapes.surface_grid``; default its default).
+        Grid size (default the body model's).
     dense_points
         Points per part of the dense grids splatted into the z-buffer.
     """
-    from stratapose.body import shapes
     from stratapose.backends.depth import splat_depth
 
     cams = list(rig)
     world, spacing = [], []
-    for person, (R, t) in zip(persons, poses):
-        for surf in shapes.surface_grid(person, dense_points):
+    for body, (R, t) in zip(bodies, poses):
+        for surf in body.surface(dense_points):
             g = surf.segment.astype(np.int64)
             world.append(np.einsum("mij,mj->mi", R[g], surf.points) + t[g])
             spacing.append(grid_spacing(world[-1]))
     allp = np.concatenate(world)
     zb = [splat_depth(cam, allp, max(spacing)) for cam in cams]
     out = []
-    for person, (R, t) in zip(persons, poses):
-        grid = shapes.surface_grid(person, points_per_part) if points_per_part else shapes.surface_grid(person)
+    for body, (R, t) in zip(bodies, poses):
+        grid = body.surface(points_per_part)
         out.append(build_colour_model(rig, images, grid, R, t, zb, **kwargs))
     return out

@@ -62,6 +62,41 @@ def total_cost(costs: Mapping[str, np.ndarray], weights: Mapping[str, float]) ->
     return total
 
 
+def weighted_cost_abstaining(costs: Mapping[str, np.ndarray], weights: Mapping[str, float],
+                             abstain: Mapping[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    """C where some cues abstained: the weighted sum over the cues that did not, rescaled by
+    (sum of all weights) / (sum of their weights), so that C keeps the scale of
+    :func:`total_cost` whichever cues speak.
+
+    Parameters
+    ----------
+    costs : cue -> (people, L, P) costs.
+    weights : cue -> lambda.
+    abstain : cue -> (people, L, P) bool, True where that cue abstained (cues absent: none).
+
+    Returns
+    -------
+    total : (people, L, P) float64 (0 where every cue abstained).
+    none_left : (people, L, P) bool, where every cue abstained.
+    """
+    missing = [c for c in costs if c not in weights]
+    if missing:
+        raise InputError(f"cue weights: no weight for {missing}")
+    shape = next(iter(costs.values())).shape
+    num = np.zeros(shape)
+    spoke = np.zeros(shape)
+    lam_all = 0.0
+    for cue, c in costs.items():
+        lam = float(weights[cue])
+        lam_all += lam
+        ok = ~abstain[cue] if cue in abstain else np.ones(shape, bool)
+        num += np.where(ok, lam * c, 0.0)
+        spoke += np.where(ok, lam, 0.0)
+    none_left = spoke <= 0
+    total = np.where(none_left, 0.0, num * (lam_all / np.where(none_left, 1.0, spoke)))
+    return total, none_left
+
+
 def fitness(cost: np.ndarray, beta: Sequence[float] | np.ndarray) -> np.ndarray:
     """f = exp(-(beta C)^2) with beta per layer part.
 

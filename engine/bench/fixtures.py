@@ -265,7 +265,9 @@ def body_case(people: int = 1, cameras: int = 5, particles: int = 97, size: tupl
                 hsv.append(c.astype(np.float32))
             models.append(ColourModel(tuple(s.segment for s in grid), tuple(s.points.astype(np.float32) for s in grid),
                                       tuple(hsv)))
-    scene = build_scene_inputs(rig, persons, colour_models=models, rings=rings)
+    from stratapose.body.models.paper22 import Paper22
+
+    scene = build_scene_inputs(rig, [Paper22(p) for p in persons], colour_models=models, rings=rings)
     true_T, T, dense_world = [], [], []
     for i, person in enumerate(persons):
         R, t = kinematics.segment_transforms(params[i][None], person)

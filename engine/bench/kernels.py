@@ -104,8 +104,11 @@ def prepare(case: Case, rng: np.random.Generator, seed: int = 0, log: Callable[[
     persons = [p.person for p in scene.people]
     joints = scene.init_joints()
     poses = [segment_transforms_from_joints(joints[i], p) for i, p in enumerate(persons)]
-    models = build_colour_models(scene.rig, images, persons, poses)
-    inputs = build_scene_inputs(scene.rig, persons, models)
+    from stratapose.body.models.paper22 import Paper22
+
+    bodies = [Paper22(p) for p in persons]
+    models = build_colour_models(scene.rig, images, bodies, poses)
+    inputs = build_scene_inputs(scene.rig, bodies, models)
     T = []
     for i, person in enumerate(persons):
         params = perturb_params(inverse(joints[i], person), case.particles, rng, sd=dynamics_sd())

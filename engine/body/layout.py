@@ -187,3 +187,187 @@ LIMBS: tuple[Limb, ...] = tuple(_make_limb(k) for k in range(4))
 LIMB_TARGET: tuple[slice, ...] = tuple(limb.target for limb in LIMBS)
 LIMB_SWIVEL: tuple[int, ...] = tuple(limb.swivel for limb in LIMBS)
 LIMB_PARAMS: tuple[slice, ...] = tuple(limb.params for limb in LIMBS)
+
+
+# --------------------------------------------------------------------------------------
+# The layout a body model declares (any model; paper-22's is PAPER22_LAYOUT)
+# --------------------------------------------------------------------------------------
+#: Kinds of parameter group, and how many parameters each has. The dynamics and the
+#: estimate treat a group by its kind:
+#: ``translation`` a world position of the root (metres), ``rotation`` a rotation vector
+#: (radians; the root's in the world, another part's relative to its parent segment),
+#: ``position`` a point in the parent frame (metres, e.g. a hand target in the torso frame),
+#: ``angle`` one angle (radians, e.g. a swivel).
+GROUP_KINDS: dict[str, int] = {"translation": 3, "rotation": 3, "position": 3, "angle": 1}
+
+#: The 15 joints every body model outputs first, in this order (the conventions' joints).
+CONVENTION_JOINTS: tuple[str, ...] = JOINTS
+
+
+@dataclass(frozen=True)
+class ParamGroup:
+    """Parameters of one part that the dynamics and the estimate treat together.
+
+    Attributes
+    ----------
+    name : str
+        E.g. ``"torso.position"``, ``"l_arm.target"``.
+    part : int
+        Index of the owning part in ``BodyLayout.parts``.
+    kind : str
+        One of :data:`GROUP_KINDS`.
+    index : tuple of int
+        Parameter indices, ``GROUP_KINDS[kind]`` of them.
+    """
+
+    name: str
+    part: int
+    kind: str
+    index: tuple[int, ...]
+
+
+@dataclass(frozen=True)
+class BodyLayout:
+    """Everything the engine needs to know of a body model's structure.
+
+    The driver, particles, estimate, output, cues and pictures take every count and name from
+    here; nothing outside a body model assumes 22 parameters, five parts or 13 segments.
+
+    Attributes
+    ----------
+    name : str
+        The body model's registered name.
+    param_names : tuple of str, (P,)
+        One name per parameter, in order.
+    parts : tuple of str
+        Part names, in part order (``torso``, ``l_arm``... keep the conventions' meaning).
+    groups : tuple of ParamGroup
+        Every parameter in exactly one group, each group owned by one part.
+    layers : tuple of tuple of int
+        Part indices sampled together, in sampling order; the first layer is the root (its
+        particles are resampled by the later layers' compromise). Every part in one layer.
+    segments : tuple of str, (S,)
+        Rigid segments; each has a transform per particle.
+    segment_part : tuple of int, (S,)
+        The part of each segment.
+    segment_parent : tuple of int, (S,)
+        The parent segment of each (-1 for a root).
+    joints : tuple of str, (J,)
+        Joint names; the first 15 are :data:`CONVENTION_JOINTS` in order.
+    """
+
+    name: str
+    param_names: tuple[str, ...]
+    parts: tuple[str, ...]
+    groups: tuple[ParamGroup, ...]
+    layers: tuple[tuple[int, ...], ...]
+    segments: tuple[str, ...]
+    segment_part: tuple[int, ...]
+    segment_parent: tuple[int, ...]
+    joints: tuple[str, ...] = CONVENTION_JOINTS
+
+    def __post_init__(self) -> None:
+        problems = self.problems()
+        if problems:
+            raise ValueError(f"body model {self.name!r}: " + "; ".join(problems))
+
+    def problems(self) -> list[str]:
+        """Every inconsistency of the layout (empty when it is valid)."""
+        out: list[str] = []
+        P, n_parts, S = len(self.param_names), len(self.parts), len(self.segments)
+        if P < 1:
+            out.append("no parameters")
+        if len(set(self.parts)) != n_parts or n_parts < 1:
+            out.append(f"part names must be distinct and at least one, got {list(self.parts)}")
+        if n_parts > 8:
+            out.append(f"at most 8 parts (body maps keep a part in 3 bits), got {n_parts}")
+        seen: list[int] = []
+        for g in self.groups:
+            if g.kind not in GROUP_KINDS:
+                out.append(f"group {g.name!r}: kind must be one of {sorted(GROUP_KINDS)}, got {g.kind!r}")
+            elif len(g.index) != GROUP_KINDS[g.kind]:
+                out.append(f"group {g.name!r}: a {g.kind} has {GROUP_KINDS[g.kind]} parameters, got {len(g.index)}")
+            if not 0 <= g.part < n_parts:
+                out.append(f"group {g.name!r}: part {g.part} out of range")
+            seen += list(g.index)
+        if sorted(seen) != list(range(P)):
+            out.append("every parameter must be in exactly one group")
+        flat = [p for layer in self.layers for p in layer]
+        if sorted(flat) != list(range(n_parts)) or any(not layer for layer in self.layers):
+            out.append(f"layers must hold every part exactly once, got {[list(x) for x in self.layers]}")
+        if len(self.segment_part) != S or len(self.segment_parent) != S or S < 1:
+            out.append("segment_part and segment_parent need one entry per segment")
+        elif any(not 0 <= p < n_parts for p in self.segment_part):
+            out.append("segment_part out of range")
+        elif any(not -1 <= q < S for q in self.segment_parent):
+            out.append("segment_parent out of range")
+        elif set(self.segment_part) != set(range(n_parts)):
+            out.append("every part needs at least one segment")
+        if tuple(self.joints[:len(CONVENTION_JOINTS)]) != CONVENTION_JOINTS:
+            out.append(f"the first {len(CONVENTION_JOINTS)} joints must be {list(CONVENTION_JOINTS)}")
+        if len(set(self.joints)) != len(self.joints):
+            out.append("joint names must be distinct")
+        return out
+
+    # -- derived ------------------------------------------------------------------------
+    @property
+    def n_params(self) -> int:
+        return len(self.param_names)
+
+    @property
+    def n_parts(self) -> int:
+        return len(self.parts)
+
+    @property
+    def n_segments(self) -> int:
+        return len(self.segments)
+
+    @property
+    def n_joints(self) -> int:
+        return len(self.joints)
+
+    def part_index(self, name: str) -> int:
+        return self.parts.index(name)
+
+    def part_params(self, part: int) -> tuple[int, ...]:
+        """Parameter indices owned by ``part``, in group order."""
+        return tuple(i for g in self.groups if g.part == part for i in g.index)
+
+    def part_groups(self, part: int) -> tuple[ParamGroup, ...]:
+        return tuple(g for g in self.groups if g.part == part)
+
+    def part_segments(self, part: int) -> tuple[int, ...]:
+        return tuple(s for s, p in enumerate(self.segment_part) if p == part)
+
+    def layer_params(self, layer: int) -> tuple[int, ...]:
+        return tuple(i for p in self.layers[layer] for i in self.part_params(p))
+
+    def describe(self) -> dict:
+        """A JSON-able summary (``run.json``)."""
+        return {"name": self.name, "params": list(self.param_names), "parts": list(self.parts),
+                "layers": [[self.parts[p] for p in layer] for layer in self.layers],
+                "segments": list(self.segments), "joints": list(self.joints)}
+
+
+def _paper22_layout() -> BodyLayout:
+    names = ["torso.x", "torso.y", "torso.z", "torso.rx", "torso.ry", "torso.rz"]
+    groups = [ParamGroup("torso.position", 0, "translation", (0, 1, 2)),
+              ParamGroup("torso.rotation", 0, "rotation", (3, 4, 5))]
+    for limb in LIMBS:
+        end = JOINTS[limb.end]
+        names += [f"{limb.name}.{end}.x", f"{limb.name}.{end}.y", f"{limb.name}.{end}.z", f"{limb.name}.swivel"]
+        t = tuple(range(limb.target.start, limb.target.stop))
+        groups += [ParamGroup(f"{limb.name}.target", limb.part, "position", t),
+                   ParamGroup(f"{limb.name}.swivel", limb.part, "angle", (limb.swivel,))]
+    parent = [-1]
+    for limb in LIMBS:
+        parent += [0, limb.upper, limb.lower]
+    return BodyLayout(
+        name="paper-22", param_names=tuple(names), parts=PARTS, groups=tuple(groups),
+        layers=((0,), (1, 2, 3, 4)), segments=SEGMENTS, segment_part=tuple(int(p) for p in SEGMENT_PART),
+        segment_parent=tuple(parent),
+    )
+
+
+#: The layout of the built-in ``paper-22`` model.
+PAPER22_LAYOUT: BodyLayout = _paper22_layout()

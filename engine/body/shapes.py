@@ -620,7 +620,7 @@ def _part_candidates(
 def surface_grid(
     person: Person, points_per_part: int = DEFAULT_POINTS_PER_PART, shapes: list[list[Primitive]] | None = None
 ) -> list[PartSurface]:
-    """Outer-surface point grids of the five parts, exactly ``points_per_part`` each.
+    """Outer-surface point grids of paper-22's five parts, exactly ``points_per_part`` each.
 
     Parameters
     ----------
@@ -632,13 +632,33 @@ def surface_grid(
     -------
     list of 5 PartSurface, in ``layout.PARTS`` order; deterministic.
     """
+    shapes = segment_shapes(person) if shapes is None else shapes
+    return part_surfaces(shapes, rigid_neighbours(shapes, person), PART_SEGMENTS, points_per_part)
+
+
+def part_surfaces(shapes: list[list[Primitive]], neighbours: list[list[tuple[int, Primitive]]],
+                  part_segments: tuple[tuple[int, ...], ...],
+                  points_per_part: int = DEFAULT_POINTS_PER_PART) -> list[PartSurface]:
+    """Outer-surface point grids of any body model's parts, exactly ``points_per_part`` each.
+
+    Parameters
+    ----------
+    shapes : per segment (S), its primitives in the segment frame.
+    neighbours : per segment, ``(source segment, primitive in this segment's frame)`` of
+        everything rigid with it (its own primitives included, as :func:`rigid_neighbours`);
+        a sample inside any other of them is not on the outer surface.
+    part_segments : per part, its segment indices.
+    points_per_part : points per part.
+
+    Returns
+    -------
+    list of PartSurface, one per part; deterministic.
+    """
     n = int(points_per_part)
     if n < 1:
         raise ValueError(f"points_per_part must be >= 1, got {points_per_part!r}")
-    shapes = segment_shapes(person) if shapes is None else shapes
-    neighbours = rigid_neighbours(shapes, person)
     out = []
-    for segs in PART_SEGMENTS:
+    for segs in part_segments:
         area = _total_area([p for s in segs for p in shapes[s]])
         density = 1.1 * n / area
         for _ in range(8):

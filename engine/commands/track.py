@@ -152,7 +152,7 @@ def _run(args: argparse.Namespace) -> int:
     t_start = time.perf_counter()
 
     def emit(frame: int, estimates: dict) -> None:
-        writer.write(output.frame_line(frame, estimates))
+        writer.write(output.frame_line(frame, estimates, tracker.layout))
         output.save_checkpoint(out, frame, tracker.state(), tracker.rng.bit_generator.state)
         record["runs"][-1]["frames_tracked"] += 1
         record["runs"][-1]["last_frame"] = frame

@@ -22,14 +22,22 @@ use NumPy. See ``docs/plugins.md``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from stratapose.errors import PluginError
 
+if TYPE_CHECKING:  # pragma: no cover
+    from stratapose.backends.base import CueBackend
+    from stratapose.backends.packing.frame import FrameInputs
+    from stratapose.body.layout import BodyLayout
+    from stratapose.body.person import Person
+    from stratapose.cameras.camera import CameraRig
+    from stratapose.plugin.protocols import BodyModel
 
-__all__ = ["CueContext", "FrameData", "ParticleBatch", "check_cue_output"]
+
+__all__ = ["CueContext", "DynamicsContext", "FrameData", "ParticleBatch", "CueOutput", "check_cue_output"]
 
 @dataclass(frozen=True)
 class CueContext:
@@ -37,23 +45,59 @@ class CueContext:
 
     Attributes
     ----------
-    rig : stratapose.cameras.camera.CameraRig
-    persons : list of stratapose.body.person.Person, in scene order
-    person_ids : list of str
+    rig : CameraRig
+        The cameras, in the order of every per-camera array.
+    bodies : tuple of BodyModel
+        Each person's body model, in scene order (layout, shapes, surfaces, rings).
+    person_ids : tuple of str
     fps : float
-    backend : the engine's cue backend (built-in cues evaluate through it)
-    cl_context, cl_queue : pyopencl objects, or None on the NumPy backend
-    cue_names : the cues named in the config, in order
+    cue_names : tuple of str
+        The cues named in the config, in order.
+    backend : CueBackend
+        The engine's cue backend (the built-in cues evaluate through it).
+    cl_context, cl_queue : pyopencl.Context, pyopencl.CommandQueue or None
+        The engine's OpenCL context and queue; None on the NumPy backend.
+    colour_models : tuple of ColourModel or None
+        Each person's colour model when the config has a colour cue (else None entries).
     """
 
-    rig: Any
-    persons: list
-    person_ids: list
+    rig: CameraRig
+    bodies: tuple[BodyModel, ...]
+    person_ids: tuple[str, ...]
     fps: float
-    backend: Any
-    cl_context: Any
-    cl_queue: Any
-    cue_names: tuple
+    cue_names: tuple[str, ...]
+    backend: CueBackend
+    cl_context: object | None = None
+    cl_queue: object | None = None
+    colour_models: tuple[object | None, ...] = ()
+
+    @property
+    def layout(self) -> BodyLayout:
+        """The body layout every person shares."""
+        return self.bodies[0].layout
+
+    @property
+    def persons(self) -> list[Person]:
+        """Each person's dimensions (``body.person``), in scene order."""
+        return [b.person for b in self.bodies]
+
+
+@dataclass(frozen=True)
+class DynamicsContext:
+    """Given to dynamics factories once per run.
+
+    Attributes
+    ----------
+    fps : float
+        The scene's frame rate (noise settings are per frame at 25 fps).
+    layout : BodyLayout
+        The body model's layout (parameter groups, parts, layers).
+    person_ids : tuple of str
+    """
+
+    fps: float
+    layout: BodyLayout
+    person_ids: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -65,15 +109,19 @@ class FrameData:
     frame : int
     images : list of (h, w, 3) uint8 BGR, rig order
     silhouettes : list of (h, w) uint8 0/1, rig order
-    inputs : the packed per-frame inputs of the built-in backend (FrameInputs)
-    occluders : per person, per camera (h, w) float32 depth of the other people, or None
+    inputs : FrameInputs
+        The packed per-frame inputs of the built-in backend (bit-packed silhouettes, packed
+        colour, boundary distances, occluder and body maps; ``stratapose.backends.packing.frame``).
+    occluders : list or None
+        Per person, per camera (h, w) float32 camera depth of the other people (metres, +inf
+        where none), or None when occlusion is off.
     """
 
     frame: int
-    images: list
-    silhouettes: list
-    inputs: Any
-    occluders: Any = None
+    images: list[np.ndarray]
+    silhouettes: list[np.ndarray]
+    inputs: FrameInputs
+    occluders: list[list[np.ndarray]] | None = None
 
 
 class ParticleBatch:
@@ -81,46 +129,75 @@ class ParticleBatch:
 
     Attributes
     ----------
-    layer : "A" (torso) or "B" (limbs)
-    parts : tuple of part indices (0 torso, 1..4 l_arm r_arm l_leg r_leg)
-    params : (people, N, 22) float64
-    transforms : (people, N, 13, 12) float32 C-contiguous segment transforms
-        (R row-major then t, segment to world), every segment; computed on first access
-        when the batch was made with a ``build`` function.
+    layer : int
+        Index into ``layout.layers``.
+    parts : tuple of int
+        The layer's part indices (into ``layout.parts``).
+    params : (people, N, P) float64
+        Read-only.
+    transforms : (people, N, S, 12) float32 C-contiguous segment transforms (R row-major
+        then t, segment to world), every segment; computed on first access.
+    layout : BodyLayout
 
     :meth:`part_transforms` gives the same layout with only the segments of the layer's parts
-    guaranteed (the torso layer then needs no limb kinematics); the built-in cues use it.
+    guaranteed (a root layer then needs no limb kinematics); the built-in cues use it.
     """
 
-    def __init__(self, layer: str, parts, params: np.ndarray, transforms: np.ndarray | None = None, *,
-                 build=None, build_parts=None) -> None:
+    def __init__(self, layer: int, parts, params: np.ndarray, transforms: np.ndarray | None = None, *,
+                 build=None, build_parts=None, layout: BodyLayout | None = None) -> None:
         if transforms is None and build is None:
             raise PluginError("ParticleBatch: give transforms or a build function")
         self.layer = layer
-        self.parts = tuple(parts)
+        self.parts = tuple(int(p) for p in parts)
         self.params = params
+        self.layout = layout
         self._transforms = transforms
         self._build = build
         self._build_parts = build_parts
         self._part_transforms = None
 
     @property
+    def part_names(self) -> tuple[str, ...]:
+        return tuple(self.layout.parts[p] for p in self.parts) if self.layout is not None else ()
+
+    @property
     def transforms(self) -> np.ndarray:
         if self._transforms is None:
             self._transforms = self._build()
+            self._transforms.setflags(write=False)
         return self._transforms
 
     def part_transforms(self) -> np.ndarray:
-        """(people, N, 13, 12) float32 with the segments of ``parts`` (others may be zero)."""
+        """(people, N, S, 12) float32 with the segments of ``parts`` (others may be zero)."""
         if self._transforms is not None or self._build_parts is None:
             return self.transforms
         if self._part_transforms is None:
             self._part_transforms = self._build_parts()
+            self._part_transforms.setflags(write=False)
         return self._part_transforms
 
 
-def check_cue_output(name: str, out: Any, batch: ParticleBatch, per_camera: bool, cameras: int):
-    """Validate a cue's ``(sums, counts)``; returns them as float64 totals (people, L, N).
+@dataclass(frozen=True)
+class CueOutput:
+    """A cue's checked totals for one layer.
+
+    Attributes
+    ----------
+    sums, counts : (people, L, N) float64
+        Over the cameras that did not abstain.
+    abstain : (people, L, N) bool or None
+        Where the cue abstained (every camera, for a per-camera cue); None when nowhere.
+    """
+
+    sums: np.ndarray
+    counts: np.ndarray
+    abstain: np.ndarray | None = None
+
+
+def check_cue_output(name: str, out: Any, batch: ParticleBatch, per_camera: bool, cameras: int) -> CueOutput:
+    """Validate a cue's ``(sums, counts)``; returns the totals (people, L, N).
+
+    A negative count (``ABSTAIN``) means no evidence for that element (or camera).
 
     Raises
     ------
@@ -140,10 +217,18 @@ def check_cue_output(name: str, out: Any, batch: ParticleBatch, per_camera: bool
             raise PluginError(f"cue {name!r}: {label} must be float32 {want}, got {got}")
         if not np.all(np.isfinite(a)):
             raise PluginError(f"cue {name!r}: {label} has non-finite values")
-    if np.any(counts < 0) or np.any(sums < 0):
-        raise PluginError(f"cue {name!r}: sums and counts must be >= 0")
+    abst = counts < 0
+    if np.any(sums[~abst] < 0):
+        raise PluginError(f"cue {name!r}: sums must be >= 0 (a negative count abstains)")
     s = sums.astype(np.float64)
     c = counts.astype(np.float64)
+    any_abstain = bool(abst.any())
+    if any_abstain:
+        s = np.where(abst, 0.0, s)
+        c = np.where(abst, 0.0, c)
     if per_camera:
         s, c = s.sum(axis=3), c.sum(axis=3)
-    return np.moveaxis(s, 1, 2), np.moveaxis(c, 1, 2)
+        if any_abstain:
+            abst = abst.all(axis=3)
+    ab = np.moveaxis(abst, 1, 2) if any_abstain and abst.any() else None
+    return CueOutput(np.moveaxis(s, 1, 2), np.moveaxis(c, 1, 2), ab)

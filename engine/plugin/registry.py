@@ -72,6 +72,7 @@ class Registry:
     manager: pluggy.PluginManager
     kinds: dict[str, dict[str, Registered]] = field(default_factory=dict)
     broken: list[str] = field(default_factory=list)
+    plugin_dists: dict[str, str] = field(default_factory=dict)
 
     @property
     def hook(self):
@@ -96,6 +97,22 @@ class Registry:
 
     def body_model(self, name: str):
         return self.get("body_models", name)
+
+    def origin_of(self, kind: str, name: str) -> str:
+        """``"distribution stratapose 0.1.0"`` for the record ``name`` of ``kind``."""
+        reg = self.kinds.get(kind, {}).get(name)
+        if reg is None:
+            return "unknown distribution"
+        return f"distribution {reg.distribution} {distribution_version(reg.distribution)}"
+
+    def origin_of_plugin(self, plugin_name: str) -> str:
+        """The distribution of a registered plugin (module) by its pluggy name."""
+        for table in self.kinds.values():
+            for reg in table.values():
+                if reg.plugin == plugin_name:
+                    return f"distribution {reg.distribution} {distribution_version(reg.distribution)}"
+        dist = self.plugin_dists.get(plugin_name, BUILTIN)
+        return f"distribution {dist} {distribution_version(dist)}"
 
     def rows(self) -> list[tuple[str, str, str, str]]:
         """(kind, name, distribution, description) for every record, sorted."""
@@ -197,4 +214,17 @@ def load_registry(
                 registry.broken.append(msg)
                 log.error("%s; skipped", msg)
     _collect(registry, pm, dists, strict)
+    registry.plugin_dists = dists
     return registry
+
+
+def distribution_version(dist: str) -> str:
+    """The installed version of a distribution (``"unknown"`` when it has no metadata)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    if dist == "(embedded)":
+        return "embedded"
+    try:
+        return version(dist)
+    except PackageNotFoundError:
+        return "unknown"

@@ -1,17 +1,20 @@
 """The per-frame estimate of one person (method notes, end of "one frame").
 
-The recombined set is averaged with the fitness each particle carried through
-resampling: f_a for the torso, f_b for each limb. Torso rotations are averaged
-as quaternions sign-aligned to the heaviest, summed and normalised; swivels by
-circular mean; joints come from forward kinematics of the mean.
+The recombined set is averaged group by group of the body model's parameters, each with the
+fitness its part carried through resampling: positions and translations by the weighted
+mean, rotations as quaternions sign-aligned to the heaviest, summed and normalised, angles
+(swivels) by the circular mean. Joints come from the body model's kinematics of the mean.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from stratapose.tracking.particles import N_LIMBS, ParticleSet
+from stratapose.body.layout import BodyLayout
 from stratapose.geometry.rotation import quat_mean, quat_to_rotvec, rotvec_to_quat
+from stratapose.tracking.particles import ParticleSet
+
+__all__ = ["mean_pose"]
 
 
 def _weights(f: np.ndarray) -> np.ndarray:
@@ -20,16 +23,27 @@ def _weights(f: np.ndarray) -> np.ndarray:
     return np.full(w.shape, 1.0 / w.size) if not np.isfinite(s) or s <= 0 else w / s
 
 
-def mean_pose(ps: ParticleSet) -> np.ndarray:
-    """Weighted mean parameters (22,) of a particle set."""
-    out = np.empty(22)
-    wa = _weights(ps.f_torso)
-    out[0:3] = wa @ ps.params[:, 0:3]
-    out[3:6] = quat_to_rotvec(quat_mean(rotvec_to_quat(ps.params[:, 3:6]), wa))
-    for k in range(N_LIMBS):
-        wb = _weights(ps.f_limbs[:, k])
-        b = 6 + 4 * k
-        out[b:b + 3] = wb @ ps.params[:, b:b + 3]
-        sw = ps.params[:, b + 3]
-        out[b + 3] = np.arctan2(wb @ np.sin(sw), wb @ np.cos(sw))
+def _columns(index: tuple[int, ...]) -> slice | list[int]:
+    """A slice where the indices are contiguous (the same arithmetic as a slice of params)."""
+    if list(index) == list(range(index[0], index[0] + len(index))):
+        return slice(index[0], index[0] + len(index))
+    return list(index)
+
+
+def mean_pose(layout: BodyLayout, ps: ParticleSet) -> np.ndarray:
+    """Weighted mean parameters (P,) of a particle set, group by group of ``layout``."""
+    out = np.empty(layout.n_params)
+    weights: dict[int, np.ndarray] = {}
+    for g in layout.groups:
+        if g.part not in weights:
+            weights[g.part] = _weights(ps.fitness[:, g.part])
+        w = weights[g.part]
+        cols = _columns(g.index)
+        if g.kind in ("translation", "position"):
+            out[cols] = w @ ps.params[:, cols]
+        elif g.kind == "rotation":
+            out[cols] = quat_to_rotvec(quat_mean(rotvec_to_quat(ps.params[:, cols]), w))
+        else:  # angle
+            a = ps.params[:, g.index[0]]
+            out[g.index[0]] = np.arctan2(w @ np.sin(a), w @ np.cos(a))
     return out

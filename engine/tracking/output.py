@@ -18,20 +18,22 @@ from typing import Any
 import numpy as np
 
 from stratapose.errors import InputError
-from stratapose.body.layout import JOINTS, PARTS
+from stratapose.body.layout import PAPER22_LAYOUT, BodyLayout
 
 POSES = "poses.jsonl"
 RUN = "run.json"
 CHECKPOINT = "checkpoint.npz"
 
 
-def frame_line(frame: int, people: dict[str, dict[str, Any]]) -> str:
+def frame_line(frame: int, people: dict[str, dict[str, Any]], layout: BodyLayout = PAPER22_LAYOUT) -> str:
     """One ``poses.jsonl`` line (with its newline).
 
     Parameters
     ----------
     people
-        id -> {"joints": (15, 3), "params": (22,), "confidence": (5,), "lost": [part, ...]}.
+        id -> {"joints": (J, 3), "params": (P,), "confidence": (parts,), "lost": [part, ...]}.
+    layout
+        The body model's layout (joint and part names).
     """
     obj = {"frame": int(frame), "people": {}}
     for pid, est in people.items():
@@ -41,10 +43,10 @@ def frame_line(frame: int, people: dict[str, dict[str, Any]]) -> str:
         if not (np.all(np.isfinite(joints)) and np.all(np.isfinite(params)) and np.all(np.isfinite(conf))):
             raise ValueError(f"frame {frame}, person {pid}: non-finite estimate")
         obj["people"][pid] = {
-            "joints": {name: [float(x) for x in joints[j]] for j, name in enumerate(JOINTS)},
+            "joints": {name: [float(x) for x in joints[j]] for j, name in enumerate(layout.joints)},
             "params": [float(x) for x in params],
-            "confidence": {part: float(conf[k]) for k, part in enumerate(PARTS)},
-            "lost": [p for p in PARTS if p in est["lost"]],
+            "confidence": {part: float(conf[k]) for k, part in enumerate(layout.parts)},
+            "lost": [p for p in layout.parts if p in est["lost"]],
         }
     return json.dumps(obj) + "\n"
 

@@ -1,21 +1,19 @@
 """Particle sets as structure-of-arrays (in the manner of N. Chopin's ``particles``).
 
-One :class:`ParticleSet` per person: the 22 parameters of every particle, the
-limbs' end-effector velocities (torso frame, per frame) and the fitness each
-particle carried through resampling (method notes: the estimate is weighted by
-it). Resampling is fancy indexing of every array at once.
+One :class:`ParticleSet` per person: the body model's parameters of every particle, the
+fitness each part of each particle carried through resampling (method notes: the estimate is
+weighted by it) and the dynamics model's per-particle state. Resampling is fancy indexing of
+every array at once; recombination moves one part's columns, fitness and state.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from stratapose.body.layout import NUM_PARAMS
-
-N_LIMBS = 4
-STATE_KEYS = ("params", "velocity", "f_torso", "f_limbs", "torso_velocity")
+__all__ = ["ParticleSet"]
 
 
 @dataclass
@@ -24,62 +22,48 @@ class ParticleSet:
 
     Attributes
     ----------
-    params : (N, 22) float64
-        Pose parameters (conventions' layout).
-    velocity : (N, 4, 3) float64
-        Per limb, the end effector's velocity in the torso frame (metres per frame).
-    torso_velocity : (N, 3) float64
-        The torso centre's velocity (world, metres per frame); zero unless the dynamics
-        model uses one.
-    f_torso : (N,) float64
-        The torso fitness each particle carries (step 2 / 5 of the method notes).
-    f_limbs : (N, 4) float64
-        Each limb's fitness the particle carries (step 6).
+    params : (N, P) float64
+        Pose parameters in the body model's layout.
+    fitness : (N, parts) float64
+        Per part, the fitness the particle carried through resampling.
+    state : dict
+        The dynamics model's state: key -> (N, *shape) float64 (``StateSpec``).
     """
 
     params: np.ndarray
-    velocity: np.ndarray
-    f_torso: np.ndarray
-    f_limbs: np.ndarray
-    torso_velocity: np.ndarray | None = None
+    fitness: np.ndarray
+    state: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         n = self.params.shape[0]
-        if self.params.shape != (n, NUM_PARAMS):
-            raise ValueError(f"params: expected (N, {NUM_PARAMS}), got {self.params.shape}")
-        if self.velocity.shape != (n, N_LIMBS, 3):
-            raise ValueError(f"velocity: expected ({n}, 4, 3), got {self.velocity.shape}")
-        if self.torso_velocity is None:
-            self.torso_velocity = np.zeros((n, 3))
-        if self.torso_velocity.shape != (n, 3):
-            raise ValueError(f"torso_velocity: expected ({n}, 3), got {self.torso_velocity.shape}")
-        if self.f_torso.shape != (n,) or self.f_limbs.shape != (n, N_LIMBS):
-            raise ValueError("fitness arrays do not match the particle count")
+        if self.params.ndim != 2:
+            raise ValueError(f"params: expected (N, P), got {self.params.shape}")
+        if self.fitness.ndim != 2 or self.fitness.shape[0] != n:
+            raise ValueError(f"fitness: expected ({n}, parts), got {self.fitness.shape}")
+        for k, v in self.state.items():
+            if v.shape[:1] != (n,):
+                raise ValueError(f"state {k!r}: expected ({n}, ...), got {v.shape}")
 
     @property
     def n(self) -> int:
         return self.params.shape[0]
 
     @classmethod
-    def at(cls, params: np.ndarray, n: int) -> ParticleSet:
-        """``n`` copies of one pose ``params (22,)``, zero velocity, fitness 1."""
-        p = np.asarray(params, np.float64).reshape(NUM_PARAMS)
-        return cls(
-            np.repeat(p[None], n, axis=0),
-            np.zeros((n, N_LIMBS, 3)),
-            np.ones(n),
-            np.ones((n, N_LIMBS)),
-        )
+    def at(cls, params: np.ndarray, n: int, n_parts: int,
+           state_shapes: Mapping[str, Sequence[int]] | None = None) -> ParticleSet:
+        """``n`` copies of one pose ``params (P,)``, fitness 1, every state zero."""
+        p = np.asarray(params, np.float64).reshape(-1)
+        return cls(np.repeat(p[None], n, axis=0), np.ones((n, n_parts)),
+                   {k: np.zeros((n,) + tuple(s)) for k, s in (state_shapes or {}).items()})
 
     def copy(self) -> ParticleSet:
-        return ParticleSet(self.params.copy(), self.velocity.copy(), self.f_torso.copy(), self.f_limbs.copy(),
-                           self.torso_velocity.copy())
+        return ParticleSet(self.params.copy(), self.fitness.copy(), {k: v.copy() for k, v in self.state.items()})
 
-    def state(self) -> dict[str, np.ndarray]:
-        """Arrays for a checkpoint (see :meth:`from_state`)."""
-        return {"params": self.params, "velocity": self.velocity, "f_torso": self.f_torso, "f_limbs": self.f_limbs,
-                "torso_velocity": self.torso_velocity}
+    def checkpoint(self) -> dict[str, np.ndarray]:
+        """Arrays for a checkpoint (see :meth:`from_checkpoint`)."""
+        return {"params": self.params, "fitness": self.fitness, **{f"state:{k}": v for k, v in self.state.items()}}
 
     @classmethod
-    def from_state(cls, state: dict[str, np.ndarray]) -> ParticleSet:
-        return cls(*(np.array(state[k], np.float64) for k in STATE_KEYS))
+    def from_checkpoint(cls, arrays: Mapping[str, np.ndarray]) -> ParticleSet:
+        state = {k[len("state:"):]: np.array(v, np.float64) for k, v in arrays.items() if k.startswith("state:")}
+        return cls(np.array(arrays["params"], np.float64), np.array(arrays["fitness"], np.float64), state)

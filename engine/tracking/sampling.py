@@ -1,19 +1,23 @@
 """Hierarchical stochastic sampling, one frame (method notes, steps 1-7).
 
-The driver is fixed (not a plugin). Every person has its own particle set;
-all persons of a frame share one batched evaluation per layer: layer A (the
-torso) and layer B (the four limbs). The steps are named as in the notes:
+The driver is fixed (not a plugin): it knows layers and weights, the body model knows the
+body. Every person has its own particle set; all persons of a frame share one batched
+evaluation per layer. The layers come from the body model (``BodyLayout.layers``; paper-22's
+are the torso, then the four limbs). The steps, named as in the notes for the root layer A
+and each later layer B:
 
-1. :func:`propagate_a` — torso dynamics h_a;
-2. weight A by f_a and :func:`resample` A;
-3. :func:`propagate_b` — each limb of slot i driven by slot i's A transition
-   (B parameters are torso-relative numbers, so they ride on the new torso);
-4. weight every B part with its torso;
-5. :func:`compromise` — resample A by max (or product, mean) over the B parts;
+1. propagate A (the dynamics of the root layer's parts);
+2. weight A by its fitness and :func:`resample` A;
+3. propagate B driven by slot i's A transition (B's parameters are relative to their
+   parents, so they ride on the new root);
+4. weight every B part with its trunk;
+5. :func:`compromise` -- resample the trunk (every layer so far) by max (or product, mean)
+   over the B parts;
 6. resample each B part by its own fitness;
-7. :func:`recombine` — B particles back to their parent A slot where it
-   survived step 5, otherwise to a random free slot.
+7. :func:`recombine` -- B particles back to their parent slot where it survived step 5,
+   otherwise to a random free slot.
 
+With more than two layers, steps 3-7 repeat per later layer, the trunk growing by each.
 Fitness is kept in the log domain: ``log f = -(beta C)^2``.
 """
 
@@ -21,16 +25,13 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
-from stratapose.tracking.particles import N_LIMBS, ParticleSet
+from stratapose.tracking.particles import ParticleSet
 from stratapose.tracking.resampling import normalise_log_weights
 
-#: ``evaluate(params_per_person, layer) -> log fitness (people, L, N)``; layer "A" or "B".
-Evaluator = Callable[[Sequence[np.ndarray], str], np.ndarray]
-
-LIMB_PARAM_INDEX = np.array([[6 + 4 * k + j for j in range(4)] for k in range(N_LIMBS)])  # (4, 4)
 
 
 def resample(log_f: np.ndarray, resampler: Callable, rng: np.random.Generator) -> np.ndarray:
@@ -108,6 +109,36 @@ def recombine(a_parent: np.ndarray, b_parent: np.ndarray, rng: np.random.Generat
     return order
 
 
+@dataclass(frozen=True)
+class LayerFitness:
+    """What the evaluator returns for one layer.
+
+    Attributes
+    ----------
+    log_f : (people, L, N) float64
+        Log fitness of every part of the layer for every particle.
+    abstained : (people, L) bool or None
+        Parts on which every cue abstained for every particle: their log fitness is 0 (the
+        part follows its dynamics alone) and their confidence 0.
+    """
+
+    log_f: np.ndarray
+    abstained: np.ndarray | None = None
+
+
+#: ``evaluate(params_per_person, layer) -> LayerFitness`` (or a bare (people, L, N) array).
+Evaluator = Callable[[Sequence[np.ndarray], int], "LayerFitness | np.ndarray"]
+
+
+class Proposal(Protocol):
+    """What the driver asks of the dynamics and body model (the tracker wraps both)."""
+
+    def propagate(self, person: int, layer: int, params: np.ndarray, state: dict[str, np.ndarray],
+                  rng: np.random.Generator, scale: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """``(proposed params (N, P), new state of the layer's parts)``."""
+        ...
+
+
 @dataclass
 class FrameOutcome:
     """What one frame of sampling produced, per person.
@@ -116,24 +147,37 @@ class FrameOutcome:
     ----------
     sets : list of ParticleSet
         The recombined particle sets (kept for the next frame).
-    confidence : (people, 5)
-        Best fitness of each part at its weighting step (torso at step 2, limbs at step 4).
+    confidence : (people, parts)
+        Best fitness of each part at its weighting step (root at step 2, the others at
+        step 4); 0 where every cue abstained.
     """
 
     sets: list[ParticleSet]
     confidence: np.ndarray
 
 
+def _layer_fitness(out) -> tuple[np.ndarray, np.ndarray | None]:
+    if isinstance(out, LayerFitness):
+        return out.log_f, out.abstained
+    return np.asarray(out), None
+
+
+def _confidence(log_f: np.ndarray, abstained: np.ndarray | None) -> np.ndarray:
+    conf = np.exp(log_f.max(axis=-1))
+    return conf if abstained is None else np.where(abstained, 0.0, conf)
+
+
 def sample_frame(
     sets: Sequence[ParticleSet],
     evaluate: Evaluator,
-    dynamics,
+    proposal: Proposal,
+    layers: Sequence[Sequence[int]],
+    part_params: Sequence[Sequence[int]],
     resampler: Callable,
     rng: np.random.Generator,
     compromise_mode: str = "max",
-    torso_scale: np.ndarray | None = None,
-    limb_scale: np.ndarray | None = None,
-    constrain: Callable[[int, np.ndarray], np.ndarray] | None = None,
+    scales: Sequence[np.ndarray] | None = None,
+    state_parts: dict[str, int] | None = None,
     weight_exponent: float = 1.0,
 ) -> FrameOutcome:
     """Run steps 1-7 for every person.
@@ -141,71 +185,93 @@ def sample_frame(
     Parameters
     ----------
     sets
-        One particle set per person, all with the same particle count N.
+        One particle set per person, all with the same particle count N and layout.
     evaluate
-        Layer evaluator: ``evaluate(params list, "A" | "B") -> log fitness (people, L, N)``
-        with L = 1 for A and 4 for B.
-    dynamics
-        Object with ``propagate_torso``, ``propagate_limbs``, ``update_velocity``.
-    torso_scale, limb_scale : per person (N,) and (N, 4) arrays, or None
-        Noise multipliers per particle (a lost part's dynamics are widened for some).
-    constrain
-        ``constrain(person, params (N, 22)) -> params``, applied after step 3 (the body
-        model clamps hand and foot targets into reach).
+        ``evaluate(params list, layer) -> LayerFitness`` with ``log_f`` (people, L, N), L the
+        layer's part count, in the layer's part order.
+    proposal
+        ``proposal.propagate(person, layer, params, state, rng, scale)`` (dynamics, then the
+        body model's constraint, then the state update).
+    layers
+        Part indices per layer, root first (``BodyLayout.layers``).
+    part_params
+        Per part, its parameter indices.
+    scales
+        Per person (N, parts) noise multipliers (a lost part's dynamics are widened for some).
+    state_parts
+        State key -> owning part (the dynamics model's ``StateSpec``).
     weight_exponent
         Particles are weighted by fitness to this power (in every resampling, the compromise
         and the fitness carried to the estimate); 1 is the paper. The confidence is the
-        fitness itself, so the sampler's selectivity and the reported confidence can be set
-        apart (``tracker.weight_exponent``).
+        fitness itself (``tracker.weight_exponent``).
     """
     g = float(weight_exponent)
     people = len(sets)
-    ts = [1.0] * people if torso_scale is None else torso_scale
-    ls = [None] * people if limb_scale is None else limb_scale
+    n_parts = sets[0].fitness.shape[1]
+    owner = dict(state_parts or {})
+    conf = np.zeros((people, n_parts))
+
+    def scale_of(p: int, layer: Sequence[int], n: int) -> np.ndarray:
+        if scales is None:
+            return np.ones((n, len(layer)))
+        return np.asarray(scales[p])[:, list(layer)]
 
     # 1. propagate A
-    prop_a = [dynamics.propagate_torso(s.params, rng, ts[p], s.torso_velocity) for p, s in enumerate(sets)]
+    root = list(layers[0])
+    cols0 = [c for part in root for c in part_params[part]]
+    props, news = [], []
+    for p, s in enumerate(sets):
+        x, st = proposal.propagate(p, 0, s.params, s.state, rng, scale_of(p, root, s.n))
+        props.append(x)
+        news.append(st)
     # 2. weight A, resample A
-    log_fa = evaluate(prop_a, "A")  # (people, 1, N)
-    conf = np.zeros((people, 5))
-    conf[:, 0] = np.exp(log_fa[:, 0].max(axis=-1))
+    log_f, abst = _layer_fitness(evaluate(props, 0))
+    conf[:, root] = _confidence(log_f, abst)
     if g != 1.0:
-        log_fa = g * log_fa  # log weights from here on
-    b_input, a_fit, a_vel = [], [], []
+        log_f = g * log_f  # log weights from here on
+    trunk: list[tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]] = []
     for p, s in enumerate(sets):
-        idx = resample(log_fa[p, 0], resampler, rng)
-        combined = s.params.copy()  # 3. slot i keeps its own B, with the torso now in slot i
-        combined[:, 0:6] = prop_a[p][idx, 0:6]
-        b_input.append(combined)
-        a_fit.append(log_fa[p, 0, idx])
-        a_vel.append(dynamics.update_torso_velocity(s.params, prop_a[p])[idx])
-    # 3. propagate B driven by slot i's A transition
-    prop_b = [dynamics.propagate_limbs(b_input[p], s.velocity, rng, ls[p]) for p, s in enumerate(sets)]
-    if constrain is not None:
-        prop_b = [constrain(p, x) for p, x in enumerate(prop_b)]
-    # 4. weight every B part with its torso
-    log_fb = evaluate(prop_b, "B")  # (people, 4, N)
-    conf[:, 1:] = np.exp(log_fb.max(axis=-1))
-    if g != 1.0:
-        log_fb = g * log_fb
-    new_sets = []
-    for p, s in enumerate(sets):
-        # 5. compromise resampling of A
-        a5 = resample(compromise(log_fb[p], compromise_mode), resampler, rng)
-        params = prop_b[p][a5].copy()
-        f_torso = np.exp(a_fit[p][a5])
-        velocity = np.empty_like(s.velocity)
-        f_limbs = np.empty((s.n, N_LIMBS))
-        new_vel = dynamics.update_velocity(s.params, prop_b[p])  # (N, 4, 3) per step-4 slot
-        for k in range(N_LIMBS):
-            # 6. resample B part k by its own fitness
-            b6 = resample(log_fb[p, k], resampler, rng)
-            # 7. recombine
-            order = recombine(a5, b6, rng)
-            src = b6[order]
-            cols = LIMB_PARAM_INDEX[k]
-            params[:, cols] = prop_b[p][src[:, None], cols]
-            velocity[:, k] = new_vel[src, k]
-            f_limbs[:, k] = np.exp(log_fb[p, k, src])
-        new_sets.append(ParticleSet(params, velocity, f_torso, f_limbs, a_vel[p][a5]))
+        w = log_f[p, 0] if len(root) == 1 else log_f[p].sum(axis=0)
+        idx = resample(w, resampler, rng)
+        params = s.params.copy()  # 3. slot i keeps its own B, with the root now in slot i
+        params[:, cols0] = props[p][idx][:, cols0]
+        logfit = np.zeros_like(s.fitness)  # every part is set by its own layer
+        logfit[:, root] = log_f[p][:, idx].T
+        state = dict(s.state)
+        for key, v in news[p].items():
+            state[key] = v[idx]
+        trunk.append((params, logfit, state))
+    for j in range(1, len(layers)):
+        layer = list(layers[j])
+        # 3. propagate B driven by slot i's A transition
+        props, news = [], []
+        for p, (params, _, state) in enumerate(trunk):
+            x, st = proposal.propagate(p, j, params, state, rng, scale_of(p, layer, params.shape[0]))
+            props.append(x)
+            news.append(st)
+        # 4. weight every B part with its trunk
+        log_f, abst = _layer_fitness(evaluate(props, j))
+        conf[:, layer] = _confidence(log_f, abst)
+        if g != 1.0:
+            log_f = g * log_f
+        for p, (_, logfit, state) in enumerate(trunk):
+            # 5. compromise resampling of the trunk
+            a5 = resample(compromise(log_f[p], compromise_mode), resampler, rng)
+            params = props[p][a5].copy()
+            logfit = logfit[a5]
+            state = {k: v[a5] for k, v in state.items()}
+            for k, part in enumerate(layer):
+                # 6. resample B part k by its own fitness
+                b6 = resample(log_f[p, k], resampler, rng)
+                # 7. recombine
+                order = recombine(a5, b6, rng)
+                src = b6[order]
+                cols = list(part_params[part])
+                params[:, cols] = props[p][src[:, None], cols]
+                for key, v in news[p].items():
+                    if owner.get(key) == part:
+                        state[key] = v[src]
+                logfit[:, part] = log_f[p, k, src]
+            trunk[p] = (params, logfit, state)
+    new_sets = [ParticleSet(params, np.exp(logfit), state) for params, logfit, state in trunk]
     return FrameOutcome(new_sets, conf)

@@ -19,21 +19,20 @@ from typing import Any
 import numpy as np
 
 from stratapose.backends.base import make_backend
-from stratapose.backends.costs import CueSums, part_costs, total_cost
+from stratapose.backends.costs import CueSums, part_costs, total_cost, weighted_cost_abstaining
 from stratapose.backends.depth import OccluderBuffer, body_maps, occluders_from_body, splat_spacing
 from stratapose.backends.packing.frame import pack_frame
 from stratapose.backends.packing.scene import build_scene_inputs
 from stratapose.backends.settings import CueSettings
-from stratapose.geometry.rotation import rotvec_to_matrix
-from stratapose.plugin.context import CueContext, FrameData, ParticleBatch, check_cue_output
+from stratapose.plugin.context import CueContext, DynamicsContext, FrameData, ParticleBatch, check_cue_output
 from stratapose.errors import InputError, PluginError, StrataposeError
 from stratapose.tracking.estimate import mean_pose
 from stratapose.scene.sources import FrameReader
-from stratapose.body.layout import PARTS
-from stratapose.tracking.particles import STATE_KEYS, ParticleSet
+from stratapose.tracking.particles import ParticleSet
+from stratapose.tracking.plugin_calls import PluginCalls
 from stratapose.plugin.registry import Registry, load_registry
 from stratapose.tracking.resampling import get_resampler
-from stratapose.tracking.sampling import sample_frame
+from stratapose.tracking.sampling import LayerFitness, sample_frame
 from stratapose.scene.folder import Scene
 from stratapose.scene.segmentation import Silhouettes
 
@@ -43,19 +42,6 @@ STAGES = ("decode", "segmentation", "maps", "kernels", "sampling", "output")
 EDGE_CUES = ("edge", "edge-dt")
 OCCLUDER_POINTS = 400  # surface points per part splatted into the occluder depth maps
 BODY_MAP_POINTS = 1000  # surface points per part splatted into the body maps
-
-
-def torso_transforms_builder(params: np.ndarray):
-    """For the torso layer: a function giving (people, N, 13, 12) float32 transforms with only
-    segment 0 (the torso frame: rotation exp(params[3:6]), origin params[0:3], by the
-    parameter layout every body model keeps) filled and the other segments zero."""
-    def build() -> np.ndarray:
-        out = np.zeros(params.shape[:2] + (13, 12), np.float32)
-        out[:, :, 0, :9] = rotvec_to_matrix(params[..., 3:6]).reshape(params.shape[:2] + (9,))
-        out[:, :, 0, 9:] = params[..., 0:3]
-        return out
-
-    return build
 
 
 def cue_settings(cfg: dict[str, Any]) -> CueSettings:
@@ -82,6 +68,12 @@ def cue_weight(cfg: dict[str, Any], cue: str) -> float:
     return float(cfg["weights"].get(key, 1.0))
 
 
+def _frozen(a: np.ndarray) -> np.ndarray:
+    v = a.view()
+    v.setflags(write=False)
+    return v
+
+
 class Tracker:
     """Tracks every person of ``scene`` with the effective config ``cfg``.
 
@@ -100,6 +92,7 @@ class Tracker:
         self.cfg = cfg
         t = cfg["tracker"]
         self.registry = registry or load_registry(strict=bool(t["strict_plugins"]))
+        self.calls = PluginCalls(self.registry)
         self.n = int(t["particles"])
         self.rng = np.random.default_rng(seed)
         self.resampler = get_resampler(t["resampler"])
@@ -117,30 +110,99 @@ class Tracker:
             if key not in weight_keys and key not in ("overlap", "edge", "colour"):
                 log.warning("config [weights] %s: %r is not in tracker.cues %s; ignored", key, key, list(names))
         self.cue_names = names
-        body_rec = self.registry.body_model(t["body_model"])
-        self.persons = [sp.person for sp in scene.people]
         self.ids = [sp.id for sp in scene.people]
-        self.bodies = [body_rec.factory(p) for p in self.persons]
-        dyn_rec = self.registry.dynamics(t["dynamics"])
-        self.dynamics = dyn_rec.factory(cfg["dynamics"].get(t["dynamics"], {}), fps=scene.fps)
+        self.bodies = self._make_bodies(t["body_model"], [sp.person for sp in scene.people])
+        self.layout = self.bodies[0].layout
+        self.persons = [b.person for b in self.bodies]
+        self.beta = self._betas()
+        self.dynamics_name = t["dynamics"]
+        dyn_rec = self.registry.dynamics(self.dynamics_name)
+        dctx = DynamicsContext(fps=float(scene.fps), layout=self.layout, person_ids=tuple(self.ids))
+        self.dynamics = self.calls.call("dynamics", self.dynamics_name, "its factory", dyn_rec.factory,
+                                        dict(cfg["dynamics"].get(self.dynamics_name, {})), dctx)
+        self.state_parts = self._state_parts()
+        P = self.layout.n_params
+        self._other_columns = [[i for i in range(P) if i not in set(self.layout.layer_params(j))]
+                               for j in range(len(self.layout.layers))]
         self.settings = cue_settings(cfg)
         self.backend = make_backend(backend, self.settings, device=device, threads=threads)
         self.occlusion = bool(t["occlusion"]) and len(self.persons) > 1
         self.self_occlusion = bool(t["self_occlusion"])
         self.weights = {c: cue_weight(cfg, c) for c in names}
         self.timings = {s: 0.0 for s in STAGES}
+        self.cue_timings = {c: 0.0 for c in names}
         self.reader = FrameReader(scene)
         self.silhouettes = Silhouettes(scene, self.reader)
         self.sets: list[ParticleSet] = []
         self.estimates: list[np.ndarray] = []
-        self.lost = np.zeros((len(self.persons), 5), bool)
-        self.lost_run = np.zeros((len(self.persons), 5), np.int64)  # consecutive frames lost
+        n_parts = self.layout.n_parts
+        self.lost = np.zeros((len(self.persons), n_parts), bool)
+        self.lost_run = np.zeros((len(self.persons), n_parts), np.int64)  # consecutive frames lost
         self.cues: list[Any] = []
         self._body_cache: dict[int, tuple[list, list, list]] = {}
         self._occluder_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self._occ_buffer: OccluderBuffer | None = None
         self.colour_models: list = []
         self.built_colour: list[bool] = []  # per person: built at the init frame (not read)
+
+    def _make_bodies(self, name: str, persons: list) -> list:
+        """Each person's body model from the config's record, checked against the protocol."""
+        from stratapose.body.layout import BodyLayout
+        from stratapose.plugin.protocols import BodyModel
+
+        rec = self.registry.body_model(name)
+        settings = dict(self.cfg.get("body_model", {}).get(name, {}))
+        bodies = []
+        for person in persons:
+            body = self.calls.call("body_models", name, "its factory", rec.factory, person, settings)
+            if not isinstance(body, BodyModel):
+                missing = [m for m in ("name", "layout", "person", "joints", "params_from_joints", "constrain",
+                                       "segment_frames", "transforms", "segment_frames_from_joints", "shapes",
+                                       "surface", "rings") if not hasattr(body, m)]
+                raise PluginError(f"{self.calls.origin('body_models', name)}: its factory returned a "
+                                  f"{type(body).__name__} without {missing} (see the BodyModel protocol)")
+            if not isinstance(body.layout, BodyLayout):
+                raise PluginError(f"{self.calls.origin('body_models', name)}: layout must be a BodyLayout, got "
+                                  f"{type(body.layout).__name__}")
+            bodies.append(body)
+        if not bodies:
+            raise InputError("the scene has no people to track")
+        if any(b.layout != bodies[0].layout for b in bodies):
+            raise PluginError(f"{self.calls.origin('body_models', name)}: every person of a run needs the same "
+                              "layout")
+        return bodies
+
+    def _betas(self) -> np.ndarray:
+        """beta per part of the layout: ``[beta] <part>``, else ``[beta] default``."""
+        table = self.cfg["beta"]
+        parts = self.layout.parts
+        unknown = sorted(set(table) - set(parts) - {"default"} - set(("torso", "l_arm", "r_arm", "l_leg", "r_leg")))
+        if unknown:
+            raise InputError(f"config [beta]: unknown parts {unknown} for body model {self.layout.name!r}; "
+                             f"expected some of {list(parts)} or 'default'")
+        return np.array([float(table.get(p, table.get("default", 2.0))) for p in parts])
+
+    def _state_parts(self) -> dict[str, int]:
+        """State key -> part index from the dynamics model's ``state_spec``, checked."""
+        spec = self.calls.call("dynamics", self.dynamics_name, "state_spec", self.dynamics.state_spec)
+        out: dict[str, int] = {}
+        self.state_shapes: dict[str, tuple[int, ...]] = {}
+        for item in list(spec or []):
+            name, part, shape = getattr(item, "name", None), getattr(item, "part", None), getattr(item, "shape", None)
+            if not isinstance(name, str) or name in out:
+                raise PluginError(f"{self.calls.origin('dynamics', self.dynamics_name)}: state_spec: names must be "
+                                  f"distinct strings, got {name!r}")
+            if part not in self.layout.parts:
+                raise PluginError(f"{self.calls.origin('dynamics', self.dynamics_name)}: state {name!r}: part "
+                                  f"{part!r} is not one of {list(self.layout.parts)}")
+            try:
+                shape = tuple(int(x) for x in shape)
+            except TypeError:
+                raise PluginError(f"{self.calls.origin('dynamics', self.dynamics_name)}: state {name!r}: shape must "
+                                  f"be a tuple of ints, got {shape!r}") from None
+            out[name] = self.layout.parts.index(part)
+            self.state_shapes[name] = shape
+        return out
 
     # -- set-up -------------------------------------------------------------------------
     def setup(self, colour_models: list | None = None) -> None:
@@ -150,38 +212,34 @@ class Tracker:
         images = self.reader.read(f0)
         self.silhouettes.masks(f0, images)  # the keyer's thresholds are estimated here, once
         joints = self.scene.init_joints()
-        self.init_params = [body.inverse(j) for body, j in zip(self.bodies, joints)]
+        P = self.layout.n_params
+        self.init_params = []
+        for body, j in zip(self.bodies, joints):
+            x = self.calls.call("body_models", body.name, "params_from_joints", body.params_from_joints, j)
+            self.init_params.append(self.calls.check_array("body_models", body.name, "params_from_joints",
+                                                           np.asarray(x), (P,)))
         if "colour" in self.cue_names and colour_models is None:
             colour_models = self._colour_models(images)
+        self.colour_models = list(colour_models) if colour_models is not None else []
         edge = any(c in EDGE_CUES for c in self.cue_names)
-        inputs = build_scene_inputs(self.scene.rig, self.persons,
+        inputs = build_scene_inputs(self.scene.rig, self.bodies,
                                     colour_models if "colour" in self.cue_names else None, rings=edge)
         self.backend.set_scene(inputs)
         ctx = CueContext(
-            rig=self.scene.rig, persons=self.persons, person_ids=self.ids, fps=self.scene.fps,
-            backend=self.backend, cl_context=getattr(self.backend, "ctx", None),
-            cl_queue=getattr(self.backend, "queue", None), cue_names=self.cue_names,
+            rig=self.scene.rig, bodies=tuple(self.bodies), person_ids=tuple(self.ids), fps=float(self.scene.fps),
+            cue_names=self.cue_names, backend=self.backend, cl_context=getattr(self.backend, "ctx", None),
+            cl_queue=getattr(self.backend, "queue", None),
+            colour_models=tuple(self.colour_models) if self.colour_models else tuple(None for _ in self.ids),
         )
-        self.cues = []
-        for rec in self.cue_records:
-            try:
-                self.cues.append(rec.factory(ctx, dict(self.cfg["cue"].get(rec.name, {}))))
-            except StrataposeError:
-                raise
-            except Exception as exc:
-                raise PluginError(f"cue {rec.name!r} ({self._dist('cues', rec.name)}): its factory failed: "
-                                  f"{type(exc).__name__}: {exc}") from exc
-        self.sets = [ParticleSet.at(p, self.n) for p in self.init_params]
+        self.cues = [self.calls.call("cues", rec.name, "its factory", rec.factory, ctx,
+                                     dict(self.cfg["cue"].get(rec.name, {}))) for rec in self.cue_records]
+        self.sets = [ParticleSet.at(p, self.n, self.layout.n_parts, self.state_shapes) for p in self.init_params]
         self.estimates = [p.copy() for p in self.init_params]
         for body in self.bodies:  # the surface grids of the maps once, here, not in the first frame
             if self.self_occlusion:
                 self._body_surface(body)
             elif self.occlusion:
                 self._occluder_surface(body)
-
-    def _dist(self, kind: str, name: str) -> str:
-        reg = self.registry.kinds.get(kind, {}).get(name)
-        return f"distribution {reg.distribution}" if reg else "unknown distribution"
 
     def colour_path(self, pid: str):
         """``people/<id>.colour.npz`` in the scene folder (conventions, person file)."""
@@ -192,12 +250,13 @@ class Tracker:
         from the init frame's images and poses (a z-buffer of every person's posed body)."""
         from stratapose.backends.colour_model import ColourModel, build_colour_models
 
-        models = [ColourModel.load(self.colour_path(pid)) if self.colour_path(pid).is_file() else None
+        parts = self.layout.parts
+        models = [ColourModel.load(self.colour_path(pid), parts) if self.colour_path(pid).is_file() else None
                   for pid in self.ids]
         self.built_colour = [m is None for m in models]
         if any(self.built_colour):
             poses = [tuple(a[0] for a in body.segment_frames(p[None])) for body, p in zip(self.bodies, self.init_params)]
-            built = build_colour_models(self.scene.rig, images, self.persons, poses)
+            built = build_colour_models(self.scene.rig, images, self.bodies, poses)
             models = [b if m is None else m for m, b in zip(models, built)]
         self.colour_models = models
         return models
@@ -208,14 +267,14 @@ class Tracker:
         written = []
         for pid, model, built in zip(self.ids, self.colour_models, self.built_colour):
             if built:
-                written.append(model.save(self.colour_path(pid)))
+                written.append(model.save(self.colour_path(pid), self.layout.parts))
         return written
 
     # -- state for resume ---------------------------------------------------------------
     def state(self) -> dict[str, np.ndarray]:
         out = {"lost": self.lost.copy(), "lost_run": self.lost_run.copy()}
         for pid, s, e in zip(self.ids, self.sets, self.estimates):
-            for k, v in s.state().items():
+            for k, v in s.checkpoint().items():
                 out[f"{pid}/{k}"] = v
             out[f"{pid}/estimate"] = e
         return out
@@ -223,7 +282,11 @@ class Tracker:
     def restore(self, state: dict[str, np.ndarray], rng_state: dict) -> None:
         self.lost = np.array(state["lost"], bool)
         self.lost_run = np.array(state["lost_run"], np.int64)
-        self.sets = [ParticleSet.from_state({k: state[f"{pid}/{k}"] for k in STATE_KEYS}) for pid in self.ids]
+        self.sets = []
+        for pid in self.ids:
+            prefix = f"{pid}/"
+            arrays = {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
+            self.sets.append(ParticleSet.from_checkpoint(arrays))
         self.estimates = [np.array(state[f"{pid}/estimate"], float) for pid in self.ids]
         self.rng.bit_generator.state = rng_state
 
@@ -284,47 +347,92 @@ class Tracker:
             spacing.append(sp)
         return body_maps(self.scene.rig, parts, spacing)
 
-    def _evaluate(self, params_list, layer: str) -> np.ndarray:
-        parts = (0,) if layer == "A" else (1, 2, 3, 4)
+    def _evaluate(self, params_list, layer: int) -> LayerFitness:
+        """Log fitness (people, L, N) of one layer: every cue once, costs weighted by lambda,
+        ``log f = -(beta C)^2``; a part on which every cue abstained gets log f = 0."""
+        parts = tuple(self.layout.layers[layer])
         t0 = time.perf_counter()
         params = np.stack(params_list)
+        params.setflags(write=False)
 
-        def full() -> np.ndarray:
-            return np.ascontiguousarray(np.stack([b.transforms(p) for b, p in zip(self.bodies, params_list)]),
-                                        np.float32)
+        def build(layer_only: int | None):
+            def make() -> np.ndarray:
+                return np.ascontiguousarray(np.stack([self.calls.call("body_models", b.name, "transforms", b.transforms,
+                                                                      p, layer_only)
+                                                      for b, p in zip(self.bodies, params_list)]), np.float32)
+            return make
 
-        build_parts = torso_transforms_builder(params) if parts == (0,) else None
-        batch = ParticleBatch(layer, parts, params, build=full, build_parts=build_parts)
-        costs = {}
+        batch = ParticleBatch(layer, parts, params, build=build(None), build_parts=build(layer), layout=self.layout)
+        costs, abstains = {}, {}
         C = len(self.scene.rig)
         for cue, rec in zip(self.cues, self.cue_records):
-            try:
-                out = cue.evaluate(batch)
-            except StrataposeError:
-                raise
-            except Exception as exc:
-                raise PluginError(f"cue {rec.name!r} ({self._dist('cues', rec.name)}): evaluate failed on layer "
-                                  f"{layer}: {type(exc).__name__}: {exc}") from exc
-            costs[rec.name] = part_costs(CueSums(*check_cue_output(rec.name, out, batch, rec.per_camera, C)))
-        total = total_cost(costs, self.weights)  # C = sum of lambda * cost, in the config's cue order
-        beta = np.array([float(self.cfg["beta"][PARTS[p]]) for p in parts])
+            c0 = time.perf_counter()
+            out = self.calls.call("cues", rec.name, f"evaluate (layer {layer})", cue.evaluate, batch)
+            checked = check_cue_output(rec.name, out, batch, rec.per_camera, C)
+            costs[rec.name] = part_costs(CueSums(checked.sums, checked.counts))
+            if checked.abstain is not None:
+                abstains[rec.name] = checked.abstain
+            self.cue_timings[rec.name] += time.perf_counter() - c0
+        abstained = None
+        if abstains:
+            total, none_left = weighted_cost_abstaining(costs, self.weights, abstains)
+            abstained = none_left.all(axis=-1)  # (people, L): no cue for any particle
+        else:
+            total = total_cost(costs, self.weights)  # C = sum of lambda * cost, in the config's cue order
+        beta = self.beta[list(parts)]
         self.timings["kernels"] += time.perf_counter() - t0
-        return -np.square(beta[None, :, None] * total)
+        log_f = -np.square(beta[None, :, None] * total)
+        if abstains:
+            log_f = np.where(none_left, 0.0, log_f)
+        return LayerFitness(log_f, abstained)
 
     def _recovery_scales(self) -> list[np.ndarray]:
-        """Per person (N, 5) dynamics multipliers: a part lost for ``lost_patience`` frames in
-        a row has a random ``lost_fraction`` of its particles propagated with ``lost_widen``
+        """Per person (N, parts) dynamics multipliers: a part lost for ``lost_patience`` frames
+        in a row has a random ``lost_fraction`` of its particles propagated with ``lost_widen``
         times the noise, so it can be found again while the rest keep tracking."""
         t = self.cfg["tracker"]
+        n_parts = self.layout.n_parts
         out = []
         for p, s in enumerate(self.sets):
-            scale = np.ones((s.n, 5))
+            scale = np.ones((s.n, n_parts))
             wide = self.lost_run[p] >= int(t["lost_patience"])
             if wide.any():
-                pick = self.rng.random((s.n, 5)) < float(t["lost_fraction"])
+                pick = self.rng.random((s.n, n_parts)) < float(t["lost_fraction"])
                 scale = np.where(pick & wide[None, :], float(t["lost_widen"]), 1.0)
             out.append(scale)
         return out
+
+    def propagate(self, person: int, layer: int, params: np.ndarray, state: dict[str, np.ndarray],
+                  rng: np.random.Generator, scale: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+        """The driver's proposal for one person and layer: the dynamics' propagation, the
+        body model's constraint and the dynamics' state update, each checked."""
+        name, body = self.dynamics_name, self.bodies[person]
+        shape = params.shape
+        frozen = params.copy()
+        frozen.setflags(write=False)
+        view = {k: _frozen(v) for k, v in state.items()}
+        x = self.calls.call("dynamics", name, f"propagate (layer {layer})", self.dynamics.propagate, layer, frozen, view,
+                            rng, scale)
+        x = self.calls.check_array("dynamics", name, f"propagate (layer {layer})", x, shape)
+        other = self._other_columns[layer]
+        if other and not np.array_equal(x[:, other], params[:, other]):
+            changed = np.nonzero((x[:, other] != params[:, other]).any(axis=0))[0]
+            moved = [self.layout.param_names[other[i]] for i in changed]
+            raise PluginError(f"{self.calls.origin('dynamics', name)}: propagate (layer {layer}) changed parameters "
+                              f"outside the layer: {moved}")
+        x = self.calls.call("body_models", body.name, f"constrain (layer {layer})", body.constrain, x, layer)
+        x = self.calls.check_array("body_models", body.name, f"constrain (layer {layer})", x, shape)
+        new = self.calls.call("dynamics", name, f"update_state (layer {layer})", self.dynamics.update_state, layer,
+                              frozen, x, view)
+        want = {k for k, p in self.state_parts.items() if p in self.layout.layers[layer]}
+        if not isinstance(new, dict) or set(new) != want:
+            got = sorted(new) if isinstance(new, dict) else type(new).__name__
+            raise PluginError(f"{self.calls.origin('dynamics', name)}: update_state (layer {layer}) must return the "
+                              f"state of the layer's parts {sorted(want)}, got {got}")
+        for k in want:
+            new[k] = self.calls.check_array("dynamics", name, f"update_state (layer {layer}) {k!r}", new[k],
+                                            (shape[0],) + self.state_shapes[k])
+        return x, new
 
     def track_frame(self, frame: int, images, sils, inputs) -> dict[str, dict[str, Any]]:
         """Track one frame; returns the estimates per person id."""
@@ -341,17 +449,19 @@ class Tracker:
             inputs = dataclasses.replace(inputs, occ=packed)
         self.timings["maps"] += time.perf_counter() - t0
         data = FrameData(frame, images, sils, inputs, occ)
-        self.registry.hook.stratapose_frame_start(frame=frame, data=data)
-        for cue in self.cues:
-            cue.prepare_frame(data)
+        self.calls.observe("stratapose_frame_start", frame=frame, data=data)
+        for cue, rec in zip(self.cues, self.cue_records):
+            c0 = time.perf_counter()
+            self.calls.call("cues", rec.name, "prepare_frame", cue.prepare_frame, data)
+            self.cue_timings[rec.name] += time.perf_counter() - c0
         scales = self._recovery_scales()
         k0 = self.timings["kernels"]
         t1 = time.perf_counter()
+        layout = self.layout
         outcome = sample_frame(
-            self.sets, self._evaluate, self.dynamics, self.resampler, self.rng,
-            compromise_mode=self.cfg["tracker"]["compromise"], torso_scale=[s[:, 0] for s in scales],
-            limb_scale=[s[:, 1:] for s in scales], constrain=lambda p, x: self.bodies[p].clamp(x),
-            weight_exponent=float(self.cfg["tracker"]["weight_exponent"]),
+            self.sets, self._evaluate, self, layout.layers, [layout.part_params(p) for p in range(layout.n_parts)],
+            self.resampler, self.rng, compromise_mode=self.cfg["tracker"]["compromise"], scales=scales,
+            state_parts=self.state_parts, weight_exponent=float(self.cfg["tracker"]["weight_exponent"]),
         )
         self.timings["sampling"] += (time.perf_counter() - t1) - (self.timings["kernels"] - k0)
         self.sets = outcome.sets
@@ -360,16 +470,23 @@ class Tracker:
         self.lost_run = np.where(self.lost, self.lost_run + 1, 0)
         result = {}
         self.estimates = []
+        J = layout.n_joints
         for p, (pid, body, s) in enumerate(zip(self.ids, self.bodies, self.sets)):
-            est = body.clamp(mean_pose(s))
+            est = mean_pose(layout, s)
+            est = self.calls.check_array("body_models", body.name, "constrain (estimate)",
+                                         self.calls.call("body_models", body.name, "constrain (estimate)",
+                                                         body.constrain, est[None], None)[0],
+                                         (layout.n_params,))
             self.estimates.append(est)
+            joints = self.calls.check_array("body_models", body.name, "joints",
+                                            self.calls.call("body_models", body.name, "joints", body.joints, est), (J, 3))
             result[pid] = {
-                "joints": body.forward(est),
+                "joints": joints,
                 "params": est,
                 "confidence": outcome.confidence[p],
-                "lost": [PARTS[k] for k in range(5) if self.lost[p, k]],
+                "lost": [layout.parts[k] for k in range(layout.n_parts) if self.lost[p, k]],
             }
-        self.registry.hook.stratapose_frame_end(frame=frame, estimates=result)
+        self.calls.observe("stratapose_frame_end", frame=frame, estimates=result)
         return result
 
     def run(self, frames: Iterable[int], emit: Callable[[int, dict], None]) -> int:

@@ -38,7 +38,6 @@ from stratapose.plugin.context import CueContext, FrameData, ParticleBatch
 from stratapose.errors import InputError
 from stratapose.plugin.hookspecs import hookimpl
 from stratapose.plugin.records import CueRecord
-from stratapose.body.shapes import surface_grid
 
 __version__ = "0.1"
 
@@ -126,7 +125,7 @@ class RednessCue:
     ----------
     prepared : list of int
         The frame of every ``prepare_frame`` call, in order.
-    evaluated : list of (int, str)
+    evaluated : list of (int, int)
         ``(frame, layer)`` of every ``evaluate`` call, in order.
     """
 
@@ -134,13 +133,14 @@ class RednessCue:
         self.settings = parse_settings(settings)
         self.rig = context.rig
         n = self.settings["points_per_part"]
-        # per person, per part (5): points (M, 3), normals (M, 3) in segment frames, segment (M,)
-        self.grids = [surface_grid(person, n) for person in context.persons]
+        # per person, per part of its body model: points (M, 3), normals (M, 3) in segment
+        # frames, segment (M,)
+        self.grids = [body.surface(n) for body in context.bodies]
         self.centres = np.stack([cam.centre for cam in self.rig])  # (C, 3)
         self.bad: list[np.ndarray] | None = None
         self.frame: int | None = None
         self.prepared: list[int] = []
-        self.evaluated: list[tuple[int | None, str]] = []
+        self.evaluated: list[tuple[int | None, int]] = []
 
     @property
     def frames(self) -> int:
@@ -165,8 +165,8 @@ class RednessCue:
         Parameters
         ----------
         batch : ParticleBatch
-            ``transforms (people, N, 13, 12)`` float32, segment to world, R row-major then t;
-            ``parts``, the layer's part indices (L of them).
+            ``transforms (people, N, S, 12)`` float32, segment to world, R row-major then t
+            (S segments of the body model); ``parts``, the layer's part indices (L of them).
 
         Returns
         -------
@@ -179,7 +179,7 @@ class RednessCue:
         self.evaluated.append((self.frame, batch.layer))
         T = np.asarray(batch.transforms, np.float64)
         people, n = T.shape[:2]
-        R = T[..., :9].reshape(people, n, 13, 3, 3)
+        R = T[..., :9].reshape(people, n, T.shape[2], 3, 3)
         t = T[..., 9:12]
         L, C = len(batch.parts), len(self.rig)
         sums = np.zeros((people, n, L, C), np.float32)

@@ -151,19 +151,9 @@ class ContourRings:
         return cls(np.ascontiguousarray(C.T, np.float32), np.ascontiguousarray(S, np.int32), start)
 
     @classmethod
-    def from_persons(cls, persons: Sequence[object], spacing: float = 0.02) -> ContourRings:
-        """Rings of every person's body model (``shapes.segment_shapes``), parts in
-        ``layout.PARTS`` order."""
-        from stratapose.body import shapes
-        from stratapose.body.layout import PART_SEGMENTS
-
-        out = []
-        for person in persons:
-            prims = shapes.segment_shapes(person)
-            hiders = shapes.rigid_neighbours(prims, person)
-            out.append([segment_rings([(s, prims[s], hiders[s]) for s in segs], spacing)
-                        for segs in PART_SEGMENTS])
-        return cls.from_parts(out)
+    def from_bodies(cls, bodies: Sequence[object], spacing: float = 0.02) -> ContourRings:
+        """Rings of every person's body model (``BodyModel.rings``), in its part order."""
+        return cls.from_parts([body.rings(spacing) for body in bodies])
 
 
 def finish(P0, Pc, Ps, N0, Nc, Ns) -> np.ndarray:
@@ -248,7 +238,7 @@ def ring_points(coeffs: np.ndarray, n: int = HIDDEN_SAMPLES) -> tuple[np.ndarray
 
 
 def segment_rings(segments: Sequence[tuple[int, Sequence[object], Sequence[tuple[int, object]]]],
-                  spacing: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
+                  spacing: float = 0.02, slice_axis=None) -> tuple[np.ndarray, np.ndarray]:
     """Rings of one part: ``(coeffs (R, 21), segment (R,))``.
 
     Parameters
@@ -258,10 +248,13 @@ def segment_rings(segments: Sequence[tuple[int, Sequence[object], Sequence[tuple
         ``(source segment, primitive in this segment's frame)`` of everything rigid with it (the
         segment's own primitives included, as ``shapes.rigid_neighbours`` gives them); a ring
         with a point strictly inside any hider other than its own primitive is dropped.
+    slice_axis
+        ``slice_axis(segment) -> 0 | 1 | 2``: the axis its ellipsoids are sliced along
+        (default: 1 for paper-22's torso segment, 2 for the others).
     """
     co, seg = [], []
     for s, prims, hiders in segments:
-        axis = 1 if s == TORSO_SEGMENT else 2
+        axis = (1 if s == TORSO_SEGMENT else 2) if slice_axis is None else int(slice_axis(s))
         for prim in prims:
             c = primitive_rings(prim, axis, spacing)
             if not len(c):
