@@ -8,7 +8,7 @@ import logging
 import numpy as np
 import pytest
 
-from stratapose.backends.base import make_backend
+from stratapose.backends.factory import make_backend
 from stratapose.backends.costs import CueSums, part_costs
 from stratapose.backends.packing.frame import pack_frame
 from stratapose.backends.packing.inputs import SceneInputs, pack_rig

@@ -1,4 +1,4 @@
-"""The cue backend interface and backend selection.
+"""The cue backend interface (selection: :func:`stratapose.backends.factory.make_backend`).
 
 Usage (both backends)::
 
@@ -17,7 +17,6 @@ Usage (both backends)::
 
 from __future__ import annotations
 
-import logging
 from collections.abc import Sequence
 
 import numpy as np
@@ -28,9 +27,7 @@ from stratapose.backends.packing.frame import FrameInputs
 from stratapose.backends.packing.inputs import N_PARTS, N_SEGMENTS, SceneInputs
 from stratapose.backends.packing.rings import N_COEFFS
 from stratapose.backends.settings import CueSettings, check_cues
-from stratapose.errors import InputError, NoDeviceError
-
-log = logging.getLogger(__name__)
+from stratapose.errors import InputError
 
 
 class CueBackend:
@@ -126,27 +123,3 @@ class CueBackend:
 
     def _evaluate(self, cues, transforms, parts, settings) -> dict[str, CueSums]:
         raise NotImplementedError
-
-
-def make_backend(name: str = "auto", settings: CueSettings | None = None, device: str | None = None,
-                 threads: int | None = None, local_size: int = 32) -> CueBackend:
-    """Select a backend: ``auto`` takes OpenCL when a device exists, else NumPy with a warning;
-    an explicit ``opencl`` without a device is a :class:`NoDeviceError`.
-    A device whose kernels fail to build is always a :class:`BackendError`, never a fallback."""
-    if name not in ("auto", "opencl", "numpy"):
-        raise InputError(f"--backend: expected auto, opencl or numpy, got {name!r}")
-    if name == "numpy":
-        from stratapose.backends.reference.backend import NumpyBackend
-
-        return NumpyBackend(settings)
-    try:
-        from stratapose.backends.opencl import OpenCLBackend
-
-        return OpenCLBackend(settings, device=device, threads=threads, local_size=local_size)
-    except NoDeviceError as exc:
-        if name == "opencl":
-            raise
-        log.warning("no OpenCL device (%s); using the NumPy backend", exc)
-        from stratapose.backends.reference.backend import NumpyBackend
-
-        return NumpyBackend(settings)

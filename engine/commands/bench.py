@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
         raise InputError("--repeats and --reference-repeats must be at least 1")
     if not 1 <= args.local_size <= 1024:
         raise InputError(f"--local-size must be 1..1024, got {args.local_size}")
-    from stratapose.backends.base import make_backend
+    from stratapose.backends.factory import make_backend
     from stratapose.bench.kernels import format_table, run_bench
 
     cases = _cases(args)

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from stratapose.backends.base import make_backend
+from stratapose.backends.factory import make_backend
 from stratapose.backends.costs import CueSums, part_costs, total_cost
 from stratapose.backends.depth import OccluderBuffer, body_maps, occluders_from_body, splat_spacing
 from stratapose.backends.packing.frame import pack_frame
