@@ -19,7 +19,8 @@ from stratapose.cameras.calibration.load import (
     read_surrey,
     write_anipose,
 )
-from stratapose.cameras.camera import Camera, CameraRig
+from stratapose.cameras.camera import Camera
+from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError
 
 

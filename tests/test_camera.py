@@ -8,7 +8,8 @@ import cv2
 import numpy as np
 import pytest
 
-from stratapose.cameras.camera import Camera, CameraRig
+from stratapose.cameras.camera import Camera
+from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError
 
 

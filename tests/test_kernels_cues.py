@@ -14,7 +14,7 @@ from stratapose.bench.fixtures import Surface, body_case, look_at, pack, toy_sur
 from stratapose.backends.reference.backend import NumpyBackend
 from stratapose.backends.packing.rings import ContourRings, segment_rings
 from stratapose.backends.settings import CueSettings
-from stratapose.cameras.camera import CameraRig
+from stratapose.cameras.rig import CameraRig
 from stratapose.errors import NoDeviceError
 from stratapose.body.shapes import EllipticCylinder
 

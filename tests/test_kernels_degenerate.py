@@ -14,7 +14,8 @@ from stratapose.backends.packing.frame import pack_frame
 from stratapose.backends.packing.inputs import SceneInputs, pack_rig
 from stratapose.bench.fixtures import body_case
 from stratapose.backends.reference.backend import NumpyBackend
-from stratapose.cameras.camera import Camera, CameraRig
+from stratapose.cameras.camera import Camera
+from stratapose.cameras.rig import CameraRig
 from stratapose.errors import BackendError, InputError, NoDeviceError
 
 CUES = ["overlap", "colour", "edge", "edge-dt"]

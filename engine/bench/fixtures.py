@@ -232,7 +232,8 @@ def body_case(people: int = 1, cameras: int = 5, particles: int = 97, size: tupl
     from stratapose.backends.packing.frame import pack_frame
     from stratapose.backends.packing.inputs import pack_rig
     from stratapose.backends.packing.scene import build_scene_inputs
-    from stratapose.cameras.camera import Camera, CameraRig
+    from stratapose.cameras.camera import Camera
+    from stratapose.cameras.rig import CameraRig
     from stratapose.synth.motion import make_motion
     from stratapose.synth.studio import camera_ring
 

@@ -1,9 +1,9 @@
-"""Calibrated pinhole cameras with OpenCV's distortion model, and ordered camera rigs.
+"""Calibrated pinhole cameras with OpenCV's distortion model (rigs: :mod:`stratapose.cameras.rig`).
 
-Conventions (``shared/reference/conventions.md``): world to camera ``x = R X + t``;
-camera x right, y down, z forward; ``K`` in pixels; distortion ``k1 k2 p1 p2 k3``
-(OpenCV's five-coefficient model, no skew); metres throughout. A projected point
-``(u, v)`` is in the image iff ``0 <= u + 0.5 < w`` and ``0 <= v + 0.5 < h``.
+Conventions: world to camera ``x = R X + t``; camera x right, y down, z forward; ``K`` in
+pixels; distortion ``k1 k2 p1 p2 k3`` (OpenCV's five-coefficient model, no skew, in
+:mod:`stratapose.cameras.lens`); metres throughout. A projected point ``(u, v)`` is in the
+image iff ``0 <= u + 0.5 < w`` and ``0 <= v + 0.5 < h``.
 
 Everything here is float64 and vectorised over any leading axes: ``X`` may be
 ``(3,)``, ``(N, 3)``, ``(P, N, 3)``, ...
@@ -11,100 +11,25 @@ Everything here is float64 and vectorised over any leading axes: ``X`` may be
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from numbers import Integral
 
 import cv2
 import numpy as np
 
+from stratapose.cameras.lens import project_camera_coords, undistort_normalised
 from stratapose.errors import CalibrationError
 
-__all__ = ["Camera", "CameraRig", "ROTATION_TOL"]
+__all__ = ["Camera", "ROTATION_TOL"]
 
 #: Largest accepted ``max |R^T R - I|`` for a camera rotation (whose det must also be +1).
 ROTATION_TOL = 1e-6
-#: Undistortion stops when the residual in normalised coordinates is below this
-#: (about 1e-9 px for a 1000 px focal length).
-UNDISTORT_TOL = 1e-12
-UNDISTORT_MAX_ITER = 50
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
     a = np.array(a, dtype=np.float64, copy=True)
     a.setflags(write=False)
     return a
-
-
-def _distort(x: np.ndarray, y: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """OpenCV's distortion of normalised coordinates.
-
-    ``x``, ``y`` broadcast with each of ``dist[..., i]`` (``dist`` (..., 5)); returns
-    the distorted normalised coordinates ``(x'', y'')``.
-    """
-    k1, k2, p1, p2, k3 = (dist[..., i] for i in range(5))
-    r2 = x * x + y * y
-    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-    xy2 = 2.0 * x * y
-    xd = x * radial + p1 * xy2 + p2 * (r2 + 2.0 * x * x)
-    yd = y * radial + p1 * (r2 + 2.0 * y * y) + p2 * xy2
-    return xd, yd
-
-
-def _project_camera_coords(
-    xc: np.ndarray, fx: np.ndarray, fy: np.ndarray, cx: np.ndarray, cy: np.ndarray, dist: np.ndarray
-) -> np.ndarray:
-    """Pixels of camera-frame points ``xc (..., 3)``; parameters broadcast with ``xc[..., 0]``.
-
-    Points with ``z == 0`` give inf/NaN; points behind the camera are projected
-    formally (as ``cv2.projectPoints`` does): callers test ``depth > 0``.
-    """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        x = xc[..., 0] / xc[..., 2]
-        y = xc[..., 1] / xc[..., 2]
-    xd, yd = _distort(x, y, dist)
-    return np.stack([fx * xd + cx, fy * yd + cy], axis=-1)
-
-
-def _undistort_normalised(xd: np.ndarray, yd: np.ndarray, dist: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Invert :func:`_distort` by Newton's method (all points at once).
-
-    Parameters
-    ----------
-    xd, yd : (...) distorted normalised coordinates.
-    dist : (5,) distortion coefficients.
-
-    Returns
-    -------
-    x, y : (...) undistorted normalised coordinates; NaN where the iteration did
-        not reach :data:`UNDISTORT_TOL` (outside the region where the distortion
-        polynomial is invertible).
-    """
-    if not np.any(dist):
-        return xd.copy(), yd.copy()
-    k1, k2, p1, p2, k3 = (float(v) for v in dist)
-    x, y = xd.copy(), yd.copy()
-    # iterate until the residual is at rounding level (Newton converges quadratically)
-    tight = 1e-15 * (1.0 + np.abs(xd) + np.abs(yd))
-    with np.errstate(all="ignore"):
-        for _ in range(UNDISTORT_MAX_ITER):
-            fx_, fy_ = _distort(x, y, dist)
-            ex, ey = fx_ - xd, fy_ - yd
-            done = ~(np.abs(ex) + np.abs(ey) > tight)  # NaN counts as done (it stays NaN)
-            if done.all():
-                break
-            r2 = x * x + y * y
-            radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
-            g = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2)  # d radial / d r2
-            a = radial + 2.0 * x * x * g + 2.0 * p1 * y + 6.0 * p2 * x
-            b = 2.0 * x * y * g + 2.0 * p1 * x + 2.0 * p2 * y  # d xd/dy == d yd/dx
-            d = radial + 2.0 * y * y * g + 6.0 * p1 * y + 2.0 * p2 * x
-            det = a * d - b * b
-            x = np.where(done, x, x - (d * ex - b * ey) / det)
-            y = np.where(done, y, y - (a * ey - b * ex) / det)
-        fx_, fy_ = _distort(x, y, dist)
-        ok = np.abs(fx_ - xd) + np.abs(fy_ - yd) <= UNDISTORT_TOL
-    return np.where(ok, x, np.nan), np.where(ok, y, np.nan)
 
 
 @dataclass(frozen=True, eq=False)
@@ -269,7 +194,7 @@ class Camera:
         projected formally (test :meth:`depth` > 0).
         """
         K = self.K
-        return _project_camera_coords(self.to_camera(X), K[0, 0], K[1, 1], K[0, 2], K[1, 2], self.dist)
+        return project_camera_coords(self.to_camera(X), K[0, 0], K[1, 1], K[0, 2], K[1, 2], self.dist)
 
     def in_image(self, uv: np.ndarray) -> np.ndarray:
         """Boolean ``(...)``: pixel ``uv (..., 2)`` lies in the image (conventions' rule)."""
@@ -281,13 +206,13 @@ class Camera:
         """Undistorted normalised coordinates ``(..., 2)`` of pixels ``uv (..., 2)``.
 
         Newton iteration down to rounding level; NaN where the residual stays above
-        :data:`UNDISTORT_TOL` (1e-12 in normalised units, about 1e-9 px).
+        :data:`~stratapose.cameras.lens.UNDISTORT_TOL` (1e-12 in normalised units, about 1e-9 px).
         """
         uv = np.asarray(uv, dtype=np.float64)
         K = self.K
         xd = (uv[..., 0] - K[0, 2]) / K[0, 0]
         yd = (uv[..., 1] - K[1, 2]) / K[1, 1]
-        x, y = _undistort_normalised(xd, yd, self.dist)
+        x, y = undistort_normalised(xd, yd, self.dist)
         return np.stack([x, y], axis=-1)
 
     def rays(self, uv: np.ndarray) -> np.ndarray:
@@ -321,141 +246,3 @@ class Camera:
 
     def __hash__(self) -> int:
         return hash((self.name, self.size) + tuple(getattr(self, k).tobytes() for k in ("K", "dist", "R", "t")))
-
-
-class CameraRig:
-    """An ordered, immutable collection of cameras with unique names.
-
-    Parameters
-    ----------
-    cameras : sequence of Camera
-        In file order; at least one.
-    """
-
-    __slots__ = ("_cameras", "_index", "_stacked")
-
-    def __init__(self, cameras: Sequence[Camera]):
-        cams = tuple(cameras)
-        if not cams:
-            raise CalibrationError("a camera rig needs at least one camera, got none")
-        for c in cams:
-            if not isinstance(c, Camera):
-                raise CalibrationError(f"a camera rig holds Camera objects, got {type(c).__name__}")
-        index: dict[str, int] = {}
-        for i, c in enumerate(cams):
-            if c.name in index:
-                raise CalibrationError(f"camera name {c.name!r} appears more than once in the rig")
-            index[c.name] = i
-        self._cameras = cams
-        self._index = index
-        self._stacked: dict[str, np.ndarray] | None = None
-
-    # -- container ----------------------------------------------------------------------------
-    @property
-    def cameras(self) -> tuple[Camera, ...]:
-        """The cameras, in order."""
-        return self._cameras
-
-    @property
-    def names(self) -> tuple[str, ...]:
-        """Camera names, in order."""
-        return tuple(c.name for c in self._cameras)
-
-    def __len__(self) -> int:
-        return len(self._cameras)
-
-    def __iter__(self) -> Iterator[Camera]:
-        return iter(self._cameras)
-
-    def __getitem__(self, key: int | str) -> Camera:
-        if isinstance(key, str):
-            if key not in self._index:
-                raise CalibrationError(f"no camera named {key!r}; the rig has {list(self.names)}")
-            return self._cameras[self._index[key]]
-        if isinstance(key, Integral) and not isinstance(key, bool):
-            return self._cameras[int(key)]
-        raise TypeError(f"cameras are indexed by int or name, got {type(key).__name__}")
-
-    def __contains__(self, name: object) -> bool:
-        return name in self._index
-
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, CameraRig):
-            return NotImplemented
-        return self._cameras == other._cameras
-
-    def __hash__(self) -> int:
-        return hash(self._cameras)
-
-    def __repr__(self) -> str:
-        return f"CameraRig({list(self.names)})"
-
-    def select(self, names: Sequence[str]) -> CameraRig:
-        """A new rig with the cameras ``names``, in that order.
-
-        Unknown or repeated names raise :class:`CalibrationError` (listing the known names).
-        """
-        if isinstance(names, str):
-            names = [names]
-        names = list(names)
-        unknown = [n for n in names if n not in self._index]
-        if unknown:
-            raise CalibrationError(f"unknown camera name(s) {unknown}; the rig has {list(self.names)}")
-        repeated = sorted({n for n in names if names.count(n) > 1})
-        if repeated:
-            raise CalibrationError(f"camera name(s) {repeated} selected more than once")
-        return CameraRig([self._cameras[self._index[n]] for n in names])
-
-    # -- stacked geometry ---------------------------------------------------------------------
-    def _stack(self) -> dict[str, np.ndarray]:
-        if self._stacked is None:
-            stacked = {k: np.stack([getattr(c, k) for c in self._cameras]) for k in ("K", "dist", "R", "t")}
-            for v in stacked.values():
-                v.setflags(write=False)
-            self._stacked = stacked
-        return self._stacked
-
-    def to_camera(self, X: np.ndarray) -> np.ndarray:
-        """Camera coordinates ``(C, ..., 3)`` of world points ``X (..., 3)`` in every camera."""
-        X = np.asarray(X, dtype=np.float64)
-        if X.shape[-1:] != (3,):
-            raise ValueError(f"points must have shape (..., 3), got {X.shape}")
-        # one matrix product per camera (not per point): identical to Camera.to_camera bit for bit
-        return np.stack([cam.to_camera(X) for cam in self._cameras])
-
-    def depth(self, X: np.ndarray) -> np.ndarray:
-        """Camera z ``(C, ...)`` of world points ``X (..., 3)`` in every camera."""
-        return self.to_camera(X)[..., 2]
-
-    def project(self, X: np.ndarray) -> np.ndarray:
-        """Pixels ``(C, ..., 2)`` of world points ``X (..., 3)`` in every camera.
-
-        ``(N, 3) -> (C, N, 2)``, ``(P, N, 3) -> (C, P, N, 2)``; same values as
-        ``rig[c].project(X)``.
-        """
-        xc = self.to_camera(X)
-        s = self._stack()
-        C = len(self)
-        bshape = (C,) + (1,) * (xc.ndim - 2)
-        K = s["K"]
-        return _project_camera_coords(
-            xc,
-            K[:, 0, 0].reshape(bshape),
-            K[:, 1, 1].reshape(bshape),
-            K[:, 0, 2].reshape(bshape),
-            K[:, 1, 2].reshape(bshape),
-            s["dist"].reshape(bshape + (5,)),
-        )
-
-    def packed_float32(self) -> dict[str, np.ndarray]:
-        """Camera parameters for the OpenCL kernels: new C-contiguous arrays on every call.
-
-        Returns
-        -------
-        dict with ``K (C, 3, 3)``, ``dist (C, 5)``, ``R (C, 3, 3)``, ``t (C, 3)``
-        float32 (each the float64 value rounded to float32) and ``size (C, 2)``
-        int32 (w, h).
-        """
-        packed = {k: np.array(v, dtype=np.float32, order="C") for k, v in self._stack().items()}
-        packed["size"] = np.array([c.size for c in self._cameras], dtype=np.int32, order="C")
-        return packed

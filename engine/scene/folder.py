@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 
 from stratapose.cameras.calibration.load import load_calibration
-from stratapose.cameras.camera import CameraRig
+from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError, PersonFileError, SceneError
 from stratapose.scene.sources import (
     SIZE_POLICIES, CameraSource, discover_source, frame_ranges, image_info, size_problem,

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from stratapose.cameras.camera import Camera, CameraRig
+from stratapose.cameras.camera import Camera
+from stratapose.cameras.rig import CameraRig
 from stratapose.errors import InputError
 
 #: Radius (m) of the action circle that every camera must see whole.

@@ -27,7 +27,7 @@ import cv2
 import numpy as np
 
 from stratapose.cameras.calibration.load import write_anipose
-from stratapose.cameras.camera import CameraRig
+from stratapose.cameras.rig import CameraRig
 from stratapose.errors import InputError
 from stratapose.body.kinematics import segment_transforms_from_joints
 from stratapose.body.layout import JOINTS

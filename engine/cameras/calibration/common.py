@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from stratapose.cameras.camera import Camera, CameraRig
+from stratapose.cameras.camera import Camera
+from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError
 
 #: Largest ``max |R^T R - I|`` accepted for a rotation matrix read from a file.

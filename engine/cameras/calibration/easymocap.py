@@ -10,7 +10,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from stratapose.cameras.camera import Camera, CameraRig
+from stratapose.cameras.camera import Camera
+from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError
 from stratapose.cameras.calibration.common import _where, _rotation_matrix, _camera, _rig, PathLike, MATRIX_ROTATION_TOL
 

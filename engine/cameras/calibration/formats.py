@@ -11,7 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from stratapose.cameras.camera import Camera, CameraRig
+from stratapose.cameras.camera import Camera
+from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError
 from stratapose.cameras.calibration.common import _where, _read_text, _numbers, _size, _rotation_matrix, _camera, _rig, PathLike
 

@@ -31,7 +31,7 @@ from pathlib import Path
 from stratapose.cameras.calibration.common import MATRIX_ROTATION_TOL, PathLike, _read_text
 from stratapose.cameras.calibration.easymocap import read_easymocap
 from stratapose.cameras.calibration.formats import _surrey_header, read_anipose, read_panoptic, read_surrey, write_anipose
-from stratapose.cameras.camera import CameraRig
+from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError
 
 __all__ = [
