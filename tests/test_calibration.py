@@ -10,15 +10,11 @@ import cv2
 import numpy as np
 import pytest
 
-from stratapose.cameras.calibration.load import (
-    detect_format,
-    load_calibration,
-    read_anipose,
-    read_easymocap,
-    read_panoptic,
-    read_surrey,
-    write_anipose,
-)
+from stratapose.cameras.calibration.anipose import read_anipose, write_anipose
+from stratapose.cameras.calibration.easymocap import read_easymocap
+from stratapose.cameras.calibration.load import detect_format, load_calibration
+from stratapose.cameras.calibration.panoptic import read_panoptic
+from stratapose.cameras.calibration.surrey import read_surrey
 from stratapose.cameras.camera import Camera
 from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError

@@ -122,7 +122,7 @@ def test_pose2sim(shared):
 
 
 def test_pose2sim_round_trips_through_the_writer(shared, tmp_path):
-    from stratapose.cameras.calibration.load import write_anipose
+    from stratapose.cameras.calibration.anipose import write_anipose
 
     rig = load_calibration(shared("real", "pose2sim-demo", "calibration", "Calib_qualisys.toml"))
     write_anipose(rig, tmp_path / "calib.toml")

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from stratapose.cameras.calibration.load import load_calibration
+from stratapose.cameras.calibration.load import FORMATS as CALIBRATION_FORMATS, load_calibration
 from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError, PersonFileError, SceneError
 from stratapose.scene.sources import (
@@ -52,7 +52,6 @@ log = logging.getLogger(__name__)
 
 FORMAT_VERSION = 1
 UP_AXES = ("+x", "-x", "+y", "-y", "+z", "-z")
-CALIBRATION_FORMATS = ("anipose", "easymocap", "panoptic", "surrey")
 SCENE_KEYS = ("format_version", "name", "fps", "up", "calibration", "calibration_format", "cameras",
               "frames", "size_policy", "files", "segmentation", "people")
 PERSON_ID = re.compile(r"^[A-Za-z0-9_-]+$")

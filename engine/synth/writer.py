@@ -26,7 +26,7 @@ from typing import Callable, Iterable, Sequence
 import cv2
 import numpy as np
 
-from stratapose.cameras.calibration.load import write_anipose
+from stratapose.cameras.calibration.anipose import write_anipose
 from stratapose.cameras.rig import CameraRig
 from stratapose.errors import InputError
 from stratapose.body.kinematics import segment_transforms_from_joints

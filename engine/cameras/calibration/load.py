@@ -1,6 +1,6 @@
-"""Readers and writers of the four calibration formats of the conventions -> :class:`CameraRig`.
+"""Detecting and loading the four calibration formats of the conventions -> :class:`CameraRig`.
 
-Formats (``shared/reference/conventions.md``, "Calibration formats"):
+Formats (conventions, "Calibration formats"):
 
 - ``anipose``: anipose / Pose2Sim TOML; every table but ``[metadata]`` is a camera.
 - ``easymocap``: ``intri.yml`` + ``extri.yml`` (OpenCV FileStorage).
@@ -13,12 +13,14 @@ message starts with the file and names the camera (and key) where there is one.
 Rotations given as matrices (Panoptic ``R``, Surrey, EasyMocap ``Rot_``) are
 printed with limited precision in real files (Surrey's have 6 significant digits,
 ``max |R^T R - I|`` up to 1.3e-6), so those readers accept a matrix within
-:data:`MATRIX_ROTATION_TOL` of a rotation and replace it by the nearest rotation
+:data:`~stratapose.cameras.calibration.common.MATRIX_ROTATION_TOL` of a rotation and replace it by the nearest rotation
 (polar decomposition by SVD); anything further off is an error.
 
-The readers live in engine/calibration_formats.py (anipose, Panoptic, Surrey) and
-engine/calibration_easymocap.py, their shared checks in engine/calibration_common.py;
-this module detects the format and loads a rig.
+The readers live in one module per format (:mod:`~stratapose.cameras.calibration.anipose`
+with its writer, :mod:`~stratapose.cameras.calibration.easymocap`,
+:mod:`~stratapose.cameras.calibration.panoptic`, :mod:`~stratapose.cameras.calibration.surrey`),
+their shared checks in :mod:`~stratapose.cameras.calibration.common`; this module detects
+the format and loads a rig.
 """
 
 from __future__ import annotations
@@ -28,23 +30,15 @@ import tomllib
 from collections.abc import Sequence
 from pathlib import Path
 
-from stratapose.cameras.calibration.common import MATRIX_ROTATION_TOL, PathLike, _read_text
+from stratapose.cameras.calibration.anipose import read_anipose
+from stratapose.cameras.calibration.common import PathLike, _read_text
 from stratapose.cameras.calibration.easymocap import read_easymocap
-from stratapose.cameras.calibration.formats import _surrey_header, read_anipose, read_panoptic, read_surrey, write_anipose
+from stratapose.cameras.calibration.panoptic import read_panoptic
+from stratapose.cameras.calibration.surrey import read_surrey, surrey_header
 from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError
 
-__all__ = [
-    "FORMATS",
-    "MATRIX_ROTATION_TOL",
-    "detect_format",
-    "load_calibration",
-    "read_anipose",
-    "write_anipose",
-    "read_easymocap",
-    "read_panoptic",
-    "read_surrey",
-]
+__all__ = ["FORMATS", "detect_format", "load_calibration"]
 
 FORMATS = ("anipose", "easymocap", "panoptic", "surrey")
 
@@ -98,7 +92,7 @@ def detect_format(paths: PathLike | Sequence[PathLike]) -> str:
     if suffix in yml:
         raise CalibrationError(f"{p}: an EasyMocap calibration needs both intri.yml and extri.yml (give a list of two)")
     text = _read_text(p).lstrip("\ufeff")
-    if _surrey_header(text) is not None:
+    if surrey_header(text) is not None:
         return "surrey"
     if suffix == ".txt":
         raise CalibrationError(f"{p}: unknown calibration format: a Surrey .txt starts with '<cameras> <frames>'")
