@@ -17,7 +17,8 @@ import pytest
 
 from stratapose.cli import main
 from stratapose.evaluation.metrics import evaluate_run
-from stratapose.scene.folder import joints_array, load_scene
+from stratapose.scene.frame_objects import joints_array
+from stratapose.scene.load import load_scene
 
 
 #: The issue's mismatched model: lengths off by 3 %, radii by 10 %, init joints with 2 cm noise.

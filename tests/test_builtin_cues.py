@@ -2,7 +2,7 @@ from __future__ import annotations
 
 from stratapose.cli import main
 from stratapose.tracking.config import load_config
-from stratapose.scene.folder import load_scene
+from stratapose.scene.load import load_scene
 from stratapose.tracking.tracker import Tracker
 
 

@@ -137,9 +137,9 @@ def test_hidden_and_noisy_points_get_no_colour(posed):
 def test_synth_clothing_colours(tmp_path):
     """On a rendered scene the model finds the palette: a red shirt, dark trousers."""
     from stratapose.cli import main
-    from stratapose.scene.sources import FrameReader
+    from stratapose.scene.reader import FrameReader
     from stratapose.body.kinematics import segment_transforms_from_joints
-    from stratapose.scene.folder import load_scene
+    from stratapose.scene.load import load_scene
     from stratapose.synth.render import PALETTES
 
     out = tmp_path / "walk"

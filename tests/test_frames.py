@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 
 from stratapose.errors import InputError, SceneError
-from stratapose.scene.sources import FrameReader, frame_ranges, image_info
+from stratapose.scene.reader import FrameReader
+from stratapose.scene.sources import frame_ranges, image_info
 from stratapose.body.layout import JOINTS
-from stratapose.scene.folder import load_scene
+from stratapose.scene.load import load_scene
 
 W, H = 48, 32
 

@@ -22,10 +22,11 @@ CUES = ["overlap", "edge", "edge-dt", "colour"]
 def synth(tmp_path_factory):
     from stratapose.cli import main
     from stratapose.backends.colour_model import build_colour_models
-    from stratapose.scene.sources import FrameReader
+    from stratapose.scene.reader import FrameReader
     from stratapose.body.kinematics import segment_transforms_from_joints
-    from stratapose.scene.folder import load_scene
-    from stratapose.scene.segmentation import SegmentationSettings, segment
+    from stratapose.scene.load import load_scene
+    from stratapose.scene.segmentation.settings import SegmentationSettings
+    from stratapose.scene.segmentation.silhouettes import segment
 
     out = tmp_path_factory.mktemp("synth") / "walk"
     assert main(["synth", str(out), "--people", "1", "--num-frames", "1", "--motion", "walk", "--seed", "4",

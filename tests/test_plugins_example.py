@@ -122,7 +122,7 @@ def _brute_force(rig, person, transforms, images, sils, parts, n_points, min_red
 def test_cue_matches_a_brute_force_count(scene, plugins_on_path):
     import stratapose_redness as sr
 
-    from stratapose.scene.folder import load_scene
+    from stratapose.scene.load import load_scene
     from stratapose.plugins.body_models import Paper22
 
     sc = load_scene(scene)

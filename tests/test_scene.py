@@ -13,7 +13,8 @@ import pytest
 from stratapose.cli import main
 from stratapose.errors import SceneError
 from stratapose.body.layout import JOINTS
-from stratapose.scene.folder import joints_array, load_scene, read_frame_objects
+from stratapose.scene.frame_objects import joints_array, read_frame_objects
+from stratapose.scene.load import load_scene
 
 SIZE = (32, 24)
 

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from stratapose.body.layout import JOINTS
-from stratapose.scene.folder import load_scene
-from stratapose.scene.segmentation import Silhouettes
+from stratapose.scene.load import load_scene
+from stratapose.scene.segmentation.silhouettes import Silhouettes
 
 pytestmark = pytest.mark.realdata
 

@@ -109,7 +109,7 @@ def test_synth_scene_loads_and_validates(bump_scene, capsys):
     import tomllib
 
     from stratapose.body.person import Person
-    from stratapose.scene.folder import load_scene
+    from stratapose.scene.load import load_scene
 
     scene = load_scene(bump_scene)
     assert scene.person_ids == ("alice", "bob")
@@ -156,7 +156,7 @@ def test_synth_truth_matches_masks(bump_scene):
     """The ground-truth joints project inside their person's silhouette (to within 2 px)."""
     import cv2 as cv
 
-    from stratapose.scene.folder import load_scene
+    from stratapose.scene.load import load_scene
 
     scene = load_scene(bump_scene)
     truth = scene.groundtruth()
@@ -165,7 +165,7 @@ def test_synth_truth_matches_masks(bump_scene):
         for f in (0, 6, 11):
             m = cv.imread(str(bump_scene / "masks" / cam.name / f"{f:06d}.png"), cv.IMREAD_UNCHANGED)
             for label, pid in enumerate(scene.person_ids, 1):
-                from stratapose.scene.folder import joints_array
+                from stratapose.scene.frame_objects import joints_array
 
                 J = joints_array(truth[f], pid)
                 uv = np.floor(cam.project(J) + 0.5).astype(int)
@@ -193,9 +193,9 @@ def test_synth_keying_matches_rendered_masks(bump_scene):
     touching arms), so the reference is the rendered mask with its holes filled; the raw masks
     must agree nearly as well.
     """
-    from stratapose.scene.sources import FrameReader
-    from stratapose.scene.folder import load_scene
-    from stratapose.scene.segmentation import Silhouettes
+    from stratapose.scene.reader import FrameReader
+    from stratapose.scene.load import load_scene
+    from stratapose.scene.segmentation.silhouettes import Silhouettes
 
     scene = load_scene(bump_scene)
     sil = Silhouettes(scene)
@@ -224,7 +224,8 @@ def test_synth_same_seed_same_bytes(tmp_path):
 
 def test_synth_model_error_mismatches_only_the_tracking_model(tmp_path):
     from stratapose.body.person import load_person
-    from stratapose.scene.folder import joints_array, load_scene
+    from stratapose.scene.frame_objects import joints_array
+    from stratapose.scene.load import load_scene
 
     a, b = tmp_path / "true", tmp_path / "off"
     assert main(["synth", str(a), "--num-frames", "2", "--seed", "4", *SMALL]) == 0
@@ -298,7 +299,8 @@ def test_show_draws_tracked_outlines(bump_scene, tmp_path, capsys):
     import cv2 as cv
 
     from stratapose.body.kinematics import inverse
-    from stratapose.scene.folder import joints_array, load_scene
+    from stratapose.scene.frame_objects import joints_array
+    from stratapose.scene.load import load_scene
 
     scene = load_scene(bump_scene)
     truth = scene.groundtruth()[6]

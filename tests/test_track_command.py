@@ -21,7 +21,7 @@ import pytest
 
 from stratapose.cli import main
 from stratapose.body.layout import JOINTS, PARTS
-from stratapose.scene.folder import check_frame_object, read_frame_objects
+from stratapose.scene.frame_objects import check_frame_object, read_frame_objects
 
 N_FRAMES = 6
 BASE = ["--particles", "40", "--no-progress"]

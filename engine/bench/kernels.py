@@ -84,10 +84,11 @@ def prepare(case: Case, rng: np.random.Generator, seed: int = 0, log: Callable[[
     from stratapose.backends.packing.scene import build_scene_inputs
     from stratapose.cli import main as cli_main
     from stratapose.backends.colour_model import build_colour_models
-    from stratapose.scene.sources import FrameReader
+    from stratapose.scene.reader import FrameReader
     from stratapose.body.kinematics import inverse, packed_transforms, segment_transforms, segment_transforms_from_joints
-    from stratapose.scene.folder import load_scene
-    from stratapose.scene.segmentation import SegmentationSettings, segment
+    from stratapose.scene.load import load_scene
+    from stratapose.scene.segmentation.settings import SegmentationSettings
+    from stratapose.scene.segmentation.silhouettes import segment
 
     motion = "walk" if case.people == 1 else "bump"
     with tempfile.TemporaryDirectory(prefix="stratapose-bench-") as tmp:

@@ -58,7 +58,7 @@ def make_scene(case: TrackCase, folder: Path, frames: int, seed: int) -> Path:
 def time_tracking(scene_path: Path, cfg: dict, frames: int, backend: str, device: str | None,
                   threads: int | None, seed: int) -> dict[str, Any]:
     """One timed run: returns fps, setup seconds and per-stage seconds per frame."""
-    from stratapose.scene.folder import load_scene
+    from stratapose.scene.load import load_scene
     from stratapose.tracking.tracker import Tracker
 
     scene = load_scene(scene_path, truth=False)

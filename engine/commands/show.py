@@ -74,8 +74,8 @@ def check_poses(obj: dict, where: str, people: dict) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from stratapose.scene.sources import FrameReader
-    from stratapose.scene.folder import load_scene
+    from stratapose.scene.reader import FrameReader
+    from stratapose.scene.load import load_scene
     from stratapose.evaluation.sheet import contact_sheet
 
     scene = load_scene(args.scene)

@@ -79,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from stratapose.tracking import output
     from stratapose.tracking.config import load_config
-    from stratapose.scene.folder import load_scene
+    from stratapose.scene.load import load_scene
     from stratapose.tracking.tracker import Tracker
 
     scene = load_scene(args.scene, truth=False)  # the tracker never opens groundtruth.jsonl

@@ -20,7 +20,7 @@ def register(sub) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     from stratapose.errors import SceneError
-    from stratapose.scene.folder import load_scene
+    from stratapose.scene.load import load_scene
 
     try:
         scene = load_scene(args.scene)

@@ -52,7 +52,8 @@ import numpy as np
 
 from stratapose.errors import InputError
 from stratapose.body.layout import JOINT_INDEX, JOINTS, PARTS
-from stratapose.scene.folder import joints_array, load_scene, read_frame_objects
+from stratapose.scene.frame_objects import joints_array, read_frame_objects
+from stratapose.scene.load import load_scene
 
 LOST_MM = 150.0
 PCK_MM = (50.0, 100.0)

@@ -28,14 +28,14 @@ from stratapose.geometry.rotation import rotvec_to_matrix
 from stratapose.plugin.context import CueContext, FrameData, ParticleBatch, check_cue_output
 from stratapose.errors import InputError, PluginError, StrataposeError
 from stratapose.tracking.estimate import mean_pose
-from stratapose.scene.sources import FrameReader
+from stratapose.scene.reader import FrameReader
 from stratapose.body.layout import PARTS
 from stratapose.tracking.particles import STATE_KEYS, ParticleSet
 from stratapose.plugin.registry import Registry, load_registry
 from stratapose.tracking.resampling import get_resampler
 from stratapose.tracking.sampling import sample_frame
-from stratapose.scene.folder import Scene
-from stratapose.scene.segmentation import Silhouettes
+from stratapose.scene.model import Scene
+from stratapose.scene.segmentation.silhouettes import Silhouettes
 
 log = logging.getLogger(__name__)
 

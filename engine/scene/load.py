@@ -1,4 +1,6 @@
-"""Reading and validating a scene folder (frame objects are in :mod:`stratapose.scene.frame_objects`).
+"""Reading and validating a scene folder into a :class:`~stratapose.scene.model.Scene`.
+
+Frame objects are checked by :mod:`stratapose.scene.frame_objects`.
 
 :func:`load_scene` reads ``scene.toml``, the calibration, the people, the
 frame sources and the frame objects of a scene folder (formats in the
@@ -29,26 +31,21 @@ import logging
 import math
 import re
 import tomllib
-from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
+from stratapose.body.person import Person, load_person
 from stratapose.cameras.calibration.load import FORMATS as CALIBRATION_FORMATS, load_calibration
 from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError, PersonFileError, SceneError
-from stratapose.scene.sources import (
-    SIZE_POLICIES, CameraSource, discover_source, frame_ranges, image_info, size_problem,
-)
-from stratapose.scene.frame_objects import (  # noqa: F401  (re-exported: part of the scene API)
-    _frame_objects, _is_number, _read_json, check_frame_object, joints_array, read_frame_objects,
-)
-from stratapose.body.person import Person, load_person
-from stratapose.scene.segmentation import SegmentationSettings, parse_segmentation
+from stratapose.scene.frame_objects import _frame_objects, _is_number, _read_json, check_frame_object
+from stratapose.scene.model import Scene, ScenePerson
+from stratapose.scene.segmentation.settings import parse_segmentation
+from stratapose.scene.sources import SIZE_POLICIES, CameraSource, discover_source, frame_ranges, image_info, size_problem
 
 log = logging.getLogger(__name__)
+
+__all__ = ["load_scene", "UP_AXES", "SCENE_KEYS", "FORMAT_VERSION"]
 
 FORMAT_VERSION = 1
 UP_AXES = ("+x", "-x", "+y", "-y", "+z", "-z")
@@ -57,89 +54,6 @@ SCENE_KEYS = ("format_version", "name", "fps", "up", "calibration", "calibration
 PERSON_ID = re.compile(r"^[A-Za-z0-9_-]+$")
 
 
-@dataclass(frozen=True)
-class ScenePerson:
-    """One ``[[people]]`` entry: ``id``, the model file and the loaded ``Person``."""
-
-    id: str
-    model_path: Path
-    person: Person
-
-
-@dataclass(frozen=True)
-class Scene:
-    """A validated scene folder.
-
-    Attributes
-    ----------
-    folder : the scene folder.
-    config : the parsed ``scene.toml``.
-    name, fps, up, size_policy : from ``scene.toml``.
-    rig : the ``CameraRig``, selected and ordered by ``cameras``.
-    people : the people in ``[[people]]`` order.
-    frames : the scene's frame numbers (a contiguous ``range``).
-    sources : camera name -> :class:`~stratapose.scene.sources.CameraSource`, in rig order.
-    segmentation : the ``[segmentation]`` settings.
-    init : the ``init.json`` frame object.
-    groundtruth_path : ``groundtruth.jsonl`` when present.
-    padded_cameras : cameras whose first image is smaller than the calibration (policy ``pad``).
-    """
-
-    folder: Path
-    config: Mapping[str, Any]
-    name: str
-    fps: float
-    up: str
-    rig: CameraRig
-    people: tuple[ScenePerson, ...]
-    frames: range
-    sources: Mapping[str, CameraSource]
-    segmentation: SegmentationSettings
-    size_policy: str
-    init: dict
-    groundtruth_path: Path | None = None
-    padded_cameras: tuple[str, ...] = field(default=())
-
-    @property
-    def camera_names(self) -> tuple[str, ...]:
-        return tuple(self.rig.names)
-
-    @property
-    def person_ids(self) -> tuple[str, ...]:
-        return tuple(p.id for p in self.people)
-
-    @property
-    def init_frame(self) -> int:
-        return int(self.init["frame"])
-
-    def person(self, person_id: str) -> Person:
-        """The ``Person`` of ``person_id``."""
-        for p in self.people:
-            if p.id == person_id:
-                return p.person
-        raise KeyError(person_id)
-
-    def init_joints(self) -> np.ndarray:
-        """(P, 15, 3) float64: the init joints of every person, in ``[[people]]`` order."""
-        return np.stack([joints_array(self.init, p.id) for p in self.people])
-
-    def groundtruth(self) -> list[dict]:
-        """The ``groundtruth.jsonl`` frame objects (empty when the file is absent)."""
-        if self.groundtruth_path is None:
-            return []
-        return read_frame_objects(self.groundtruth_path, self.person_ids)
-
-    def describe(self) -> str:
-        """A short summary: cameras, frames, people, segmentation method."""
-        return (f"scene {self.name!r} ({self.folder}): {len(self.rig)} cameras "
-                f"({', '.join(self.rig.names)}), frames {self.frames.start}-{self.frames.stop - 1} "
-                f"({len(self.frames)}), {len(self.people)} people ({', '.join(self.person_ids)}), "
-                f"segmentation {self.segmentation.method}, init frame {self.init_frame}")
-
-
-# --------------------------------------------------------------------------------------------
-# frame objects
-# --------------------------------------------------------------------------------------------
 def _load_person(path: Path, person_id: str, where: str, problems: list[str]) -> Person | None:
     try:
         person = load_person(path)
@@ -441,9 +355,3 @@ def load_scene(folder: str | Path, truth: bool = True) -> Scene:
         size_policy=top["size_policy"], init=init, groundtruth_path=gt_path if has_truth else None,
         padded_cameras=tuple(padded),
     )
-
-
-__all__ = [
-    "Scene", "ScenePerson", "load_scene", "read_frame_objects", "check_frame_object", "joints_array",
-    "UP_AXES", "SCENE_KEYS", "FORMAT_VERSION",
-]

@@ -1,0 +1,101 @@
+"""The scene value: :class:`Scene` (a validated scene folder) and its :class:`ScenePerson` entries.
+
+Reading and validating a folder into a :class:`Scene` is :func:`stratapose.scene.load.load_scene`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from stratapose.body.person import Person
+from stratapose.cameras.rig import CameraRig
+from stratapose.scene.frame_objects import joints_array, read_frame_objects
+from stratapose.scene.segmentation.settings import SegmentationSettings
+from stratapose.scene.sources import CameraSource
+
+__all__ = ["Scene", "ScenePerson"]
+
+
+@dataclass(frozen=True)
+class ScenePerson:
+    """One ``[[people]]`` entry: ``id``, the model file and the loaded ``Person``."""
+
+    id: str
+    model_path: Path
+    person: Person
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A validated scene folder.
+
+    Attributes
+    ----------
+    folder : the scene folder.
+    config : the parsed ``scene.toml``.
+    name, fps, up, size_policy : from ``scene.toml``.
+    rig : the ``CameraRig``, selected and ordered by ``cameras``.
+    people : the people in ``[[people]]`` order.
+    frames : the scene's frame numbers (a contiguous ``range``).
+    sources : camera name -> :class:`~stratapose.scene.sources.CameraSource`, in rig order.
+    segmentation : the ``[segmentation]`` settings.
+    init : the ``init.json`` frame object.
+    groundtruth_path : ``groundtruth.jsonl`` when present.
+    padded_cameras : cameras whose first image is smaller than the calibration (policy ``pad``).
+    """
+
+    folder: Path
+    config: Mapping[str, Any]
+    name: str
+    fps: float
+    up: str
+    rig: CameraRig
+    people: tuple[ScenePerson, ...]
+    frames: range
+    sources: Mapping[str, CameraSource]
+    segmentation: SegmentationSettings
+    size_policy: str
+    init: dict
+    groundtruth_path: Path | None = None
+    padded_cameras: tuple[str, ...] = field(default=())
+
+    @property
+    def camera_names(self) -> tuple[str, ...]:
+        return tuple(self.rig.names)
+
+    @property
+    def person_ids(self) -> tuple[str, ...]:
+        return tuple(p.id for p in self.people)
+
+    @property
+    def init_frame(self) -> int:
+        return int(self.init["frame"])
+
+    def person(self, person_id: str) -> Person:
+        """The ``Person`` of ``person_id``."""
+        for p in self.people:
+            if p.id == person_id:
+                return p.person
+        raise KeyError(person_id)
+
+    def init_joints(self) -> np.ndarray:
+        """(P, 15, 3) float64: the init joints of every person, in ``[[people]]`` order."""
+        return np.stack([joints_array(self.init, p.id) for p in self.people])
+
+    def groundtruth(self) -> list[dict]:
+        """The ``groundtruth.jsonl`` frame objects (empty when the file is absent)."""
+        if self.groundtruth_path is None:
+            return []
+        return read_frame_objects(self.groundtruth_path, self.person_ids)
+
+    def describe(self) -> str:
+        """A short summary: cameras, frames, people, segmentation method."""
+        return (f"scene {self.name!r} ({self.folder}): {len(self.rig)} cameras "
+                f"({', '.join(self.rig.names)}), frames {self.frames.start}-{self.frames.stop - 1} "
+                f"({len(self.frames)}), {len(self.people)} people ({', '.join(self.person_ids)}), "
+                f"segmentation {self.segmentation.method}, init frame {self.init_frame}")
