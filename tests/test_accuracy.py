@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from stratapose.cli import main
-from stratapose.evaluation.metrics import evaluate_run
+from stratapose.evaluation.report import evaluate_run
 from stratapose.scene.frame_objects import joints_array
 from stratapose.scene.load import load_scene
 

@@ -65,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     from stratapose.cli import run_command
-    from stratapose.evaluation.metrics import evaluate_run
+    from stratapose.evaluation.report import evaluate_run
 
     out = Path(args.out)
     _prepare(out)

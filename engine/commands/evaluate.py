@@ -95,7 +95,8 @@ def _spans(frames: list[int]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from stratapose.evaluation.metrics import LOST_MM, evaluate_run
+    from stratapose.evaluation.metrics import LOST_MM
+    from stratapose.evaluation.report import evaluate_run
     from stratapose.evaluation.plot import Series, error_plot, write_png
 
     evaluation = evaluate_run(args.out, args.scene, args.truth)
