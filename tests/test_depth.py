@@ -8,7 +8,7 @@ from stratapose.body import kinematics
 from stratapose.body import shapes
 from stratapose.backends.depth import BODY_NONE, body_maps, splat_spacing
 from stratapose.body.layout import PART_SEGMENTS
-from stratapose.synth.motion import make_motion
+from stratapose.synth.motions import make_motion
 from stratapose.synth.render import Body, Renderer, clothing_for
 from stratapose.synth.studio import camera_ring
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from stratapose.errors import InputError
-from stratapose.synth.motion import make_motion
+from stratapose.synth.motions import make_motion
 from stratapose.synth.retarget import to_up
 
 PELVIS, THORAX, HEAD = 0, 1, 2

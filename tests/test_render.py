@@ -254,7 +254,7 @@ def test_render_time_5_cameras_50_frames_640x480():
     """The issue's budget: 5 cameras x 50 frames at 640x480 well under a minute (two people)."""
     import time
 
-    from stratapose.synth.motion import make_motion
+    from stratapose.synth.motions import make_motion
 
     rng = np.random.default_rng(0)
     rig = camera_ring(5, size=(640, 480), rng=rng)

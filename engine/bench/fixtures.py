@@ -234,7 +234,8 @@ def body_case(people: int = 1, cameras: int = 5, particles: int = 97, size: tupl
     from stratapose.backends.packing.scene import build_scene_inputs
     from stratapose.cameras.camera import Camera
     from stratapose.cameras.rig import CameraRig
-    from stratapose.synth.motion import make_motion
+    from stratapose.synth.motions import make_motion
+    from stratapose.synth.names import default_motion
     from stratapose.synth.studio import camera_ring
 
     rng = rng or np.random.default_rng(0)
@@ -248,7 +249,7 @@ def body_case(people: int = 1, cameras: int = 5, particles: int = 97, size: tupl
         cams = list(rig)
         cams[2] = Camera(c.name, (w, h), K, c.dist, c.R, c.t)
         rig = CameraRig(cams)
-    motion = make_motion("walk" if people == 1 else "bump", people, 1, 25.0, rng)
+    motion = make_motion(default_motion(people), people, 1, 25.0, rng)
     params = np.asarray(motion.params[0])
     persons = list(motion.persons)
     models = None

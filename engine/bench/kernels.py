@@ -89,8 +89,9 @@ def prepare(case: Case, rng: np.random.Generator, seed: int = 0, log: Callable[[
     from stratapose.scene.load import load_scene
     from stratapose.scene.segmentation.settings import SegmentationSettings
     from stratapose.scene.segmentation.silhouettes import segment
+    from stratapose.synth.names import default_motion
 
-    motion = "walk" if case.people == 1 else "bump"
+    motion = default_motion(case.people)
     with tempfile.TemporaryDirectory(prefix="stratapose-bench-") as tmp:
         out = Path(tmp) / case.name
         argv = ["synth", str(out), "--people", str(case.people), "--cameras", str(case.cameras),

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from stratapose.synth.names import default_motion
 from stratapose.tracking.tracker import STAGES
 
 
@@ -32,7 +33,7 @@ class TrackCase:
 
     @property
     def motion(self) -> str:
-        return "bump" if self.people == 2 else "walk"
+        return default_motion(self.people)
 
 
 LIGHT = TrackCase("light", 1, 3, 500)

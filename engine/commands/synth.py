@@ -10,8 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from stratapose.errors import InputError
-
-MOTIONS = ("walk", "wave", "bump")
+from stratapose.synth.names import MOTIONS
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -30,7 +29,7 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--num-frames", type=int, default=50, metavar="F", help="number of frames (default 50)")
     p.add_argument("--fps", type=float, default=25.0, metavar="R", help="frame rate (default 25)")
     p.add_argument(
-        "--motion", default="walk", metavar="walk|wave|bump|FILE.bvh",
+        "--motion", default="walk", metavar="|".join(MOTIONS) + "|FILE.bvh",
         help="walk (a circle), wave (arms), bump (two people pass close; needs --people 2), or a BVH file",
     )
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
@@ -113,7 +112,7 @@ def write_model_error(out: Path, persons, init_joints: np.ndarray, init_frame: i
 
 
 def run(args: argparse.Namespace) -> int:
-    from stratapose.synth.motion import make_motion
+    from stratapose.synth.motions import make_motion
     from stratapose.synth.studio import camera_ring
     from stratapose.synth.writer import PERSON_IDS, prepare_folder, write_scene
 
