@@ -12,7 +12,8 @@ import pytest
 from stratapose.errors import InputError
 from stratapose.body.layout import JOINTS
 from stratapose.scene.load import load_scene
-from stratapose.scene.segmentation.chroma import ChromaKeyer, estimate_thresholds, hue_distance
+from stratapose.colour.hsv import hue_distance
+from stratapose.scene.segmentation.chroma import ChromaKeyer, estimate_thresholds
 from stratapose.scene.segmentation.cleanup import clean_mask
 from stratapose.scene.segmentation.settings import ChromaSettings, SegmentationSettings
 from stratapose.scene.segmentation.silhouettes import Silhouettes, segment
@@ -109,7 +110,7 @@ def test_keying_without_cleaning_shows_hole_and_speck():
     rng = np.random.default_rng(2)
     img, truth = draw_scene(rng)
     th = estimate_thresholds(img, ChromaSettings())
-    from stratapose.scene.segmentation.chroma import to_hsv
+    from stratapose.colour.hsv import to_hsv
 
     raw = ~th.background(to_hsv(img))
     assert raw[160, 250] == 0 and raw[20:22, 20:22].all()

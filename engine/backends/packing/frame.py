@@ -24,9 +24,8 @@ import numpy as np
 
 from stratapose.backends.checks import check_array
 from stratapose.backends.packing.inputs import CameraPack
+from stratapose.colour.hsv import HUE_LEVELS
 from stratapose.errors import InputError
-
-HUE_LEVELS = 256  # hue quantised to 360 / 256 degrees (OpenCV's 8-bit "full" hue)
 
 
 @dataclass(frozen=True)

@@ -9,9 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
+from stratapose.colour.hsv import HUE_SCALE
+
 F = np.float32
 ZERO, HALF, ONE, TWO = F(0.0), F(0.5), F(1.0), F(2.0)
-HUE_SCALE = F(1.40625)
 
 
 def pose(T: np.ndarray, px, py, pz) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -3,7 +3,7 @@
 Chroma keying (method ``chroma``), per camera:
 
 1. The image is converted to HSV in float (hue in degrees [0, 360), s and v
-   in [0, 1]).
+   in [0, 1]; :func:`stratapose.colour.hsv.to_hsv`).
 2. Thresholds not given in ``scene.toml`` are estimated once, from the
    first frame keyed, from the pixels of a ``border_px`` wide frame around
    the image (assumed mostly screen): the screen hue is ``screen``'s nominal
@@ -36,31 +36,19 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from stratapose.colour.hsv import hue_distance, to_hsv
 from stratapose.errors import InputError
 from stratapose.scene.segmentation.cleanup import clean_mask
 from stratapose.scene.segmentation.settings import SCREEN_HUES, ChromaSettings
 
 log = logging.getLogger(__name__)
 
-__all__ = ["ChromaThresholds", "ChromaKeyer", "estimate_thresholds", "to_hsv", "hue_distance", "border_mask",
-           "default_border_px", "default_min_blob_px"]
+__all__ = ["ChromaThresholds", "ChromaKeyer", "estimate_thresholds", "border_mask", "default_border_px",
+           "default_min_blob_px"]
 
 #: border pixels with s and v at least these may be screen (before estimating)
 _CANDIDATE_S, _CANDIDATE_V = 0.15, 0.08
 _SEARCH_DEG = 60.0
-
-
-def to_hsv(image: np.ndarray) -> np.ndarray:
-    """BGR uint8 (h, w, 3) -> HSV float32 (h, w, 3): hue degrees [0, 360), s, v in [0, 1]."""
-    scaled = image.astype(np.float32)
-    np.multiply(scaled, np.float32(1.0 / 255.0), out=scaled)
-    return cv2.cvtColor(scaled, cv2.COLOR_BGR2HSV, dst=scaled)
-
-
-def hue_distance(hue: np.ndarray, centre: float) -> np.ndarray:
-    """Circular distance in degrees [0, 180] between hues (...) and ``centre``."""
-    d = np.abs((np.asarray(hue, dtype=np.float64) - centre) % 360.0)
-    return np.minimum(d, 360.0 - d)
 
 
 def border_mask(shape: tuple[int, int], border_px: int) -> np.ndarray:

@@ -1,0 +1,1 @@
+"""Colour conventions shared by the scene (chroma keying) and the cue backends (packed HSV)."""
