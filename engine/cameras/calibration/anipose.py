@@ -15,7 +15,7 @@ import numpy as np
 from stratapose.cameras.camera import Camera
 from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError
-from stratapose.cameras.calibration.common import _read_text, _numbers, _size, _camera, _rig, PathLike
+from stratapose.cameras.calibration.common import _read_text, _numbers, _size, _camera, _named_entry, _rig, PathLike
 
 __all__ = ["read_anipose", "write_anipose"]
 
@@ -45,12 +45,7 @@ def read_anipose(path: PathLike) -> CameraRig:
             )
         label = table.get("name", table_key)
         where = f"{path}: camera {label!r} (table [{table_key}])"
-        missing = [k for k in _ANIPOSE_KEYS if k not in table]
-        if missing:
-            raise CalibrationError(f"{where}: missing key(s) {missing}")
-        name = table["name"]
-        if not isinstance(name, str):
-            raise CalibrationError(f"{where}: name must be a string, got {name!r}")
+        name = _named_entry(table, _ANIPOSE_KEYS, where)
         fisheye = table.get("fisheye", False)
         if not isinstance(fisheye, bool):
             raise CalibrationError(f"{where}: fisheye must be true or false, got {fisheye!r}")

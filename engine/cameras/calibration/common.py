@@ -63,6 +63,18 @@ def _numbers(value: Any, where: str, key: str, shapes: Sequence[tuple[int, ...]]
     return a
 
 
+def _named_entry(entry: dict, keys: Sequence[str], where: str) -> str:
+    """The ``name`` of a camera entry (table / object) that must have every key of ``keys``;
+    a missing key or a name that is not a string raises :class:`CalibrationError` at ``where``."""
+    missing = [k for k in keys if k not in entry]
+    if missing:
+        raise CalibrationError(f"{where}: missing key(s) {missing}")
+    name = entry["name"]
+    if not isinstance(name, str):
+        raise CalibrationError(f"{where}: name must be a string, got {name!r}")
+    return name
+
+
 def _size(value: Any, where: str, key: str) -> tuple[int, int]:
     """Image size (w, h): two positive integers (floats allowed when integral)."""
     a = _numbers(value, where, key, [(2,)])

@@ -12,7 +12,7 @@ from pathlib import Path
 from stratapose.cameras.camera import Camera
 from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError
-from stratapose.cameras.calibration.common import _where, _read_text, _numbers, _size, _rotation_matrix, _camera, _rig, PathLike
+from stratapose.cameras.calibration.common import _where, _read_text, _numbers, _size, _rotation_matrix, _camera, _named_entry, _rig, PathLike
 
 __all__ = ["read_panoptic"]
 
@@ -47,12 +47,7 @@ def read_panoptic(path: PathLike, types: Sequence[str] | None = ("hd",)) -> Came
         where = _where(path, label)
         if types is not None and "type" in entry and entry["type"] not in types:
             continue
-        missing = [k for k in _PANOPTIC_KEYS if k not in entry]
-        if missing:
-            raise CalibrationError(f"{where}: missing key(s) {missing}")
-        name = entry["name"]
-        if not isinstance(name, str):
-            raise CalibrationError(f"{where}: name must be a string, got {name!r}")
+        name = _named_entry(entry, _PANOPTIC_KEYS, where)
         size = _size(entry["resolution"], where, "resolution")
         K = _numbers(entry["K"], where, "K", [(3, 3)])
         dist = _numbers(entry["distCoef"], where, "distCoef", [(4,), (5,)])
