@@ -138,7 +138,7 @@ def build_colour_model(rig, images: Sequence[np.ndarray], surfaces: Sequence[obj
     Parameters
     ----------
     rig
-        Cameras (``stratapose.cameras.camera.CameraRig``).
+        Cameras (``stratapose.cameras.rig.CameraRig``).
     images
         Per camera (h, w, 3) uint8 BGR at the frame.
     surfaces

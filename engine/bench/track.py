@@ -19,6 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
+from stratapose.synth.names import default_motion
 from stratapose.tracking.tracker import STAGES
 
 
@@ -32,7 +33,7 @@ class TrackCase:
 
     @property
     def motion(self) -> str:
-        return "bump" if self.people == 2 else "walk"
+        return default_motion(self.people)
 
 
 LIGHT = TrackCase("light", 1, 3, 500)
@@ -58,7 +59,7 @@ def make_scene(case: TrackCase, folder: Path, frames: int, seed: int) -> Path:
 def time_tracking(scene_path: Path, cfg: dict, frames: int, backend: str, device: str | None,
                   threads: int | None, seed: int) -> dict[str, Any]:
     """One timed run: returns fps, setup seconds and per-stage seconds per frame."""
-    from stratapose.scene.folder import load_scene
+    from stratapose.scene.load import load_scene
     from stratapose.tracking.tracker import Tracker
 
     scene = load_scene(scene_path, truth=False)

@@ -33,7 +33,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from stratapose.backends.packing.frame import FrameInputs
     from stratapose.body.layout import BodyLayout
     from stratapose.body.person import Person
-    from stratapose.cameras.camera import CameraRig
+    from stratapose.cameras.rig import CameraRig
     from stratapose.plugin.protocols import BodyModel
 
 

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from stratapose.backends.base import make_backend
+from stratapose.backends.factory import make_backend
 from stratapose.backends.costs import CueSums, part_costs, total_cost, weighted_cost_abstaining
 from stratapose.backends.depth import OccluderBuffer, body_maps, occluders_from_body, splat_spacing
 from stratapose.backends.packing.frame import pack_frame
@@ -27,14 +27,14 @@ from stratapose.backends.settings import CueSettings
 from stratapose.plugin.context import CueContext, DynamicsContext, FrameData, ParticleBatch, check_cue_output
 from stratapose.errors import InputError, PluginError, StrataposeError
 from stratapose.tracking.estimate import mean_pose
-from stratapose.scene.sources import FrameReader
+from stratapose.scene.reader import FrameReader
 from stratapose.tracking.particles import ParticleSet
 from stratapose.tracking.plugin_calls import PluginCalls
 from stratapose.plugin.registry import Registry, load_registry
 from stratapose.tracking.resampling import get_resampler
 from stratapose.tracking.sampling import LayerFitness, sample_frame
-from stratapose.scene.folder import Scene
-from stratapose.scene.segmentation import Silhouettes
+from stratapose.scene.model import Scene
+from stratapose.scene.segmentation.silhouettes import Silhouettes
 
 log = logging.getLogger(__name__)
 

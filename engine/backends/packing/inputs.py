@@ -108,7 +108,7 @@ def pack_cameras(K: np.ndarray, dist: np.ndarray, R: np.ndarray, t: np.ndarray,
 
 
 def pack_rig(rig) -> CameraPack:
-    """Pack a :class:`stratapose.cameras.camera.CameraRig` (or any sequence of cameras with ``K``,
+    """Pack a :class:`stratapose.cameras.rig.CameraRig` (or any sequence of cameras with ``K``,
     ``dist``, ``R``, ``t``, ``size``)."""
     cams = list(rig)
     return pack_cameras(np.stack([c.K for c in cams]), np.stack([c.dist for c in cams]),

@@ -18,7 +18,7 @@ def build_scene_inputs(rig, bodies: Sequence[object], colour_models: Sequence[ob
     Parameters
     ----------
     rig
-        ``stratapose.cameras.camera.CameraRig``.
+        ``stratapose.cameras.rig.CameraRig``.
     bodies
         Each person's body model (``BodyModel``: ``surface``, ``rings``), in scene order.
     colour_models

@@ -11,7 +11,8 @@ from typing import Any
 
 import numpy as np
 
-from stratapose.cameras.camera import Camera, CameraRig
+from stratapose.cameras.camera import Camera
+from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError
 
 #: Largest ``max |R^T R - I|`` accepted for a rotation matrix read from a file.
@@ -60,6 +61,18 @@ def _numbers(value: Any, where: str, key: str, shapes: Sequence[tuple[int, ...]]
     if not np.all(np.isfinite(a)):
         raise CalibrationError(f"{where}: {key} has non-finite values: {a.tolist()}")
     return a
+
+
+def _named_entry(entry: dict, keys: Sequence[str], where: str) -> str:
+    """The ``name`` of a camera entry (table / object) that must have every key of ``keys``;
+    a missing key or a name that is not a string raises :class:`CalibrationError` at ``where``."""
+    missing = [k for k in keys if k not in entry]
+    if missing:
+        raise CalibrationError(f"{where}: missing key(s) {missing}")
+    name = entry["name"]
+    if not isinstance(name, str):
+        raise CalibrationError(f"{where}: name must be a string, got {name!r}")
+    return name
 
 
 def _size(value: Any, where: str, key: str) -> tuple[int, int]:
