@@ -37,7 +37,7 @@ def test_file_overrides_and_third_party_weight(tmp_path):
         ("[trackr]\n", "[trackr]"),
         ("[tracker]\nparticles = 'many'\n", "tracker.particles"),
         ("[tracker]\ncompromise = 'min'\n", "tracker.compromise"),
-        ("[beta]\nhead = 3.0\n", "beta.head"),
+        ("[beta]\nhead = \"steep\"\n", "beta.head"),
         ("[beta]\ntorso = -1.0\n", "beta.torso"),
         ("[tracker]\nweight_exponent = 0.0\n", "tracker.weight_exponent"),
         ("[tracker\n", "not valid TOML"),

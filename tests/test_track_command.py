@@ -121,7 +121,10 @@ def test_run_json_records_the_run(scene, reference):
     run = json.loads((reference / "run.json").read_text())
     for key in RUN_KEYS:
         assert key in run, key
-    assert run["format_version"] == 1
+    assert run["format_version"] == 2
+    assert run["bodies"]["alice"]["body_model"] == "paper-22" and len(run["bodies"]["alice"]["params"]) == 22
+    assert run["plugins"]["body_models"]["paper-22"]["distribution"] == "stratapose"
+    assert set(run["cue_timings_s"]) == set(run["config"]["tracker"]["cues"])
     assert Path(run["scene"]).resolve() == scene.resolve()
     assert run["seed"] == 0
     assert run["backend"] == "auto"

@@ -16,6 +16,31 @@ log = logging.getLogger("stratapose.track")
 
 #: run.json keys that must match for --resume.
 RESUME_KEYS = ("scene", "config", "seed", "version", "backend", "frames")
+#: run.json's format: 2 adds "plugins" (distribution and version of every plugin in use),
+#: "bodies" (per person: body model, parameter names, parts, joints, dimensions tracked) and
+#: "cue_timings_s"; readers accept 1 and 2.
+RUN_FORMAT = 2
+
+
+def _check_plugins(old: dict, plugins: dict, run_path: Path) -> None:
+    """--resume refuses when a plugin's distribution or version differs from run.json's."""
+    before = old.get("plugins")
+    if before is None:  # format 1 kept no plugin versions: only built-ins can be trusted
+        third = sorted(f"{k}:{n}" for k, t in plugins.items() for n, e in t.items() if e["distribution"] != "stratapose")
+        if third:
+            raise InputError(f"--resume: {run_path} (format 1) does not record plugin versions and this run uses "
+                             f"third-party plugins {third}; use --force to start again")
+        return
+    differ = []
+    for kind in sorted(set(before) | set(plugins)):
+        a, b = before.get(kind, {}), plugins.get(kind, {})
+        for name in sorted(set(a) | set(b)):
+            if a.get(name) != b.get(name):
+                differ.append(f"{kind[:-1] if kind.endswith('s') else kind} {name!r}: {a.get(name)} then, "
+                              f"{b.get(name)} now")
+    if differ:
+        raise InputError(f"--resume: plugins differ from {run_path}: " + "; ".join(differ) + "; use --force to start "
+                         "again")
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -119,6 +144,9 @@ def _run(args: argparse.Namespace) -> int:
         if args.device is not None:  # a named device that is not there is bad input
             raise InputError(f"--device {args.device}: {exc}") from None
         raise
+    plugins = tracker.plugins_in_use()
+    if args.resume:
+        _check_plugins(old, plugins, run_path)
     tracker.setup()
     out.mkdir(parents=True, exist_ok=True)  # only once the tracker could be built
     if args.save_colour:
@@ -137,8 +165,9 @@ def _run(args: argparse.Namespace) -> int:
     elif (out / output.CHECKPOINT).exists():
         (out / output.CHECKPOINT).unlink()
     record = {
-        "format_version": 1, **ident, "device": getattr(tracker.backend, "device", "cpu (numpy)"),
-        "backend_used": tracker.backend.name, "versions": package_versions(), "people": tracker.ids,
+        "format_version": RUN_FORMAT, **ident, "device": getattr(tracker.backend, "device", "cpu (numpy)"),
+        "backend_used": tracker.backend.name, "versions": package_versions(), "plugins": plugins,
+        "people": tracker.ids, "bodies": tracker.people_record(),
         "runs": previous_runs + [{"started": time.time(), "frames_tracked": 0}],
         "timings_s": {}, "complete": False,
     }
@@ -169,6 +198,7 @@ def _run(args: argparse.Namespace) -> int:
         elapsed = time.perf_counter() - t_start
         n = record["runs"][-1]["frames_tracked"]
         record["timings_s"] = {k: round(v, 4) for k, v in tracker.timings.items()}
+        record["cue_timings_s"] = {k: round(v, 4) for k, v in tracker.cue_timings.items()}
         record["runs"][-1]["seconds"] = round(elapsed, 3)
         record["runs"][-1]["fps"] = round(n / elapsed, 3) if elapsed > 0 else None
         record["complete"] = n == len(todo)

@@ -7,10 +7,19 @@ from dataclasses import dataclass
 from typing import Any, Callable
 
 from stratapose.errors import PluginError
+from stratapose.plugin.api import PLUGIN_API
 
 __all__ = ["CueRecord", "DynamicsRecord", "BodyModelRecord", "RECORD_TYPES"]
 
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
+
+
+def _check_api(kind: str, name: str, api: Any) -> None:
+    if not isinstance(api, int) or isinstance(api, bool) or api < 1:
+        raise PluginError(f"{kind} record {name!r}: api must be an integer >= 1, got {api!r}")
+    if api > PLUGIN_API:
+        raise PluginError(f"{kind} record {name!r} was written for plugin API {api}; this stratapose has plugin "
+                          f"API {PLUGIN_API}: upgrade stratapose or use an older release of the plugin")
 
 
 def _check(kind: str, name: Any, factory: Any, description: Any) -> None:
@@ -40,42 +49,76 @@ class CueRecord:
         (people, particles, parts, cameras); False for (people, particles, parts).
     description : str
         One line for ``stratapose plugins``.
+    api : int
+        The plugin API the record was written for (``stratapose.PLUGIN_API``); a record for a
+        newer API than this stratapose's is refused.
     """
 
     name: str
     factory: Callable[..., Any]
     per_camera: bool = False
     description: str = ""
+    api: int = PLUGIN_API
 
     def __post_init__(self) -> None:
         _check("cue", self.name, self.factory, self.description)
+        _check_api("cue", self.name, self.api)
         if not isinstance(self.per_camera, bool):
             raise PluginError(f"cue record {self.name!r}: per_camera must be a bool")
 
 
 @dataclass(frozen=True)
 class DynamicsRecord:
-    """A dynamics model: ``factory(settings) -> dynamics``."""
+    """A dynamics model.
+
+    Attributes
+    ----------
+    name : str
+        How a config names it (``tracker.dynamics``).
+    factory : callable
+        ``factory(settings: dict, context: DynamicsContext) -> Dynamics`` once per run
+        (:class:`stratapose.plugin.protocols.Dynamics`); ``settings`` is ``[dynamics.<name>]``.
+    description : str
+    api : int
+        The plugin API the record was written for.
+    """
 
     name: str
     factory: Callable[..., Any]
     description: str = ""
+    api: int = PLUGIN_API
 
     def __post_init__(self) -> None:
         _check("dynamics", self.name, self.factory, self.description)
+        _check_api("dynamics", self.name, self.api)
 
 
 @dataclass(frozen=True)
 class BodyModelRecord:
-    """A body model keeping the conventions' parts, joints and 22 parameters:
-    ``factory(person) -> body model``."""
+    """A body model.
+
+    Attributes
+    ----------
+    name : str
+        How a config names it (``tracker.body_model``).
+    factory : callable
+        ``factory(person: Person, settings: dict) -> BodyModel`` once per person
+        (:class:`stratapose.plugin.protocols.BodyModel`); ``settings`` is
+        ``[body_model.<name>]``. The model owns the layout (parameters, parts, layers,
+        segments, shapes) and outputs at least the conventions' 15 joints.
+    description : str
+    api : int
+        The plugin API the record was written for.
+    """
 
     name: str
     factory: Callable[..., Any]
     description: str = ""
+    api: int = PLUGIN_API
 
     def __post_init__(self) -> None:
         _check("body model", self.name, self.factory, self.description)
+        _check_api("body model", self.name, self.api)
 
 
 RECORD_TYPES = {"cues": CueRecord, "dynamics": DynamicsRecord, "body_models": BodyModelRecord}

@@ -29,9 +29,11 @@ README)::
     edge = 1.0
     colour = 0.5
 
-    [beta]                        # per part, in the fitness exp(-(beta C)^2)
-    torso = 2.0
+    [beta]                        # per part, in the fitness exp(-(beta C)^2); a part of the
+    torso = 2.0                   # body model without its own key takes "default" (2.0)
     ...
+
+    [body_model.<name>]           # settings passed to that body model's factory
 
     [cue.<name>]                  # settings passed to that cue's factory
 
@@ -68,15 +70,16 @@ DEFAULTS: dict[str, Any] = {
         "strict_plugins": False,
     },
     "weights": {"overlap": 0.5, "edge": 1.0, "colour": 0.5},
-    "beta": {"torso": 2.0, "l_arm": 2.0, "r_arm": 2.0, "l_leg": 2.0, "r_leg": 2.0},
+    "beta": {"torso": 2.0, "l_arm": 2.0, "r_arm": 2.0, "l_leg": 2.0, "r_leg": 2.0, "default": 2.0},
     "cue": {},
     "dynamics": {},
+    "body_model": {},
 }
 
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
     "paper": {"tracker": {"cues": ["overlap", "edge", "colour"], "occlusion": False, "weight_exponent": 1.0},
-              "beta": {"torso": 3.5, "l_arm": 3.5, "r_arm": 3.5, "l_leg": 3.5, "r_leg": 3.5},
+              "beta": {"torso": 3.5, "l_arm": 3.5, "r_arm": 3.5, "l_leg": 3.5, "r_leg": 3.5, "default": 3.5},
               "dynamics": {"paper": {"torso_velocity_damping": 0.0, "torso_translation_sd": 0.04}}},
 }
 
@@ -122,16 +125,16 @@ def validate(cfg: dict[str, Any], source: str = "config") -> dict[str, Any]:
         if not isinstance(value, dict):
             problems.append(f"{source}: [{section}] must be a table")
             continue
-        if section in ("cue", "dynamics"):
+        if section in ("cue", "dynamics", "body_model"):
             for name, sub in value.items():
                 if not isinstance(sub, dict):
                     problems.append(f"{source}: [{section}.{name}] must be a table")
             continue
         for key, v in value.items():
-            if section == "weights" and key not in DEFAULTS[section]:
-                # third-party cues get a weight under their own name
+            if section in ("weights", "beta") and key not in DEFAULTS[section]:
+                # third-party cues get a weight under their own name, other body models' parts a beta
                 if not _type_ok(v, 1.0):
-                    problems.append(f"{source}: weights.{key} must be a number, got {v!r}")
+                    problems.append(f"{source}: {section}.{key} must be a number, got {v!r}")
                 continue
             if key not in DEFAULTS[section]:
                 problems.append(f"{source}: unknown key {section}.{key} (expected one of {sorted(DEFAULTS[section])})")

@@ -145,6 +145,31 @@ class Tracker:
         self.colour_models: list = []
         self.built_colour: list[bool] = []  # per person: built at the init frame (not read)
 
+    def plugins_in_use(self) -> dict[str, dict[str, dict[str, str]]]:
+        """Kind -> name -> {"distribution", "version"} of every plugin this run uses (run.json;
+        ``--resume`` refuses when it differs)."""
+        from stratapose.plugin.registry import distribution_version
+
+        def entry(kind: str, name: str) -> dict[str, str]:
+            reg = self.registry.kinds[kind][name]
+            return {"distribution": reg.distribution, "version": distribution_version(reg.distribution)}
+
+        return {"cues": {c: entry("cues", c) for c in self.cue_names},
+                "dynamics": {self.dynamics_name: entry("dynamics", self.dynamics_name)},
+                "body_models": {self.layout.name: entry("body_models", self.cfg["tracker"]["body_model"])}}
+
+    def people_record(self) -> dict[str, dict[str, Any]]:
+        """Per person id: body model name, parameter names, parts and the dimensions tracked
+        (run.json)."""
+        out = {}
+        for pid, body in zip(self.ids, self.bodies):
+            p = body.person
+            out[pid] = {"body_model": self.cfg["tracker"]["body_model"], "params": list(body.layout.param_names),
+                        "parts": list(body.layout.parts), "joints": list(body.layout.joints),
+                        "height": p.height, "lengths": dict(p.lengths),
+                        "radii": {k: list(v) for k, v in p.radii.items()}}
+        return out
+
     def _make_bodies(self, name: str, persons: list) -> list:
         """Each person's body model from the config's record, checked against the protocol."""
         from stratapose.body.layout import BodyLayout
