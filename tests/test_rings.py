@@ -88,8 +88,13 @@ def test_person_rings_cover_every_part():
 def test_bad_inputs_are_clear_errors():
     with pytest.raises(InputError, match="spacing"):
         primitive_rings(shapes.Frustum(0.0, 0.3, 0.06, 0.04), 2, 0.0)
+    empty = (np.zeros((0, 21)), np.zeros(0))
     with pytest.raises(InputError, match=r"rings\[0\]: expected 5 parts"):
-        ContourRings.from_parts([[(np.zeros((0, 21)), np.zeros(0))] * 4])
+        ContourRings.from_parts([[empty] * 4], n_parts=5)
+    with pytest.raises(InputError, match=r"rings\[1\]: expected 4 parts"):  # parts from the first person
+        ContourRings.from_parts([[empty] * 4, [empty] * 5])
+    with pytest.raises(InputError, match=r"rings.seg: segment indices must be 0..12"):
+        ContourRings.from_parts([[(np.zeros((1, 21)), np.full(1, 13))] + [empty] * 4])
     with pytest.raises(InputError, match=r"rings\[0\]\[1\]: expected finite"):
         ContourRings.from_parts([[(np.zeros((0, 21)), np.zeros(0)), (np.full((1, 21), np.nan), np.zeros(1))]
                                  + [(np.zeros((0, 21)), np.zeros(0))] * 3])

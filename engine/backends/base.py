@@ -10,9 +10,11 @@ Usage (both backends)::
     sums = backend.evaluate(["overlap", "edge-dt", "colour"], transforms, parts=(0,))
     costs = {cue: part_costs(s) for cue, s in sums.items()}            # (people, L, P)
 
-``transforms`` is (people, P, 13, 12) float32 (R row-major then t per segment, as
-``kinematics.packed_transforms`` gives per person), C-contiguous; ``parts`` a layer, e.g.
-``(0,)`` for the torso and ``(1, 2, 3, 4)`` for the limbs.
+``transforms`` is (people, P, S, 12) float32 (R row-major then t per segment, as
+``kinematics.packed_transforms`` gives per person), C-contiguous, with S = ``scene.n_segments``;
+``parts`` a layer of part indices 0..``scene.n_parts`` - 1, e.g. ``(0,)`` for the torso and
+``(1, 2, 3, 4)`` for the limbs of today's body model. The backends take the body layout from
+the scene inputs only.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ import numpy as np
 from stratapose.backends.checks import check_array
 from stratapose.backends.costs import CueSums
 from stratapose.backends.packing.frame import FrameInputs
-from stratapose.backends.packing.inputs import N_PARTS, N_SEGMENTS, SceneInputs
+from stratapose.backends.packing.inputs import SceneInputs
 from stratapose.backends.packing.rings import N_COEFFS
 from stratapose.backends.settings import CueSettings, check_cues
 from stratapose.errors import InputError, NoDeviceError
@@ -53,7 +55,7 @@ class CueBackend:
             r = scene.rings
             check_array("rings.coeffs", r.coeffs, np.float32, (N_COEFFS, r.n_rings))
             check_array("rings.seg", r.seg, np.int32, (r.n_rings,))
-            check_array("rings.part_start", r.part_start, np.int32, (5 * scene.n_people + 1,))
+            check_array("rings.part_start", r.part_start, np.int32, (scene.n_parts * scene.n_people + 1,))
         self.scene = scene
         self.frame = None
         self._upload_scene()
@@ -84,10 +86,10 @@ class CueBackend:
         ----------
         cues
             Names from ``settings.CUES``.
-        transforms : (people, P, 13, 12) float32
-            Per-particle segment transforms of every person.
+        transforms : (people, P, S, 12) float32
+            Per-particle segment transforms of every person (S = ``scene.n_segments``).
         parts
-            Part indices of the layer (0 torso, 1..4 limbs).
+            Part indices of the layer, 0..``scene.n_parts`` - 1.
         settings
             Overrides the backend's settings for this call.
 
@@ -100,12 +102,13 @@ class CueBackend:
             raise InputError("evaluate: call set_scene and set_frame first")
         cues = check_cues(cues)
         people = self.scene.n_people
-        check_array("transforms", transforms, np.float32, (people, None, N_SEGMENTS, 12))
+        n_parts = self.scene.n_parts
+        check_array("transforms", transforms, np.float32, (people, None, self.scene.n_segments, 12))
         if transforms.shape[1] < 1:
             raise InputError("transforms: expected at least one particle, got 0")
         parts = tuple(int(p) for p in parts)
-        if not parts or len(set(parts)) != len(parts) or not all(0 <= p < N_PARTS for p in parts):
-            raise InputError(f"parts: expected distinct part indices 0..4, got {list(parts)}")
+        if not parts or len(set(parts)) != len(parts) or not all(0 <= p < n_parts for p in parts):
+            raise InputError(f"parts: expected distinct part indices 0..{n_parts - 1}, got {list(parts)}")
         if "colour" in cues:
             if not self.scene.grid.has_colour:
                 raise InputError("colour cue: the scene inputs have no colour model")

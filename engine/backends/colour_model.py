@@ -91,14 +91,14 @@ class ColourModel:
         Parameters
         ----------
         surfaces
-            Five ``PartSurface`` (points (M, 3), segment (M,)).
+            One ``PartSurface`` per part (points (M, 3), segment (M,)).
         tol
             A grid point takes the colour of a model point of the same segment within ``tol``
             metres; otherwise it has none.
 
         Returns
         -------
-        list of 5 (M, 3) float64 arrays, NaN rows where no colour.
+        list of (M, 3) float64 arrays, one per part, NaN rows where no colour.
         """
         out = []
         for k, surf in enumerate(surfaces):
@@ -138,8 +138,8 @@ def build_colour_model(rig, images: Sequence[np.ndarray], surfaces: Sequence[obj
     images
         Per camera (h, w, 3) uint8 BGR at the frame.
     surfaces
-        The person's five ``PartSurface`` grids (segment coordinates).
-    R : (13, 3, 3), t : (13, 3)
+        The person's ``PartSurface`` grids, one per part (segment coordinates).
+    R : (S, 3, 3), t : (S, 3)
         The person's segment transforms at the frame.
     zbuffers
         Per camera (h, w) depth of all posed bodies (every person), e.g. from
@@ -228,7 +228,7 @@ def build_colour_models(rig, images: Sequence[np.ndarray], persons: Sequence[obj
     persons
         ``stratapose.body.person.Person`` per person.
     poses
-        Per person (R (13, 3, 3), t (13, 3)) at the frame.
+        Per person (R (S, 3, 3), t (S, 3)) at the frame (S segments).
     points_per_part
         Grid size (``shapes.surface_grid``; default its default).
     dense_points

@@ -227,7 +227,7 @@ def body_maps(rig, people_parts: Sequence[Sequence[np.ndarray]], spacing,
     rig
         Sequence of cameras.
     people_parts
-        Per person, per part (5) world surface points (N, 3) of the estimated body.
+        Per person, per part world surface points (N, 3) of the estimated body.
     spacing
         Point spacing, see :func:`splat_depth` (each part is splatted on its own): one value,
         or per person a sequence of one per part (e.g. :func:`splat_spacing` of each part).

@@ -1,7 +1,10 @@
 """Per-scene inputs of the cue backends: packed cameras, surface-point grids and contour rings.
 
 Built once per scene on the host and uploaded once (``backend.set_scene``). Layouts are the
-ones in ``kernels/common.h``; both backends read the same packed arrays.
+ones in ``kernels/common.h``; both backends read the same packed arrays. The body layout is
+the scene's, not the backends': the grid and the rings carry ``n_parts`` (parts per person)
+and ``n_segments`` (segments per person), given when they are built, and the backends size
+and index everything by them.
 """
 
 from __future__ import annotations
@@ -12,14 +15,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from stratapose.backends.checks import check_array
-from stratapose.backends.packing.rings import ContourRings
+from stratapose.backends.packing.rings import ContourRings, check_layout, count_parts
+from stratapose.body.layout import NUM_SEGMENTS
 from stratapose.errors import InputError
 
 CAM_STRIDE = 32
 CAMI_STRIDE = 8
 MAX_CAMERAS = 16
-N_PARTS = 5
-N_SEGMENTS = 13
 
 
 @dataclass(frozen=True)
@@ -117,6 +119,8 @@ def pack_rig(rig) -> CameraPack:
 
 
 LANES = 16  # points per block (kernels/vec16.h)
+#: Most parts per person: body-map words (kernels/common.h) label parts in 3 bits, 7 meaning none.
+MAX_PARTS = 7
 
 
 @dataclass(frozen=True)
@@ -132,18 +136,23 @@ class PointGrid:
     grid : (6, G) float32
         px, py, pz, nx, ny, nz in segment coordinates (normals unit); G a multiple of 16.
     seg : (G,) int32
-        Segment 0..12 of each point (padding: its block's segment).
+        Segment 0..n_segments-1 of each point (padding: its block's segment).
     block_seg : (G / 16,) int32
         Segment of each block.
     valid : (G,) float32
         1 for a point, 0 for padding.
-    part_start : (people * 5 + 1,) int32
-        Points of (person, part) are ``part_start[5 * person + part]`` up to the next entry
-        (multiples of 16).
+    part_start : (people * n_parts + 1,) int32
+        Points of (person, part) are ``part_start[n_parts * person + part]`` up to the next
+        entry (multiples of 16).
     hsv : (3, G) float32
         Model colour (hue degrees, s, v); v = -1 where a point has no colour (and padding).
     has_colour : bool
         Whether a colour model was given.
+    n_parts : int
+        Parts per person (the body model's).
+    n_segments : int
+        Segments per person (the body model's): the transforms the backends take are
+        ``(people, P, n_segments, 12)``.
     """
 
     grid: np.ndarray
@@ -153,34 +162,56 @@ class PointGrid:
     part_start: np.ndarray
     hsv: np.ndarray
     has_colour: bool
+    n_parts: int
+    n_segments: int
+
+    def __post_init__(self) -> None:
+        check_layout("grid", self.part_start, self.n_parts, self.n_segments)
+        if self.seg.size and (self.seg.min() < 0 or self.seg.max() >= self.n_segments):
+            raise InputError(f"grid.seg: segment indices must be 0..{self.n_segments - 1}")
 
     @property
     def n_people(self) -> int:
-        return (len(self.part_start) - 1) // N_PARTS
+        return (len(self.part_start) - 1) // self.n_parts
 
     @property
     def points_per_part(self) -> np.ndarray:
-        """(people, 5) int: valid points of every part."""
+        """(people, n_parts) int: valid points of every part."""
         c = np.add.reduceat(self.valid.astype(np.int64), self.part_start[:-1]) if len(self.valid) else 0
         c = np.where(np.diff(self.part_start) > 0, c, 0)
-        return np.asarray(c).reshape(self.n_people, N_PARTS)
+        return np.asarray(c).reshape(self.n_people, self.n_parts)
 
     def with_colour(self, hsv: np.ndarray) -> PointGrid:
         """The same grid with model colours ``hsv (3, G)`` in this grid's layout (v < 0: none)."""
         h = check_array("hsv", np.ascontiguousarray(hsv, np.float32), np.float32, self.hsv.shape).copy()
         h[:, self.valid == 0] = np.array([[0.0], [0.0], [-1.0]], np.float32)
-        return PointGrid(self.grid, self.seg, self.block_seg, self.valid, self.part_start, h, True)
+        return PointGrid(self.grid, self.seg, self.block_seg, self.valid, self.part_start, h, True,
+                         self.n_parts, self.n_segments)
 
     @classmethod
     def from_surfaces(cls, surfaces: Sequence[Sequence[object]],
-                      hsv: Sequence[Sequence[np.ndarray]] | None = None) -> PointGrid:
-        """Build from per-person lists of five ``PartSurface`` (``points (M, 3)``, ``normals
-        (M, 3)``, ``segment (M,)``) and optional per-point model colours ``(M, 3)`` (hue degrees,
-        s, v; NaN rows have no colour) aligned to those points."""
+                      hsv: Sequence[Sequence[np.ndarray]] | None = None, n_segments: int = NUM_SEGMENTS,
+                      n_parts: int | None = None) -> PointGrid:
+        """Build from per-person lists of ``PartSurface`` (``points (M, 3)``, ``normals (M, 3)``,
+        ``segment (M,)``), one per part, and optional per-point model colours ``(M, 3)`` (hue
+        degrees, s, v; NaN rows have no colour) aligned to those points.
+
+        Parameters
+        ----------
+        surfaces
+            Per person, per part a ``PartSurface``; every person has the same number of parts.
+        hsv
+            Per person, per part (M, 3) model colours, or None (no colour model).
+        n_segments
+            Segments per person of the body model (default: today's body model,
+            ``stratapose.body.layout.NUM_SEGMENTS``); segment indices are 0..n_segments-1.
+        n_parts
+            Parts per person; None: the length of the per-person lists (needed when there is
+            no person).
+        """
+        n_parts = count_parts("surfaces", surfaces, n_parts)
         pts, nrm, seg, col, val, counts = [], [], [], [], [], []
         for i, person in enumerate(surfaces):
-            if len(person) != N_PARTS:
-                raise InputError(f"surfaces[{i}]: expected {N_PARTS} parts, got {len(person)}")
             for k, s in enumerate(person):
                 p = np.asarray(s.points, np.float64)
                 n = np.asarray(s.normals, np.float64)
@@ -188,8 +219,8 @@ class PointGrid:
                 if p.ndim != 2 or p.shape[1] != 3 or n.shape != p.shape or g.shape != p.shape[:1]:
                     raise InputError(f"surfaces[{i}][{k}]: expected points (M, 3), normals (M, 3), "
                                      f"segment (M,), got {p.shape}, {n.shape}, {g.shape}")
-                if g.size and (g.min() < 0 or g.max() >= N_SEGMENTS):
-                    raise InputError(f"surfaces[{i}][{k}]: segment indices must be 0..12")
+                if g.size and (g.min() < 0 or g.max() >= n_segments):
+                    raise InputError(f"surfaces[{i}][{k}]: segment indices must be 0..{n_segments - 1}")
                 norm = np.linalg.norm(n, axis=1, keepdims=True)
                 if np.any(norm == 0):
                     raise InputError(f"surfaces[{i}][{k}]: a normal has zero length")
@@ -229,7 +260,7 @@ class PointGrid:
         start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
         return cls(np.ascontiguousarray(np.concatenate([P.T, N.T]), np.float32), np.ascontiguousarray(S),
                    np.ascontiguousarray(S[::LANES]), np.ascontiguousarray(V, np.float32), start,
-                   np.ascontiguousarray(hsv_f, np.float32), hsv is not None)
+                   np.ascontiguousarray(hsv_f, np.float32), hsv is not None, n_parts, int(n_segments))
 
 
 @dataclass(frozen=True)
@@ -261,9 +292,25 @@ class SceneInputs:
             raise InputError(f"grid.grid: expected a multiple of {LANES} points, got {G}")
         check_array("grid.hsv", self.grid.hsv, np.float32, (3, G))
         check_array("grid.part_start", self.grid.part_start, np.int32, (None,))
-        if self.rings is not None and self.rings.n_people != self.grid.n_people:
-            raise InputError(f"rings: {self.rings.n_people} people, grid: {self.grid.n_people}")
+        if self.grid.n_parts > MAX_PARTS:
+            raise InputError(f"grid: at most {MAX_PARTS} parts per person (3 body-map label bits), "
+                             f"got {self.grid.n_parts}")
+        if self.rings is not None:
+            r, g = self.rings, self.grid
+            if (r.n_people, r.n_parts, r.n_segments) != (g.n_people, g.n_parts, g.n_segments):
+                raise InputError(f"rings: {r.n_people} people, {r.n_parts} parts, {r.n_segments} segments; "
+                                 f"grid: {g.n_people} people, {g.n_parts} parts, {g.n_segments} segments")
 
     @property
     def n_people(self) -> int:
         return self.grid.n_people
+
+    @property
+    def n_parts(self) -> int:
+        """Parts per person of the scene's body layout."""
+        return self.grid.n_parts
+
+    @property
+    def n_segments(self) -> int:
+        """Segments per person of the scene's body layout (transforms (people, P, n_segments, 12))."""
+        return self.grid.n_segments

@@ -2,7 +2,7 @@
 
 Design (the issue leaves it open). The occluding contour of a part depends on the particle
 and the camera, so it cannot be posed once on the host: 2 people x 5 parts x 5 cameras x 1000
-particles is 50 000 contours a frame. Instead every primitive of the body model (frustum,
+particles (today's body model) is 50 000 contours a frame. Instead every primitive of the body model (frustum,
 elliptic cylinder, ellipsoid: all quadrics) is cut, once per scene, into *rings*: its
 elliptic cross-sections, one every ``spacing`` (2 cm) along the slicing axis (the primitive's
 own axis for frustums and cylinders; the torso's y, or any other segment's z, for ellipsoids).
@@ -40,9 +40,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from stratapose.body.layout import NUM_SEGMENTS
 from stratapose.errors import InputError
 
-N_PARTS = 5
 TORSO_SEGMENT = 0
 LANES = 16  # rings per block (kernels/vec16.h)
 N_COEFFS = 21  # P0, Pc, Ps, N0, Nc, Ns (3 each), G0, A0, B0
@@ -64,8 +64,9 @@ class RingBlocks:
         Segment of each block.
     valid : (NB * 16,) float32
         1 for a ring, 0 for padding.
-    part_block : (people * 5 + 1,) int32
-        Blocks of (person, part) are ``part_block[5 * person + part]`` up to the next entry.
+    part_block : (people * n_parts + 1,) int32
+        Blocks of (person, part) are ``part_block[n_parts * person + part]`` up to the next
+        entry (``n_parts`` that of the :class:`ContourRings`).
     """
 
     coeffs: np.ndarray
@@ -84,18 +85,30 @@ class ContourRings:
         Per ring, rows P0 (0-2), Pc (3-5), Ps (6-8), N0 (9-11), Nc (12-14), Ns (15-17), G0 (18),
         A0 (19), B0 (20), in its segment's frame (module docstring).
     seg : (R,) int32
-        Segment of each ring.
-    part_start : (people * 5 + 1,) int32
-        Rings of (person, part) are ``part_start[5 * person + part]`` up to the next entry.
+        Segment 0..n_segments-1 of each ring.
+    part_start : (people * n_parts + 1,) int32
+        Rings of (person, part) are ``part_start[n_parts * person + part]`` up to the next
+        entry.
+    n_parts : int
+        Parts per person (the body model's).
+    n_segments : int
+        Segments per person (the body model's).
     """
 
     coeffs: np.ndarray
     seg: np.ndarray
     part_start: np.ndarray
+    n_parts: int
+    n_segments: int
+
+    def __post_init__(self) -> None:
+        check_layout("rings", self.part_start, self.n_parts, self.n_segments)
+        if self.seg.size and (self.seg.min() < 0 or self.seg.max() >= self.n_segments):
+            raise InputError(f"rings.seg: segment indices must be 0..{self.n_segments - 1}")
 
     @property
     def n_people(self) -> int:
-        return (len(self.part_start) - 1) // N_PARTS
+        return (len(self.part_start) - 1) // self.n_parts
 
     @property
     def n_rings(self) -> int:
@@ -132,12 +145,24 @@ class ContourRings:
                           np.ascontiguousarray(valid, np.float32), np.asarray(part_block, np.int32))
 
     @classmethod
-    def from_parts(cls, parts: Sequence[Sequence[tuple[np.ndarray, np.ndarray]]]) -> ContourRings:
-        """Concatenate per-person lists of five ``(coeffs (R, 21), segment (R,))`` pairs."""
+    def from_parts(cls, parts: Sequence[Sequence[tuple[np.ndarray, np.ndarray]]],
+                   n_segments: int = NUM_SEGMENTS, n_parts: int | None = None) -> ContourRings:
+        """Concatenate per-person lists of ``(coeffs (R, 21), segment (R,))`` pairs, one per part.
+
+        Parameters
+        ----------
+        parts
+            Per person, per part the rings; every person has the same number of parts.
+        n_segments
+            Segments per person of the body model (default: today's body model,
+            ``stratapose.body.layout.NUM_SEGMENTS``); segment indices are 0..n_segments-1.
+        n_parts
+            Parts per person; None: the length of the per-person lists (needed when there is
+            no person).
+        """
+        n_parts = count_parts("rings", parts, n_parts)
         co, seg, counts = [], [], []
         for i, person in enumerate(parts):
-            if len(person) != N_PARTS:
-                raise InputError(f"rings[{i}]: expected {N_PARTS} parts, got {len(person)}")
             for k, (c, s) in enumerate(person):
                 c = np.asarray(c, np.float64).reshape(-1, N_COEFFS)
                 s = np.asarray(s, np.int64).reshape(-1)
@@ -148,7 +173,8 @@ class ContourRings:
         C = np.concatenate(co) if co else np.zeros((0, N_COEFFS))
         S = np.concatenate(seg) if seg else np.zeros(0, np.int64)
         start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int32)
-        return cls(np.ascontiguousarray(C.T, np.float32), np.ascontiguousarray(S, np.int32), start)
+        return cls(np.ascontiguousarray(C.T, np.float32), np.ascontiguousarray(S, np.int32), start, n_parts,
+                   int(n_segments))
 
     @classmethod
     def from_persons(cls, persons: Sequence[object], spacing: float = 0.02) -> ContourRings:
@@ -163,7 +189,31 @@ class ContourRings:
             hiders = shapes.rigid_neighbours(prims, person)
             out.append([segment_rings([(s, prims[s], hiders[s]) for s in segs], spacing)
                         for segs in PART_SEGMENTS])
-        return cls.from_parts(out)
+        return cls.from_parts(out, n_segments=NUM_SEGMENTS, n_parts=len(PART_SEGMENTS))
+
+
+def count_parts(name: str, per_person: Sequence[Sequence[object]], n_parts: int | None) -> int:
+    """Parts per person of per-person lists: ``n_parts`` if given, else the first list's length;
+    every list must have that length (an :class:`InputError` names the first that has not)."""
+    if n_parts is None:
+        if not len(per_person):
+            raise InputError(f"{name}: no person; give n_parts")
+        n_parts = len(per_person[0])
+    n_parts = int(n_parts)
+    for i, person in enumerate(per_person):
+        if len(person) != n_parts:
+            raise InputError(f"{name}[{i}]: expected {n_parts} parts, got {len(person)}")
+    return n_parts
+
+
+def check_layout(name: str, part_start: np.ndarray, n_parts: int, n_segments: int) -> None:
+    """Check a body layout (``n_parts`` >= 1 parts and ``n_segments`` >= 1 segments per person)
+    against per-(person, part) ranges ``part_start`` ((people * n_parts + 1,))."""
+    if int(n_parts) < 1 or int(n_segments) < 1:
+        raise InputError(f"{name}: expected at least one part and one segment per person, got "
+                         f"{n_parts} parts and {n_segments} segments")
+    if part_start.ndim != 1 or (len(part_start) - 1) % int(n_parts):
+        raise InputError(f"{name}.part_start: expected shape (people * {n_parts} + 1,), got {part_start.shape}")
 
 
 def finish(P0, Pc, Ps, N0, Nc, Ns) -> np.ndarray:

@@ -30,6 +30,7 @@ def build_scene_inputs(rig, persons: Sequence[object], colour_models: Sequence[o
         Cut contour rings for the edge cues, one every ``ring_spacing`` along each primitive.
     """
     from stratapose.body import shapes
+    from stratapose.body.layout import NUM_SEGMENTS
 
     grids = [shapes.surface_grid(p, points_per_part) if points_per_part else shapes.surface_grid(p)
              for p in persons]
@@ -40,4 +41,4 @@ def build_scene_inputs(rig, persons: Sequence[object], colour_models: Sequence[o
     ring_set = None
     if rings:
         ring_set = ContourRings.from_persons(persons, ring_spacing)
-    return SceneInputs(pack_rig(rig), PointGrid.from_surfaces(grids, hsv), ring_set)
+    return SceneInputs(pack_rig(rig), PointGrid.from_surfaces(grids, hsv, n_segments=NUM_SEGMENTS), ring_set)

@@ -41,7 +41,8 @@ class NumpyBackend(CueBackend):
     # -- overlap and colour ---------------------------------------------------------------
     def _posed(self, transforms: np.ndarray, person: int, part: int):
         g = self.scene.grid
-        s, e = int(g.part_start[5 * person + part]), int(g.part_start[5 * person + part + 1])
+        k = g.n_parts * person + part
+        s, e = int(g.part_start[k]), int(g.part_start[k + 1])
         idx = s + np.nonzero(g.valid[s:e] > 0)[0]  # the padding of the 16-point blocks is not a point
         T = transforms[person][:, g.seg[idx], :]  # (P, M, 12)
         px, py, pz, nx, ny, nz = (g.grid[k, idx] for k in range(6))

@@ -35,7 +35,8 @@ def contour_points(scene: SceneInputs, T_person: np.ndarray, person: int, part: 
         Ring normals in segment coordinates (not normalised).
     """
     blk = scene.rings.blocked()
-    b0, b1 = int(blk.part_block[5 * person + part]), int(blk.part_block[5 * person + part + 1])
+    k = scene.rings.n_parts * person + part
+    b0, b1 = int(blk.part_block[k]), int(blk.part_block[k + 1])
     cam = scene.cameras.cam_f[c]
     ecx, ecy, ecz = cam[22], cam[23], cam[24]
     co = blk.coeffs.reshape(21, -1, 16)[:, b0:b1]  # (21, nb, 16)
@@ -146,7 +147,8 @@ def edge_part(scene: SceneInputs, frame: FrameInputs, T_person: np.ndarray, pers
 
     Parameters
     ----------
-    T_person : (P, 13, 12) float32
+    T_person : (P, S, 12) float32
+        The person's transforms (S = ``scene.n_segments``).
     mode
         ``"search"`` (edge) or ``"dt"`` (edge-dt).
 
