@@ -2,7 +2,7 @@
  *
  * Included (textually, by the host) at the top of every .cl file. Numerics follow the
  * conventions: no contraction of a*b+c into fma, no fast-math; arithmetic is + - * / and
- * sqrt only, so the NumPy reference (engine/backends/reference*.py) computes the very same
+ * sqrt only, so the NumPy reference (engine/backends/reference/) computes the very same
  * float32 values in the same order of operations. Keep the two in step: every expression
  * here and in vec16.h, points16.h and contour.h has a twin there, written with the same
  * parentheses. The macros below are type-generic (float or float16 operands).
@@ -15,7 +15,10 @@
  *   camera int record, SP_CAMI_STRIDE ints per camera:
  *     0 width, 1 height, 2 offset of the camera's first pixel in per-pixel arrays,
  *     3 offset of its first word in the bit-packed silhouettes, 4 words per row.
- *   transforms: (people, particles, 13, 12): R row-major (9) then t (3); world = R p + t.
+ *   transforms: (people, particles, n_segments, 12): R row-major (9) then t (3); world = R p + t.
+ *     The body layout (n_parts parts and n_segments segments per person) is the scene's: the
+ *     host passes both as kernel arguments; per-(person, part) ranges are indexed
+ *     person * n_parts + part.
  *   packed pixel (uint): bits 0..7 hue (q * 360/256 degrees), 8..15 saturation (q/255),
  *     16..23 value (q/255), bit 31 silhouette.
  *   bit-packed silhouette: bit (x & 31) of word  word_off + y * words_per_row + (x >> 5).
@@ -27,7 +30,6 @@
 #define SP_CAM_STRIDE 32
 #define SP_CAMI_STRIDE 8
 #define SP_TRANSFORM_STRIDE 12
-#define SP_SEGMENTS 13
 #define SP_MAX_CAMERAS 16
 #define SP_MAX_STEPS 64
 
@@ -47,9 +49,14 @@
 #define SP_CAM_Y(cam, X, Y, Z) ((cam)[13] * (X) + (cam)[14] * (Y) + (cam)[15] * (Z) + (cam)[20])
 #define SP_CAM_Z(cam, X, Y, Z) ((cam)[16] * (X) + (cam)[17] * (Y) + (cam)[18] * (Z) + (cam)[21])
 
+/* The n_segments transforms of particle p of person `person` (n_particles per person). */
+#define SP_PARTICLE_TRANSFORMS(transforms, person, n_particles, p, n_segments) \
+    ((transforms) + ((person) * (n_particles) + (p)) * ((n_segments) * SP_TRANSFORM_STRIDE))
+
 /* The work item of a point kernel (one per person, layer part, particle; particle fastest):
- * declares p, l, person, part, start, end (the part's grid range) and Tp (the particle's 13
- * transforms), returning early for the padding items. Expects the kernels' argument names. */
+ * declares p, l, person, part, start, end (the part's grid range) and Tp (the particle's
+ * n_segments transforms), returning early for the padding items. Expects the kernels'
+ * argument names. */
 #define SP_POINT_ITEM()                                                                        \
     int i = get_global_id(0);                                                                  \
     if (i >= n_people * n_layer * n_particles) return;                                         \
@@ -58,9 +65,9 @@
     int l = pl % n_layer;                                                                      \
     int person = pl / n_layer;                                                                 \
     int part = layer_parts[l];                                                                 \
-    int start = part_start[person * 5 + part];                                                 \
-    int end = part_start[person * 5 + part + 1];                                               \
-    __global const float* Tp = transforms + (person * n_particles + p) * (SP_SEGMENTS * SP_TRANSFORM_STRIDE)
+    int start = part_start[person * n_parts + part];                                           \
+    int end = part_start[person * n_parts + part + 1];                                         \
+    __global const float* Tp = SP_PARTICLE_TRANSFORMS(transforms, person, n_particles, p, n_segments)
 
 /* Silhouette bit of pixel (ix, iy) of camera record `cami` in the bit-packed silhouettes. */
 inline uint sp_sil_bit(__global const uint* bits, __global const int* cami, int ix, int iy)

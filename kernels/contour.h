@@ -1,7 +1,7 @@
 /* Occluding-contour points of contour rings, 16 rings at a time, and the multi-view line
  * search, one contour point at a time (shared by the edge kernels).
  *
- * A contour ring (engine/backends/rings.py) is an elliptic cross-section of a body-model
+ * A contour ring (engine/backends/packing/rings.py) is an elliptic cross-section of a body-model
  * primitive, in its segment's frame: p(th) = P0 + cos Pc + sin Ps, outward normal
  * n(th) = N0 + cos Nc + sin Ns, 21 coefficients (rows 0-2 P0, 3-5 Pc, 6-8 Ps, 9-11 N0,
  * 12-14 Nc, 15-17 Ns, 18 G0, 19 A0, 20 B0). Rings come in blocks of 16 rings of one segment

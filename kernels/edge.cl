@@ -47,9 +47,9 @@ inline void sp_edge_item(int mode, int i,
                          __global const float* cams, __global const int* cami,
                          __global const uint* sil_bits, __global const float* dist,
                          __global const float* occ, __global const uint* body, __global float* out_sum,
-                         __global float* out_count, int n_layer, int n_particles,
-                         int n_cameras, int NT, int n_pix, int use_occ, int use_body, float margin,
-                         float t_max)
+                         __global float* out_count, int n_layer, int n_particles, int n_parts,
+                         int n_segments, int n_cameras, int NT, int n_pix, int use_occ, int use_body,
+                         float margin, float t_max)
 {
     int p = i % n_particles;
     int r1 = i / n_particles;
@@ -58,9 +58,9 @@ inline void sp_edge_item(int mode, int i,
     int l = r2 % n_layer;
     int person = r2 / n_layer;
     int part = layer_parts[l];
-    int b0 = part_block[person * 5 + part];
-    int b1 = part_block[person * 5 + part + 1];
-    __global const float* Tp = transforms + (person * n_particles + p) * (SP_SEGMENTS * SP_TRANSFORM_STRIDE);
+    int b0 = part_block[person * n_parts + part];
+    int b1 = part_block[person * n_parts + part + 1];
+    __global const float* Tp = SP_PARTICLE_TRANSFORMS(transforms, person, n_particles, p, n_segments);
     __global const float* cam = cams + c * SP_CAM_STRIDE;
     __global const int* ci = cami + c * SP_CAMI_STRIDE;
     int occ_base = use_occ ? person * n_pix : 0;
@@ -153,50 +153,35 @@ inline void sp_edge_item(int mode, int i,
     out_count[i] = (float)count;
 }
 
-__kernel void edge(__global const float* restrict transforms,   /* (people, P, 13, 12) */
-                   __global const float* restrict rings,        /* (21, NT) ring coefficients, blocked */
-                   __global const int* restrict ring_seg,       /* (n_blocks,) segment of each block */
-                   __global const float* restrict ring_valid,   /* (n_blocks * 16,) 1 ring, 0 padding */
-                   __global const int* restrict part_block,     /* (people * 5 + 1,) block indices */
-                   __global const int* restrict layer_parts,    /* (n_layer,) */
-                   __global const float* restrict cams,
-                   __global const int* restrict cami,
-                   __global const uint* restrict sil_bits,      /* bit-packed silhouettes */
-                   __global const float* restrict occ,          /* (people, n_pix) */
-                   __global const uint* restrict body,          /* (people, n_pix) body-map words */
-                   __global float* restrict out_sum,            /* (people, n_layer, C, P) */
-                   __global float* restrict out_count,
-                   int n_people, int n_layer, int n_particles, int n_cameras,
-                   int n_ring_total, int n_pix, int use_occ, int use_body, float margin,
-                   float t_max)
-{
-    int i = get_global_id(0);
-    if (i >= n_people * n_layer * n_cameras * n_particles) return;
-    sp_edge_item(0, i, transforms, rings, ring_seg, ring_valid, part_block, layer_parts,
-                 cams, cami, sil_bits, occ /* unused dist */, occ, body, out_sum, out_count, n_layer,
-                 n_particles, n_cameras, n_ring_total, n_pix, use_occ, use_body, margin, t_max);
-}
+/* The two kernels differ only in their per-frame image: edge walks the bit-packed
+ * silhouettes, edge_dt looks the distance transform up (`dist`, (n_pix,) pixels to the
+ * boundary). Arguments:
+ *   transforms   (people, P, n_segments, 12)
+ *   rings        (21, NT) ring coefficients, blocked (NT = n_ring_total)
+ *   ring_seg     (n_blocks,) segment of each block
+ *   ring_valid   (n_blocks * 16,) 1 ring, 0 padding
+ *   part_block   (people * n_parts + 1,) block indices
+ *   layer_parts  (n_layer,)
+ *   cams, cami   camera records
+ *   occ, body    (people, n_pix) occluder depth and body-map words
+ *   out_sum, out_count (people, n_layer, C, P) */
+#define SP_EDGE_KERNEL(name, mode, image_type, image, sil_arg, dist_arg)                          \
+    __kernel void name(__global const float* restrict transforms, __global const float* restrict rings, \
+                       __global const int* restrict ring_seg, __global const float* restrict ring_valid, \
+                       __global const int* restrict part_block, __global const int* restrict layer_parts, \
+                       __global const float* restrict cams, __global const int* restrict cami,          \
+                       __global const image_type* restrict image, __global const float* restrict occ,   \
+                       __global const uint* restrict body, __global float* restrict out_sum,             \
+                       __global float* restrict out_count, int n_people, int n_layer, int n_particles,   \
+                       int n_parts, int n_segments, int n_cameras, int n_ring_total, int n_pix,          \
+                       int use_occ, int use_body, float margin, float t_max)                             \
+    {                                                                                              \
+        int i = get_global_id(0);                                                                  \
+        if (i >= n_people * n_layer * n_cameras * n_particles) return;                             \
+        sp_edge_item(mode, i, transforms, rings, ring_seg, ring_valid, part_block, layer_parts, cams, cami, \
+                     sil_arg, dist_arg, occ, body, out_sum, out_count, n_layer, n_particles, n_parts,     \
+                     n_segments, n_cameras, n_ring_total, n_pix, use_occ, use_body, margin, t_max);       \
+    }
 
-__kernel void edge_dt(__global const float* restrict transforms,
-                      __global const float* restrict rings,
-                      __global const int* restrict ring_seg,
-                      __global const float* restrict ring_valid,
-                      __global const int* restrict part_block,
-                      __global const int* restrict layer_parts,
-                      __global const float* restrict cams,
-                      __global const int* restrict cami,
-                      __global const float* restrict dist,      /* (n_pix,) pixels to the boundary */
-                      __global const float* restrict occ,
-                      __global const uint* restrict body,
-                      __global float* restrict out_sum,
-                      __global float* restrict out_count,
-                      int n_people, int n_layer, int n_particles, int n_cameras,
-                      int n_ring_total, int n_pix, int use_occ, int use_body, float margin,
-                      float t_max)
-{
-    int i = get_global_id(0);
-    if (i >= n_people * n_layer * n_cameras * n_particles) return;
-    sp_edge_item(1, i, transforms, rings, ring_seg, ring_valid, part_block, layer_parts,
-                 cams, cami, 0 /* unused silhouettes */, dist, occ, body, out_sum, out_count, n_layer,
-                 n_particles, n_cameras, n_ring_total, n_pix, use_occ, use_body, margin, t_max);
-}
+SP_EDGE_KERNEL(edge, 0, uint, sil_bits, sil_bits, occ /* unused dist */)
+SP_EDGE_KERNEL(edge_dt, 1, float, dist, 0 /* unused silhouettes */, dist)

@@ -2,7 +2,7 @@
  *
  * PoCL does not vectorise a work-item loop around a kernel-level loop, so the kernels
  * vectorise explicitly: lane l of a float16 holds point (or ring) l of a block of 16. The
- * arithmetic is elementwise, in the order of the NumPy reference (reference_ops.py), so the
+ * arithmetic is elementwise, in the order of the NumPy reference (engine/backends/reference/ops.py), so the
  * results are the same float32 values. Comparisons give int16 masks (-1 true, 0 false).
  * Measured here: 4-5x faster than the scalar loop for overlap and colour.
  */

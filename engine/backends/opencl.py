@@ -1,13 +1,15 @@
 """The OpenCL backend (PoCL on the CPU).
 
-One context and queue per backend; every program built once per context (headers inlined,
-``#pragma OPENCL FP_CONTRACT OFF``, no fast-math or mad options; PoCL's cache under the user's
-cache directory via :func:`stratapose.backends.opencl_env.prepare_pocl`); kernels fetched once as
-``cl.Kernel`` objects with their scalar argument dtypes set once; explicit local sizes with
-padded global sizes. Scene arrays are uploaded by ``set_scene``, frame arrays by
-``set_frame``; ``evaluate`` uploads the transforms, launches one kernel per cue (the fused
-overlap+colour kernel when both are asked for), reads back and totals over cameras. Every
-buffer bound to a queued kernel stays referenced by the backend until the queue is finished.
+One context and queue per backend; every program built once per context and option set
+(headers inlined, ``#pragma OPENCL FP_CONTRACT OFF``, no fast-math or mad options; PoCL's cache
+under the user's cache directory via :func:`stratapose.backends.opencl_env.prepare_pocl`);
+kernels fetched once as ``cl.Kernel`` objects with their scalar argument dtypes set once;
+explicit local sizes with padded global sizes. Scene arrays are uploaded by ``set_scene``,
+frame arrays by ``set_frame``; ``evaluate`` uploads the transforms, launches one kernel per cue
+(the overlap+colour variant of kernels/points.cl when both are asked for), reads back and totals
+over cameras. Every buffer bound to a queued kernel stays referenced by the backend until the
+queue is finished. The body layout (parts and segments per person) is the scene's, passed to
+the kernels as arguments, so the programs do not depend on it.
 """
 
 from __future__ import annotations
@@ -26,20 +28,27 @@ from stratapose.backends.opencl_env import prepare_pocl
 
 log = logging.getLogger(__name__)
 
-BUILD_OPTIONS = ["-cl-fp32-correctly-rounded-divide-sqrt"]
-PROGRAMS = {"overlap": ["overlap"], "colour": ["colour"], "overlap_colour": ["overlap_colour"],
-            "edge": ["edge", "edge_dt"], "gather": ["gather"]}
+BUILD_OPTIONS = ("-cl-fp32-correctly-rounded-divide-sqrt",)
+#: Program name -> (source ``kernels/<source>.cl``, its specialising build options, kernels).
+#: The three point-cue programs are one source, kernels/points.cl, built once per option set.
+PROGRAMS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
+    "overlap": ("points", ("-DSP_OVERLAP=1", "-DSP_COLOUR=0"), ("overlap",)),
+    "colour": ("points", ("-DSP_OVERLAP=0", "-DSP_COLOUR=1"), ("colour",)),
+    "overlap_colour": ("points", ("-DSP_OVERLAP=1", "-DSP_COLOUR=1"), ("overlap_colour",)),
+    "edge": ("edge", (), ("edge", "edge_dt")),
+    "gather": ("gather", (), ("gather",)),
+}
 HEADERS = ("common.h", "vec16.h", "points16.h", "contour.h")
 
 i32, f32 = np.int32, np.float32
-_SCALARS = {
-    "overlap": [None] * 11 + [i32, i32, i32, i32, i32, f32],
-    "colour": [None] * 14 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, i32],
-    "overlap_colour": [None] * 17 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32, f32, f32, f32, f32, i32],
-    "edge": [None] * 13 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
-    "edge_dt": [None] * 13 + [i32, i32, i32, i32, i32, i32, i32, i32, f32, f32],
-    "gather": [None] * 3 + [i32, i32, i32],
-}
+# buffers, then n_people, n_layer, n_particles, n_parts, n_segments, n_cameras, n_grid, n_pix,
+# use_occ, use_body (int), margin, kc2, k_black, k_colour, k_hue, k_sat (float), printed (int)
+_POINT_SCALARS = [None] * 17 + [i32] * 10 + [f32] * 6 + [i32]
+# buffers, then n_people, n_layer, n_particles, n_parts, n_segments, n_cameras, n_ring_total,
+# n_pix, use_occ, use_body (int), margin, t_max (float)
+_EDGE_SCALARS = [None] * 13 + [i32] * 10 + [f32] * 2
+_SCALARS = {"overlap": _POINT_SCALARS, "colour": _POINT_SCALARS, "overlap_colour": _POINT_SCALARS,
+            "edge": _EDGE_SCALARS, "edge_dt": _EDGE_SCALARS, "gather": [None] * 3 + [i32, i32, i32]}
 
 
 def kernel_source(name: str) -> str:
@@ -97,12 +106,10 @@ class OpenCLBackend(CueBackend):
         self.local_size = int(local_size)
         self.ctx = cl.Context([self.cl_device])
         self.queue = cl.CommandQueue(self.ctx)
+        self._programs: dict[tuple[str, tuple[str, ...]], object] = {}
         self.kernels: dict[str, object] = {}
-        for prog_name, names in PROGRAMS.items():
-            try:
-                prog = cl.Program(self.ctx, kernel_source(prog_name)).build(options=BUILD_OPTIONS)
-            except cl.Error as exc:
-                raise BackendError(f"building kernels/{prog_name}.cl failed:\n{exc}") from exc
+        for source, options, names in PROGRAMS.values():
+            prog = self._program(source, options)
             for k in names:
                 kern = cl.Kernel(prog, k)
                 kern.set_scalar_arg_dtypes(_SCALARS[k])
@@ -111,6 +118,20 @@ class OpenCLBackend(CueBackend):
         self._frame_bufs: dict[str, object] = {}
         self._work: dict[str, object] = {}
         self._dummy = self._buffer(np.zeros(1, np.float32))
+
+    def _program(self, source: str, options: tuple[str, ...] = ()):
+        """``kernels/<source>.cl`` built for this context with ``options`` (after the common
+        ``BUILD_OPTIONS``); built once per context and option set, then taken from the cache."""
+        key = (source, tuple(options))
+        prog = self._programs.get(key)
+        if prog is None:
+            opts = [*BUILD_OPTIONS, *options]
+            try:
+                prog = self.cl.Program(self.ctx, kernel_source(source)).build(options=opts)
+            except self.cl.Error as exc:
+                raise BackendError(f"building kernels/{source}.cl ({' '.join(opts)}) failed:\n{exc}") from exc
+            self._programs[key] = prog
+        return prog
 
     # -- buffers --------------------------------------------------------------------------
     def _buffer(self, host: np.ndarray):
@@ -181,7 +202,8 @@ class OpenCLBackend(CueBackend):
         people, P = transforms.shape[:2]
         L, C = len(parts), self.scene.cameras.n_cameras
         sb, fb = self._scene_bufs, self._frame_bufs
-        check_array("transforms", transforms, np.float32, (people, P, 13, 12))
+        n_parts, n_segments = self.scene.n_parts, self.scene.n_segments
+        check_array("transforms", transforms, np.float32, (people, P, n_segments, 12))
         tbuf = self._scratch("transforms", transforms.nbytes)
         cl.enqueue_copy(self.queue, tbuf, transforms, is_blocking=False)
         lp = np.asarray(parts, np.int32)
@@ -201,26 +223,19 @@ class OpenCLBackend(CueBackend):
         g_oc = (_round_up(n_oc, ls),)
         results: dict[str, tuple[str, list]] = {}
         want_o, want_c = "overlap" in cues, "colour" in cues
-        if want_o and want_c:
-            outs = self._outputs("oc", n_oc, 4)
-            self.kernels["overlap_colour"](
+        if want_o or want_c:  # one launch of the points.cl variant of the cues asked for
+            kname = "overlap_colour" if want_o and want_c else "overlap" if want_o else "colour"
+            o_outs = self._outputs("o", n_oc, 2) if want_o else [self._dummy] * 2
+            c_outs = self._outputs("c", n_oc, 2) if want_c else [self._dummy] * 2
+            self.kernels[kname](
                 self.queue, g_oc, (ls,), tbuf, sb["grid"], sb["block_seg"], sb["valid"], sb["hsv"],
-                sb["part_start"], lbuf,
-                sb["cam_f"], sb["cam_i"], fb["bits"], fb["pix"], occ, body, *outs, people, L, P, C, G, n_pix, use_occ,
-                use_body, margin, kc2, *colour_args)
-            results["overlap"] = ("oc", outs[:2])
-            results["colour"] = ("oc", outs[2:])
-        elif want_o:
-            outs = self._outputs("o", n_oc, 2)
-            self.kernels["overlap"](self.queue, g_oc, (ls,), tbuf, sb["grid"], sb["block_seg"], sb["valid"],
-                                    sb["part_start"], lbuf, sb["cam_f"], sb["cam_i"], fb["bits"], *outs, people, L, P, C, G, kc2)
-            results["overlap"] = ("oc", outs)
-        elif want_c:
-            outs = self._outputs("c", n_oc, 2)
-            self.kernels["colour"](self.queue, g_oc, (ls,), tbuf, sb["grid"], sb["block_seg"], sb["valid"],
-                                   sb["hsv"], sb["part_start"], lbuf, sb["cam_f"], sb["cam_i"], fb["pix"], occ, body, *outs,
-                                   people, L, P, C, G, n_pix, use_occ, use_body, margin, *colour_args)
-            results["colour"] = ("oc", outs)
+                sb["part_start"], lbuf, sb["cam_f"], sb["cam_i"], fb["bits"], fb.get("pix", self._dummy), occ,
+                body, *o_outs, *c_outs, people, L, P, n_parts, n_segments, C, G, n_pix, use_occ, use_body,
+                margin, kc2, *colour_args)
+            if want_o:
+                results["overlap"] = ("oc", o_outs)
+            if want_c:
+                results["colour"] = ("oc", c_outs)
         n_e = people * L * C * P
         dist = fb.get("dist", self._dummy)
         for cue, kname, image in (("edge", "edge", fb["bits"]), ("edge-dt", "edge_dt", dist)):
@@ -229,7 +244,7 @@ class OpenCLBackend(CueBackend):
             outs = self._outputs(kname, n_e, 2)
             self.kernels[kname](self.queue, (_round_up(n_e, ls),), (ls,), tbuf, sb["rings"], sb["ring_seg"],
                                 sb["ring_valid"], sb["ring_block"], lbuf, sb["cam_f"], sb["cam_i"],
-                                image, occ, body, *outs, people, L, P, C, self._ring_total, n_pix,
+                                image, occ, body, *outs, people, L, P, n_parts, n_segments, C, self._ring_total, n_pix,
                                 use_occ, use_body, margin, float(st.t_max))
             results[cue] = ("e", outs)
         out: dict[str, CueSums] = {}
@@ -248,7 +263,7 @@ class OpenCLBackend(CueBackend):
         compiles them now (it compiles per kernel and local size at the first launch)."""
         if self.scene is None or self.frame is None:
             return
-        T = np.zeros((self.scene.n_people, 1, 13, 12), np.float32)
+        T = np.zeros((self.scene.n_people, 1, self.scene.n_segments, 12), np.float32)
         T[..., [0, 4, 8]] = 1.0
         runs = [["overlap"]]
         if self.scene.grid.has_colour and self.frame.pix is not None:
