@@ -65,6 +65,43 @@ def test_colour_readings_differ_on_a_crafted_pair(reading, mismatches):
         np.testing.assert_array_equal(s.sum[0, :, 0], mismatches)
 
 
+def test_the_body_layout_is_the_scenes():
+    """A body model of 6 parts and 14 segments: the backends take the counts from the scene
+    inputs (the point on part 5, segment 13, moves with transform 13 only)."""
+    from stratapose.errors import InputError
+
+    w = h = 21
+    cams = pack_cameras(np.array([[[100.0, 0, 10], [0, 100.0, 10], [0, 0, 1]]]), np.zeros((1, 5)),
+                        np.eye(3)[None], np.zeros((1, 3)), np.array([[w, h]]))
+    pt = Surface(np.array([[0.0, 0.0, 2.0]]), np.array([[0.0, 0.0, -1.0]]), np.array([13], np.int8))
+    empty = Surface(np.zeros((0, 3)), np.zeros((0, 3)), np.zeros(0, np.int8))
+    grid = PointGrid.from_surfaces([[empty] * 5 + [pt]], [[np.zeros((0, 3))] * 5 + [np.array([[0.0, 0.8, 0.8]])]],
+                                   n_segments=14)
+    assert (grid.n_parts, grid.n_segments, grid.n_people) == (6, 14, 1)
+    scene = SceneInputs(cams, grid)
+    sil = np.zeros((h, w))
+    sil[10, 10] = 1.0
+    hsv = np.zeros((h, w, 3), np.float32)
+    hsv[10, 10] = [0.0, 0.8, 0.8]
+    frame = pack_frame(cams, [sil], hsv=[hsv])
+    T = np.zeros((1, 2, 14, 12), np.float32)
+    T[..., [0, 4, 8]] = 1.0
+    T[0, 1, 13, 9] = 0.5  # particle 1 moves segment 13 out of the silhouette and the image
+    for b in _backends():
+        b.set_scene(scene)
+        b.set_frame(frame)
+        res = b.evaluate(["overlap", "colour"], T, (5, 0))
+        np.testing.assert_array_equal(res["overlap"].count[0, :, :], [[1.0, 0.0], [0.0, 0.0]], err_msg=b.name)
+        np.testing.assert_array_equal(res["overlap"].sum[0, :, :], [[0.0, 0.0], [0.0, 0.0]], err_msg=b.name)
+        np.testing.assert_array_equal(res["colour"].count[0, :, :], [[1.0, 0.0], [0.0, 0.0]], err_msg=b.name)
+        for cues in (["overlap"], ["colour"]):
+            np.testing.assert_array_equal(b.evaluate(cues, T, (5, 0))[cues[0]].count, res[cues[0]].count)
+        with pytest.raises(InputError, match=r"transforms: expected shape \(1, \*, 14, 12\)"):
+            b.evaluate(["overlap"], np.ascontiguousarray(T[:, :, :13]), (5,))
+        with pytest.raises(InputError, match=r"part indices 0..5"):
+            b.evaluate(["overlap"], T, (6,))
+
+
 # -- occlusion between people -----------------------------------------------------------------
 @pytest.fixture(scope="module")
 def two_people():

@@ -166,9 +166,7 @@ class PointGrid:
     n_segments: int
 
     def __post_init__(self) -> None:
-        check_layout("grid", self.part_start, self.n_parts, self.n_segments)
-        if self.seg.size and (self.seg.min() < 0 or self.seg.max() >= self.n_segments):
-            raise InputError(f"grid.seg: segment indices must be 0..{self.n_segments - 1}")
+        check_layout("grid", self.part_start, self.seg, self.n_parts, self.n_segments)
 
     @property
     def n_people(self) -> int:

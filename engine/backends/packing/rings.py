@@ -102,9 +102,7 @@ class ContourRings:
     n_segments: int
 
     def __post_init__(self) -> None:
-        check_layout("rings", self.part_start, self.n_parts, self.n_segments)
-        if self.seg.size and (self.seg.min() < 0 or self.seg.max() >= self.n_segments):
-            raise InputError(f"rings.seg: segment indices must be 0..{self.n_segments - 1}")
+        check_layout("rings", self.part_start, self.seg, self.n_parts, self.n_segments)
 
     @property
     def n_people(self) -> int:
@@ -153,12 +151,9 @@ class ContourRings:
         ----------
         parts
             Per person, per part the rings; every person has the same number of parts.
-        n_segments
-            Segments per person of the body model (default: today's body model,
-            ``stratapose.body.layout.NUM_SEGMENTS``); segment indices are 0..n_segments-1.
-        n_parts
-            Parts per person; None: the length of the per-person lists (needed when there is
-            no person).
+        n_segments, n_parts
+            The body layout, as ``PointGrid.from_surfaces`` takes it (n_parts None: the length
+            of the per-person lists).
         """
         n_parts = count_parts("rings", parts, n_parts)
         co, seg, counts = [], [], []
@@ -206,14 +201,17 @@ def count_parts(name: str, per_person: Sequence[Sequence[object]], n_parts: int 
     return n_parts
 
 
-def check_layout(name: str, part_start: np.ndarray, n_parts: int, n_segments: int) -> None:
+def check_layout(name: str, part_start: np.ndarray, seg: np.ndarray, n_parts: int, n_segments: int) -> None:
     """Check a body layout (``n_parts`` >= 1 parts and ``n_segments`` >= 1 segments per person)
-    against per-(person, part) ranges ``part_start`` ((people * n_parts + 1,))."""
+    against per-(person, part) ranges ``part_start (people * n_parts + 1,)`` and segment indices
+    ``seg``; raise :class:`InputError` naming ``name``."""
     if int(n_parts) < 1 or int(n_segments) < 1:
         raise InputError(f"{name}: expected at least one part and one segment per person, got "
                          f"{n_parts} parts and {n_segments} segments")
     if part_start.ndim != 1 or (len(part_start) - 1) % int(n_parts):
         raise InputError(f"{name}.part_start: expected shape (people * {n_parts} + 1,), got {part_start.shape}")
+    if seg.size and (seg.min() < 0 or seg.max() >= n_segments):
+        raise InputError(f"{name}.seg: segment indices must be 0..{n_segments - 1}")
 
 
 def finish(P0, Pc, Ps, N0, Nc, Ns) -> np.ndarray:
