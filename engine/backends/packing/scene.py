@@ -37,4 +37,4 @@ def build_scene_inputs(rig, bodies: Sequence[object], colour_models: Sequence[ob
     ring_set = None
     if rings:
         ring_set = ContourRings.from_bodies(bodies, ring_spacing)
-    return SceneInputs(pack_rig(rig), PointGrid.from_surfaces(grids, hsv), ring_set)
+    return SceneInputs(pack_rig(rig), PointGrid.from_surfaces(grids, hsv, n_segments=bodies[0].layout.n_segments), ring_set)
