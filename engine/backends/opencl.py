@@ -24,7 +24,7 @@ from stratapose.backends.checks import check_array
 from stratapose.backends.costs import CueSums
 from stratapose.backends.settings import CueSettings
 from stratapose.errors import BackendError, NoDeviceError
-from stratapose.backends.opencl_env import prepare_pocl
+from stratapose.backends.opencl_env import opencl_initialised, prepare_pocl
 
 log = logging.getLogger(__name__)
 
@@ -105,6 +105,7 @@ class OpenCLBackend(CueBackend):
         self.device = self.cl_device.name.strip()
         self.local_size = int(local_size)
         self.ctx = cl.Context([self.cl_device])
+        opencl_initialised()
         self.queue = cl.CommandQueue(self.ctx)
         self._programs: dict[tuple[str, tuple[str, ...]], object] = {}
         self.kernels: dict[str, object] = {}

@@ -39,3 +39,48 @@ def prepare_pocl(threads: int | None = None) -> Path:
             raise ValueError(f"threads must be >= 1, got {threads}")
         os.environ["POCL_MAX_PTHREAD_COUNT"] = str(int(threads))
     return Path(os.environ["POCL_CACHE_DIR"])
+
+
+# --------------------------------------------------------------------------------------
+# fork safety
+# --------------------------------------------------------------------------------------
+#: pid of the process that initialised OpenCL, or None.
+_OPENCL_PID: int | None = None
+#: True in a child forked after its parent initialised OpenCL.
+_FORKED_AFTER_OPENCL = False
+
+
+def opencl_initialised() -> None:
+    """Record that this process has initialised OpenCL (called by the OpenCL backend)."""
+    global _OPENCL_PID
+    _OPENCL_PID = os.getpid()
+
+
+def _after_fork_in_child() -> None:
+    global _FORKED_AFTER_OPENCL
+    if _OPENCL_PID is not None and _OPENCL_PID != os.getpid():
+        _FORKED_AFTER_OPENCL = True
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork_in_child)
+
+
+def check_not_forked(backend: str = "auto") -> None:
+    """Refuse to track in a child forked after OpenCL was initialised in its parent: the
+    OpenCL runtime's threads and device state do not survive a fork (the child hangs or
+    crashes). Worker processes must be *spawned* (``multiprocessing.get_context("spawn")``).
+
+    Raises
+    ------
+    StrataposeError
+        In such a child, unless ``backend == "numpy"``.
+    """
+    from stratapose.errors import StrataposeError
+
+    if _FORKED_AFTER_OPENCL and backend != "numpy":
+        raise StrataposeError(
+            f"this process (pid {os.getpid()}) was forked after OpenCL was initialised in its parent "
+            f"(pid {_OPENCL_PID}); OpenCL does not survive a fork. Start worker processes with "
+            "multiprocessing.get_context('spawn') (or concurrent.futures.ProcessPoolExecutor(mp_context=...)), "
+            "or track with backend='numpy' in the child")

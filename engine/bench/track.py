@@ -41,18 +41,12 @@ HEAVY = TrackCase("heavy", 2, 5, 1000)
 
 
 def make_scene(case: TrackCase, folder: Path, frames: int, seed: int) -> Path:
-    """Synthesise the case's scene into ``folder`` (quietly)."""
-    import contextlib
-    import io
-
-    from stratapose.cli import run_command
+    """Synthesise the case's scene into ``folder``."""
+    from stratapose.synth.take import synthesise
 
     out = folder / f"{case.name}-{case.people}p-{case.cameras}c-{case.size[0]}x{case.size[1]}"
-    argv = ["synth", str(out), "--people", str(case.people), "--motion", case.motion, "--cameras",
-            str(case.cameras), "--num-frames", str(frames), "--size", f"{case.size[0]}x{case.size[1]}",
-            "--seed", str(seed), "--force", "--no-progress"]
-    with contextlib.redirect_stdout(io.StringIO()):
-        run_command(argv)
+    synthesise(out, people=case.people, motion=case.motion, cameras=case.cameras, num_frames=frames,
+               size=case.size, seed=seed, force=True)
     return out
 
 

@@ -3,8 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
@@ -96,60 +94,17 @@ def parse_model_error(text: str) -> tuple[float, float, float]:
     return L, R, J
 
 
-def write_model_error(out: Path, persons, init_joints: np.ndarray, init_frame: int, error: tuple[float, float, float],
-                      rng: np.random.Generator) -> None:
-    """Overwrite the scene's people files and init.json with the mismatched model (--model-error)."""
-    import json
-
-    from stratapose.synth.writer import frame_object
-
-    L, R, J = error
-    for person in persons:
-        person.scaled(1.0 + L, 1.0 + R).save(out / "people" / f"{person.id}.toml")
-    noisy = np.asarray(init_joints, float) + rng.normal(0.0, J, np.shape(init_joints))
-    obj = frame_object(init_frame, [p.id for p in persons], noisy)
-    (out / "init.json").write_text(json.dumps(obj, indent=1) + "\n", encoding="utf-8")
-
-
 def run(args: argparse.Namespace) -> int:
-    from stratapose.synth.motions import make_motion
-    from stratapose.synth.studio import camera_ring
-    from stratapose.synth.writer import PERSON_IDS, prepare_folder, write_scene
+    from stratapose.synth.take import synthesise
 
     size = check_args(args)
-    out = Path(args.out)
-    prepare_folder(out, args.force)  # refuse early, before any work
-    start = time.perf_counter()
-    rng = np.random.default_rng(args.seed)
-    rig = camera_ring(args.cameras, size=size, rng=rng)
-    motion = make_motion(args.motion, args.people, args.num_frames, args.fps, rng, up="+z")
-    persons = [p if p.id == pid else _renamed(p, pid) for p, pid in zip(motion.persons, PERSON_IDS)]
-    name = args.motion if args.motion in MOTIONS else Path(args.motion).stem
-
-    progress = None
-    if not args.no_progress and sys.stdout.isatty():
-        from tqdm import tqdm
-
-        def progress(frames):
-            return tqdm(frames, desc="rendering", unit="frame", file=sys.stdout)
-
-    summary = write_scene(
-        out, rig, motion.joints, persons, float(motion.fps), rng, name=name, force=True, progress=progress
-    )
-    if args.model_error is not None:
-        error = parse_model_error(args.model_error)
-        write_model_error(out, persons, motion.joints[0], 0, error, np.random.default_rng([args.seed, 1]))
-        name += f" (tracking model off by lengths {error[0]:+.0%}, radii {error[1]:+.0%}, init joints {error[2]} m)"
-    elapsed = time.perf_counter() - start
+    error = parse_model_error(args.model_error) if args.model_error is not None else None
+    take = synthesise(args.out, people=args.people, cameras=args.cameras, num_frames=args.num_frames, fps=args.fps,
+                      motion=args.motion, seed=args.seed, size=size, model_error=error, force=args.force,
+                      progress=not args.no_progress)
+    summary = take.summary
     print(
         f"wrote scene {summary.folder} ({summary.num_frames} frames, {len(summary.cameras)} cameras "
-        f"{size[0]}x{size[1]}, people {', '.join(summary.people)}, motion {name}) in {elapsed:.1f} s"
+        f"{size[0]}x{size[1]}, people {', '.join(summary.people)}, motion {take.name}) in {take.seconds:.1f} s"
     )
     return 0
-
-
-def _renamed(person, pid: str):
-    """The same body model under the scene's person id."""
-    from stratapose.body.person import Person
-
-    return Person(id=pid, height=person.height, lengths=dict(person.lengths), radii=dict(person.radii))

@@ -12,7 +12,8 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
-from collections.abc import Callable, Iterable
+from pathlib import Path
+from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
@@ -24,12 +25,14 @@ from stratapose.backends.depth import OccluderBuffer, body_maps, occluders_from_
 from stratapose.backends.packing.frame import pack_frame
 from stratapose.backends.packing.scene import build_scene_inputs
 from stratapose.backends.settings import CueSettings
+from stratapose.plugin.protocols import BodyModel
 from stratapose.plugin.context import CueContext, DynamicsContext, FrameData, ParticleBatch, check_cue_output
-from stratapose.errors import InputError, PluginError, StrataposeError
+from stratapose.errors import InputError, PluginError
 from stratapose.tracking.estimate import mean_pose
 from stratapose.scene.reader import FrameReader
 from stratapose.tracking.particles import ParticleSet
 from stratapose.tracking.plugin_calls import PluginCalls
+from stratapose.backends.opencl_env import check_not_forked
 from stratapose.plugin.registry import Registry, load_registry
 from stratapose.tracking.resampling import get_resampler
 from stratapose.tracking.sampling import LayerFitness, sample_frame
@@ -110,6 +113,7 @@ class Tracker:
             if key not in weight_keys and key not in ("overlap", "edge", "colour"):
                 log.warning("config [weights] %s: %r is not in tracker.cues %s; ignored", key, key, list(names))
         self.cue_names = names
+        check_not_forked(backend)
         self.ids = [sp.id for sp in scene.people]
         self.bodies = self._make_bodies(t["body_model"], [sp.person for sp in scene.people])
         self.layout = self.bodies[0].layout
@@ -131,7 +135,7 @@ class Tracker:
         self.weights = {c: cue_weight(cfg, c) for c in names}
         self.timings = {s: 0.0 for s in STAGES}
         self.cue_timings = {c: 0.0 for c in names}
-        self.reader = FrameReader(scene)
+        self.reader = FrameReader(scene) if isinstance(scene, Scene) else scene
         self.silhouettes = Silhouettes(scene, self.reader)
         self.sets: list[ParticleSet] = []
         self.estimates: list[np.ndarray] = []
@@ -173,12 +177,14 @@ class Tracker:
     def _make_bodies(self, name: str, persons: list) -> list:
         """Each person's body model from the config's record, checked against the protocol."""
         from stratapose.body.layout import BodyLayout
-        from stratapose.plugin.protocols import BodyModel
 
         rec = self.registry.body_model(name)
         settings = dict(self.cfg.get("body_model", {}).get(name, {}))
         bodies = []
         for person in persons:
+            if isinstance(person, BodyModel):  # a frame source may give the body model itself
+                bodies.append(person)
+                continue
             body = self.calls.call("body_models", name, "its factory", rec.factory, person, settings)
             if not isinstance(body, BodyModel):
                 missing = [m for m in ("name", "layout", "person", "joints", "params_from_joints", "constrain",
@@ -267,8 +273,10 @@ class Tracker:
                 self._occluder_surface(body)
 
     def colour_path(self, pid: str):
-        """``people/<id>.colour.npz`` in the scene folder (conventions, person file)."""
-        return self.scene.folder / "people" / f"{pid}.colour.npz"
+        """``people/<id>.colour.npz`` in the scene folder (conventions, person file); None for
+        a frame source without a folder."""
+        folder = getattr(self.scene, "folder", None)
+        return None if folder is None else Path(folder) / "people" / f"{pid}.colour.npz"
 
     def _colour_models(self, images) -> list:
         """Each person's colour model from ``people/<id>.colour.npz`` when present, else built
@@ -276,8 +284,8 @@ class Tracker:
         from stratapose.backends.colour_model import ColourModel, build_colour_models
 
         parts = self.layout.parts
-        models = [ColourModel.load(self.colour_path(pid), parts) if self.colour_path(pid).is_file() else None
-                  for pid in self.ids]
+        paths = [self.colour_path(pid) for pid in self.ids]
+        models = [ColourModel.load(path, parts) if path is not None and path.is_file() else None for path in paths]
         self.built_colour = [m is None for m in models]
         if any(self.built_colour):
             poses = [tuple(a[0] for a in body.segment_frames(p[None])) for body, p in zip(self.bodies, self.init_params)]
@@ -291,7 +299,7 @@ class Tracker:
         returns the paths written (a file that was read is not rewritten)."""
         written = []
         for pid, model, built in zip(self.ids, self.colour_models, self.built_colour):
-            if built:
+            if built and self.colour_path(pid) is not None:
                 written.append(model.save(self.colour_path(pid), self.layout.parts))
         return written
 
@@ -514,11 +522,11 @@ class Tracker:
         self.calls.observe("stratapose_frame_end", frame=frame, estimates=result)
         return result
 
-    def run(self, frames: Iterable[int], emit: Callable[[int, dict], None]) -> int:
-        """Track ``frames`` in order, calling ``emit(frame, estimates)`` after each; returns
-        the number of frames tracked. Decoding runs one frame ahead in a background thread."""
+    def frames(self, frames: Iterable[int]) -> Iterator[tuple[int, dict[str, dict[str, Any]]]]:
+        """Track ``frames`` in order, yielding ``(frame, estimates)`` after each (the time the
+        caller spends between two items is booked as "output"). Decoding and segmentation run
+        one frame ahead in a background thread."""
         frames = list(frames)
-        done = 0
         with ThreadPoolExecutor(max_workers=1, thread_name_prefix="stratapose-frames") as pool:
             future = pool.submit(self._load, frames[0]) if frames else None
             for i, frame in enumerate(frames):
@@ -529,7 +537,28 @@ class Tracker:
                     future = pool.submit(self._load, frames[i + 1])
                 estimates = self.track_frame(f, images, sils, inputs)
                 t0 = time.perf_counter()
-                emit(f, estimates)
+                yield f, estimates
                 self.timings["output"] += time.perf_counter() - t0
-                done += 1
+
+    def run(self, frames: Iterable[int], emit: Callable[[int, dict], None]) -> int:
+        """Track ``frames`` in order, calling ``emit(frame, estimates)`` after each; returns
+        the number of frames tracked."""
+        done = 0
+        for f, estimates in self.frames(frames):
+            emit(f, estimates)
+            done += 1
         return done
+
+    # -- context manager ------------------------------------------------------------------
+    def __enter__(self) -> Tracker:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Release the frame reader's files and the cue backend's device buffers."""
+        close = getattr(self.reader, "close", None)
+        if callable(close):
+            close()
+        self.cues = []

@@ -1,0 +1,213 @@
+"""Tracking into an output folder: ``poses.jsonl``, ``run.json``, checkpoints and resume.
+
+:func:`track_to_folder` is what ``stratapose track`` runs (the command only parses its
+arguments). Resume (conventions, Tracker output): a line is written and flushed, then the
+particle and random-generator state of that frame is saved atomically to
+``checkpoint.npz``; a resumed run drops a trailing incomplete line and any line newer than
+the checkpoint, loads it and tracks only the later frames, so that the file ends up
+byte-identical to an uninterrupted run. It refuses when the config, seed, scene, version,
+backend, frames or plugins differ from ``run.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from stratapose import __version__
+from stratapose.errors import InputError, NoDeviceError
+from stratapose.versions import package_versions
+
+log = logging.getLogger("stratapose.track")
+
+__all__ = ["track_to_folder", "RunSummary", "parse_frames", "RESUME_KEYS", "RUN_FORMAT"]
+
+#: run.json keys that must match for --resume.
+RESUME_KEYS = ("scene", "config", "seed", "version", "backend", "frames")
+#: run.json's format: 2 adds "plugins" (distribution and version of every plugin in use),
+#: "bodies" (per person: body model, parameter names, parts, joints, dimensions tracked) and
+#: "cue_timings_s"; readers accept 1 and 2.
+RUN_FORMAT = 2
+
+
+def _check_plugins(old: dict, plugins: dict, run_path: Path) -> None:
+    """--resume refuses when a plugin's distribution or version differs from run.json's."""
+    before = old.get("plugins")
+    if before is None:  # format 1 kept no plugin versions: only built-ins can be trusted
+        third = sorted(f"{k}:{n}" for k, t in plugins.items() for n, e in t.items() if e["distribution"] != "stratapose")
+        if third:
+            raise InputError(f"--resume: {run_path} (format 1) does not record plugin versions and this run uses "
+                             f"third-party plugins {third}; use --force to start again")
+        return
+    differ = []
+    for kind in sorted(set(before) | set(plugins)):
+        a, b = before.get(kind, {}), plugins.get(kind, {})
+        for name in sorted(set(a) | set(b)):
+            if a.get(name) != b.get(name):
+                differ.append(f"{kind[:-1] if kind.endswith('s') else kind} {name!r}: {a.get(name)} then, "
+                              f"{b.get(name)} now")
+    if differ:
+        raise InputError(f"--resume: plugins differ from {run_path}: " + "; ".join(differ) + "; use --force to start "
+                         "again")
+
+
+def parse_frames(text: str | None, scene) -> range:
+    """``A:B`` (inclusive scene frame numbers, A the init frame) as a range; None: every frame
+    from the init frame on."""
+    frames = scene.frames
+    first = scene.init_frame
+    if text is None:
+        return range(first, frames.stop)
+    try:
+        a, b = (int(x) for x in text.split(":"))
+    except ValueError:
+        raise InputError(f"--frames must be A:B (inclusive frame numbers), got {text!r}") from None
+    if a != first:
+        raise InputError(f"--frames {text}: A must be init.json's frame {first}")
+    if b < a or b >= frames.stop:
+        raise InputError(f"--frames {text}: B must be in {a}..{frames.stop - 1}")
+    return range(a, b + 1)
+
+
+@dataclass(frozen=True)
+class RunSummary:
+    """What :func:`track_to_folder` did: frames tracked this run, seconds, the poses file."""
+
+    frames_tracked: int
+    seconds: float
+    poses: Path
+    complete: bool
+
+
+def track_to_folder(scene: Any, out: str | Path, config: dict[str, Any], *, seed: int = 0,
+                    frames: range | None = None, backend: str = "auto", device: str | None = None,
+                    threads: int | None = None, resume: bool = False, force: bool = False,
+                    save_colour: bool = False, progress: bool = False, registry: Any = None) -> RunSummary:
+    """Track a loaded scene into the folder ``out``.
+
+    Parameters
+    ----------
+    scene : Scene
+        A loaded scene folder (:func:`stratapose.load_scene`).
+    out : the output folder (made when the tracker could be built).
+    config : the effective config (:func:`stratapose.load_config`).
+    frames : inclusive range from the init frame; default every frame.
+    resume, force : continue an interrupted run / overwrite an existing one.
+    save_colour : write the colour models built at the init frame into the scene folder.
+    progress : a progress bar on a terminal.
+
+    Raises
+    ------
+    InputError
+        Bad input (exit 2), naming the file, key or flag.
+    """
+    from stratapose.tracking import output
+    from stratapose.tracking.tracker import Tracker
+
+    cfg = config
+    frames = parse_frames(None, scene) if frames is None else frames
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"{out}: exists and is not a folder")
+    poses = out / output.POSES
+    run_path = out / output.RUN
+    ident = {"scene": str(scene.folder.resolve()), "config": cfg, "seed": seed, "version": __version__,
+             "backend": backend, "frames": [frames.start, frames.stop - 1]}
+    previous_runs: list = []
+    resume_from = None
+    if poses.exists() and not (resume or force):
+        raise InputError(f"{poses} exists: use --resume to continue it or --force to overwrite it")
+    old: dict = {}
+    if resume:
+        try:
+            old = json.loads(run_path.read_text())
+        except (FileNotFoundError, ValueError) as exc:
+            raise InputError(f"{run_path}: cannot resume without a readable run.json ({exc})") from None
+        differ = [k for k in RESUME_KEYS if old.get(k) != ident[k]]
+        if differ:
+            raise InputError(f"--resume: {', '.join(differ)} differ from {run_path}; use --force to start again")
+        previous_runs = old.get("runs", [])
+        resume_from = output.load_checkpoint(out)
+
+    try:
+        tracker = Tracker(scene, cfg, backend=backend, device=device, threads=threads, seed=seed, registry=registry)
+    except NoDeviceError as exc:
+        if device is not None:  # a named device that is not there is bad input
+            raise InputError(f"--device {device}: {exc}") from None
+        raise
+    with tracker:
+        return _track(tracker, out, frames, ident, old, previous_runs, resume_from, resume, save_colour, progress)
+
+
+def _track(tracker, out: Path, frames: range, ident: dict, old: dict, previous_runs: list, resume_from, resume: bool,
+           save_colour: bool, progress_bar: bool) -> RunSummary:
+    from stratapose.tracking import output
+
+    poses = out / output.POSES
+    run_path = out / output.RUN
+    plugins = tracker.plugins_in_use()
+    if resume:
+        _check_plugins(old, plugins, run_path)
+    tracker.setup()
+    out.mkdir(parents=True, exist_ok=True)  # only once the tracker could be built
+    if save_colour:
+        for path in tracker.save_colour_models():
+            log.info("wrote colour model %s", path)
+    todo = list(frames)
+    if resume_from is not None:
+        last, state, rng_state = resume_from
+        tracker.restore(state, rng_state)
+        if previous_runs:  # the killed run tracked up to the checkpoint, whatever run.json last said
+            done_before = sum(int(r.get("frames_tracked", 0)) for r in previous_runs[:-1])
+            previous_runs[-1]["frames_tracked"] = (last - frames.start + 1) - done_before
+            previous_runs[-1]["last_frame"] = last
+        output.truncate_to_frame(poses, last)
+        todo = [f for f in frames if f > last]
+    elif (out / output.CHECKPOINT).exists():
+        (out / output.CHECKPOINT).unlink()
+    record = {
+        "format_version": RUN_FORMAT, **ident, "device": getattr(tracker.backend, "device", "cpu (numpy)"),
+        "backend_used": tracker.backend.name, "versions": package_versions(), "plugins": plugins,
+        "people": tracker.ids, "bodies": tracker.people_record(),
+        "runs": previous_runs + [{"started": time.time(), "frames_tracked": 0}],
+        "timings_s": {}, "complete": False,
+    }
+    output.write_json_atomic(run_path, record)
+    writer = output.PosesWriter(poses, append=resume_from is not None)
+    progress = None
+    if progress_bar and sys.stdout.isatty():
+        from tqdm import tqdm
+
+        progress = tqdm(total=len(frames), initial=len(frames) - len(todo), unit="frame", desc="tracking")
+    t_start = time.perf_counter()
+
+    def emit(frame: int, estimates: dict) -> None:
+        writer.write(output.frame_line(frame, estimates, tracker.layout))
+        output.save_checkpoint(out, frame, tracker.state(), tracker.rng.bit_generator.state)
+        record["runs"][-1]["frames_tracked"] += 1
+        record["runs"][-1]["last_frame"] = frame
+        output.write_json_atomic(run_path, record)  # a killed run still says how far it got
+        if progress is not None:
+            progress.update(1)
+
+    try:
+        tracker.run(todo, emit)
+    finally:
+        writer.close()
+        if progress is not None:
+            progress.close()
+        elapsed = time.perf_counter() - t_start
+        n = record["runs"][-1]["frames_tracked"]
+        record["timings_s"] = {k: round(v, 4) for k, v in tracker.timings.items()}
+        record["cue_timings_s"] = {k: round(v, 4) for k, v in tracker.cue_timings.items()}
+        record["runs"][-1]["seconds"] = round(elapsed, 3)
+        record["runs"][-1]["fps"] = round(n / elapsed, 3) if elapsed > 0 else None
+        record["complete"] = n == len(todo)
+        output.write_json_atomic(run_path, record)
+    log.info("tracked %d frames in %.1f s (%.2f fps); wrote %s", n, elapsed, n / max(elapsed, 1e-9), poses)
+    return RunSummary(n, elapsed, poses, n == len(todo))
