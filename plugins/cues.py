@@ -1,20 +1,33 @@
 """The built-in cues (``overlap``, ``edge``, ``edge-dt``, ``colour``), a built-in plugin.
 
-All built-in cues named in a config are evaluated together by the engine's cue
-backend (OpenCL kernels or the NumPy reference) in one call per layer, so that
-fused kernels share their gathers; each cue object returns its own slice. Their
-settings come from ``[cue.<name>]`` (see :class:`~stratapose.backends.settings.CueSettings`).
+They use nothing but the public plugin API: the :class:`~stratapose.plugin.context.CueContext`
+(rig, body models, colour models, the run's compute context and config) and the per-frame
+:class:`~stratapose.plugin.context.FrameData`. All built-in cues named in a config are
+evaluated together by one cue backend (OpenCL kernels or the NumPy reference) on the run's
+compute context, in one call per layer, so that fused kernels share their gathers; each cue
+object returns its own slice. The frame is packed for the kernels in the engine's background
+thread through the cue's ``pack`` method. Settings come from ``[cue.<name>]`` (see
+:class:`~stratapose.backends.settings.CueSettings`) and ``tracker.occlusion_margin``.
 """
 
 from __future__ import annotations
 
-import weakref
+import dataclasses
+from collections.abc import Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
+from stratapose.backends.factory import backend_for
+from stratapose.backends.packing.frame import FrameInputs, pack_frame
+from stratapose.backends.packing.scene import build_scene_inputs
+from stratapose.backends.settings import CueSettings
+from stratapose.errors import InputError
 from stratapose.plugin.context import CueContext, FrameData, ParticleBatch
 from stratapose.plugin.hookspecs import hookimpl
 from stratapose.plugin.records import CueRecord
+
+__all__ = ["BUILTIN_CUES", "BuiltinCue", "cue_settings", "stratapose_register_cues"]
 
 BUILTIN_CUES = {
     "overlap": "fraction of surface points outside the silhouette in some camera",
@@ -22,19 +35,55 @@ BUILTIN_CUES = {
     "edge-dt": "distance from contour points to the silhouette boundary by distance transform",
     "colour": "fraction of camera-facing points whose HSV class differs from the colour model",
 }
+EDGE_CUES = ("edge", "edge-dt")
+#: Settings of each built-in cue (``[cue.<name>]``).
+SETTINGS_KEYS = {
+    "overlap": {"k_contour"},
+    "edge": {"t_max"},
+    "edge-dt": {"t_max"},
+    "colour": {"reading", "k_black", "k_colour", "k_hue", "k_saturation"},
+}
+#: Key of the built-in cues' shared state in ``CueContext.store``.
+STORE_KEY = "stratapose.builtin-cues"
+
+
+def cue_settings(cfg: Mapping[str, Any]) -> CueSettings:
+    """The built-in cues' thresholds from ``[cue.*]`` and ``tracker.occlusion_margin``."""
+    kw: dict[str, Any] = {"occlusion_margin": float(cfg["tracker"]["occlusion_margin"])}
+    for cue, keys in SETTINGS_KEYS.items():
+        sub = cfg["cue"].get(cue, {})
+        bad = set(sub) - keys
+        if bad:
+            raise InputError(f"config [cue.{cue}]: unknown keys {sorted(bad)}; expected some of {sorted(keys)}")
+        for k, v in sub.items():
+            kw["colour_reading" if k == "reading" else k] = v
+    return CueSettings(**kw)
 
 
 class _BackendGroup:
-    """Evaluates every built-in cue of the config in one backend call per layer."""
+    """Every built-in cue of the config, evaluated in one backend call per layer."""
 
     def __init__(self, context: CueContext) -> None:
-        self.backend = context.backend
         self.names = tuple(n for n in context.cue_names if n in BUILTIN_CUES)
+        self.settings = cue_settings(context.config)
+        self.backend = backend_for(context.compute, self.settings)
+        colour = "colour" in self.names
+        inputs = build_scene_inputs(context.rig, context.bodies, list(context.colour_models) if colour else None,
+                                    rings=any(c in EDGE_CUES for c in self.names))
+        self.backend.set_scene(inputs)
         self._batch: ParticleBatch | None = None
         self._result = None
 
+    def pack(self, images: Sequence[np.ndarray], silhouettes: Sequence[np.ndarray]) -> FrameInputs:
+        """The frame packed for the kernels (runs in the engine's background thread)."""
+        return pack_frame(self.backend.scene.cameras, silhouettes, images if "colour" in self.names else None,
+                          distance="edge-dt" in self.names)
+
     def prepare_frame(self, data: FrameData) -> None:
-        self.backend.set_frame(data.inputs)
+        inputs = data.packed[self.names[0]]
+        if data.occluder_pack is not None or data.body_maps is not None:
+            inputs = dataclasses.replace(inputs, occ=data.occluder_pack, body=data.body_maps)
+        self.backend.set_frame(inputs)
         self._batch = None
 
     def get(self, batch: ParticleBatch, name: str):
@@ -47,12 +96,20 @@ class _BackendGroup:
 
 
 class BuiltinCue:
-    """One built-in cue; the first of the group in the config drives the backend."""
+    """One built-in cue; the first of the group in the config packs and uploads the frame."""
 
     def __init__(self, name: str, group: _BackendGroup) -> None:
         self.name = name
         self.group = group
         self.leader = group.names[0] == name
+
+    @property
+    def backend(self):
+        """The cue backend shared by the run's built-in cues."""
+        return self.group.backend
+
+    def pack(self, images: Sequence[np.ndarray], silhouettes: Sequence[np.ndarray]) -> FrameInputs | None:
+        return self.group.pack(images, silhouettes) if self.leader else None
 
     def prepare_frame(self, data: FrameData) -> None:
         if self.leader:
@@ -62,15 +119,11 @@ class BuiltinCue:
         return self.group.get(batch, self.name)
 
 
-#: One group per engine backend (i.e. per run), shared by that run's built-in cues.
-_GROUPS: "weakref.WeakKeyDictionary[object, _BackendGroup]" = weakref.WeakKeyDictionary()
-
-
 def _factory(name: str):
     def make(context: CueContext, settings: dict) -> BuiltinCue:
-        group = _GROUPS.get(context.backend)
+        group = context.store.get(STORE_KEY)
         if group is None:
-            group = _GROUPS[context.backend] = _BackendGroup(context)
+            group = context.store[STORE_KEY] = _BackendGroup(context)
         return BuiltinCue(name, group)
 
     make.__name__ = f"make_{name.replace('-', '_')}"

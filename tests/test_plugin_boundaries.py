@@ -113,10 +113,8 @@ def test_a_radii_only_body_model_changes_the_costs_and_the_output(scene, thirdpa
         cfg = stratapose.load_config(overrides={"tracker": {"body_model": model, "particles": 20}})
         t = Tracker(sc, cfg, backend="numpy")
         t.setup()
-        images = t.reader.read(0)
-        sils = t.silhouettes.masks(0, images)
-        _, _, _, inputs, _ = t._load(0)
-        t.cues[0].prepare_frame(stratapose.plugin.context.FrameData(0, images, sils, inputs))
+        _, images, sils, packed, _ = t._load(0)
+        t.cues[0].prepare_frame(stratapose.plugin.context.FrameData(0, images, sils, packed=packed))
         params = [np.repeat(t.init_params[0][None], 20, axis=0)]
         costs[model] = t._evaluate(params, 0).log_f
     assert not np.allclose(costs["paper-22"], costs["fat-22"])
@@ -216,7 +214,7 @@ def test_good_dynamics_state_is_carried(scene):
 
 @pytest.mark.parametrize("fault, message", [
     ("factory", r"body model 'broken' \(distribution \(embedded\) embedded\): its factory failed: KeyError"),
-    ("protocol", r"its factory returned a object without \['layout'"),
+    ("protocol", r"its factory returned a 'object', which lacks \['name', 'layout', 'person', 'joints'"),
     ("joints", r"body model 'broken' .*: joints returned shape \(14, 3\), expected \(15, 3\)"),
     ("init", r"params_from_joints returned shape \(21,\), expected \(22,\)"),
 ])

@@ -19,6 +19,7 @@ import cv2
 import numpy as np
 import pytest
 
+from stratapose.backends.compute import Compute
 from stratapose.cli import main
 from stratapose.plugin.context import CueContext, FrameData, ParticleBatch, check_cue_output
 from stratapose.plugin.registry import load_registry
@@ -138,7 +139,7 @@ def test_cue_matches_a_brute_force_count(scene, plugins_on_path):
     images = [(10 * rng.integers(0, 26, (cam.size[1], cam.size[0], 3))).astype(np.uint8) for cam in rig]
     sils = [(rng.random((cam.size[1], cam.size[0])) < 0.7).astype(np.uint8) for cam in rig]
     ctx = CueContext(rig=rig, bodies=(body,), person_ids=(sc.people[0].id,), fps=sc.fps, cue_names=("redness",),
-                     backend=None)
+                     compute=Compute("numpy", "cpu (numpy)"))
     cue = sr.make_redness(ctx, {"points_per_part": 16, "min_redness": -20})
     cue.prepare_frame(FrameData(0, images, sils, None))
     for layer, parts in ((0, (0,)), (1, (1, 2, 3, 4))):

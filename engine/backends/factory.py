@@ -14,7 +14,18 @@ from stratapose.errors import InputError, NoDeviceError
 
 log = logging.getLogger(__name__)
 
-__all__ = ["make_backend"]
+__all__ = ["make_backend", "backend_for"]
+
+
+def backend_for(compute, settings: CueSettings | None = None, local_size: int = 32) -> CueBackend:
+    """The cue backend on a run's :class:`~stratapose.backends.compute.Compute`."""
+    if compute.backend == "numpy":
+        from stratapose.backends.reference.backend import NumpyBackend
+
+        return NumpyBackend(settings)
+    from stratapose.backends.opencl import OpenCLBackend
+
+    return OpenCLBackend(settings, local_size=local_size, compute=compute)
 
 
 def make_backend(name: str = "auto", settings: CueSettings | None = None, device: str | None = None,

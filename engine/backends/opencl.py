@@ -23,8 +23,7 @@ from stratapose.backends.base import CueBackend
 from stratapose.backends.checks import check_array
 from stratapose.backends.costs import CueSums
 from stratapose.backends.settings import CueSettings
-from stratapose.errors import BackendError, NoDeviceError
-from stratapose.backends.opencl_env import opencl_initialised, prepare_pocl
+from stratapose.errors import BackendError
 
 log = logging.getLogger(__name__)
 
@@ -78,35 +77,29 @@ class OpenCLBackend(CueBackend):
         PoCL worker threads (only effective before the first platform query of the process).
     local_size
         Work-group size (16-64 recommended); global sizes are padded to a multiple.
+    compute
+        The run's :class:`~stratapose.backends.compute.Compute` (its context and queue); when
+        None, one is made from ``device`` and ``threads``.
     """
 
     name = "opencl"
 
     def __init__(self, settings: CueSettings | None = None, device: str | None = None,
-                 threads: int | None = None, local_size: int = 32) -> None:
+                 threads: int | None = None, local_size: int = 32, compute=None) -> None:
         super().__init__(settings)
-        prepare_pocl(threads)
-        try:
-            import pyopencl as cl
-        except ImportError as exc:  # pragma: no cover - pyopencl is a dependency
-            raise NoDeviceError(f"pyopencl is not importable: {exc}") from exc
+        import pyopencl as cl
+
+        from stratapose.backends.compute import opencl_compute
+
+        if compute is None:
+            compute = opencl_compute(device, threads)
         self.cl = cl
-        try:
-            devices = [d for p in cl.get_platforms() for d in p.get_devices()]
-        except cl.Error as exc:
-            raise NoDeviceError(f"no OpenCL platform found ({exc}); install pocl-binary-distribution "
-                               "or use --backend numpy") from exc
-        if device is not None:
-            devices = [d for d in devices if device.lower() in d.name.lower()]
-        if not devices:
-            want = f" matching {device!r}" if device else ""
-            raise NoDeviceError(f"no OpenCL device{want} found; use --backend numpy")
-        self.cl_device = devices[0]
-        self.device = self.cl_device.name.strip()
+        self.compute = compute
+        self.cl_device = compute.cl_device
+        self.device = compute.device
         self.local_size = int(local_size)
-        self.ctx = cl.Context([self.cl_device])
-        opencl_initialised()
-        self.queue = cl.CommandQueue(self.ctx)
+        self.ctx = compute.cl_context
+        self.queue = compute.cl_queue
         self._programs: dict[tuple[str, tuple[str, ...]], object] = {}
         self.kernels: dict[str, object] = {}
         for source, options, names in PROGRAMS.values():

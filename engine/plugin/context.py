@@ -21,7 +21,8 @@ use NumPy. See ``docs/plugins.md``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -29,8 +30,8 @@ import numpy as np
 from stratapose.errors import PluginError
 
 if TYPE_CHECKING:  # pragma: no cover
-    from stratapose.backends.base import CueBackend
-    from stratapose.backends.packing.frame import FrameInputs
+    from stratapose.backends.colour_model import ColourModel
+    from stratapose.backends.compute import Compute
     from stratapose.body.layout import BodyLayout
     from stratapose.body.person import Person
     from stratapose.cameras.rig import CameraRig
@@ -53,12 +54,15 @@ class CueContext:
     fps : float
     cue_names : tuple of str
         The cues named in the config, in order.
-    backend : CueBackend
-        The engine's cue backend (the built-in cues evaluate through it).
-    cl_context, cl_queue : pyopencl.Context, pyopencl.CommandQueue or None
-        The engine's OpenCL context and queue; None on the NumPy backend.
+    compute : Compute
+        The run's compute context: ``backend`` ("opencl" or "numpy"), ``device`` and, for
+        OpenCL, ``cl_context``, ``cl_queue`` (shared by every cue of the run).
+    config : mapping
+        The run's effective config (read it, do not change it).
     colour_models : tuple of ColourModel or None
         Each person's colour model when the config has a colour cue (else None entries).
+    store : dict
+        Per-run space the cues of one plugin may share (key it by your plugin's name).
     """
 
     rig: CameraRig
@@ -66,10 +70,10 @@ class CueContext:
     person_ids: tuple[str, ...]
     fps: float
     cue_names: tuple[str, ...]
-    backend: CueBackend
-    cl_context: object | None = None
-    cl_queue: object | None = None
-    colour_models: tuple[object | None, ...] = ()
+    compute: Compute
+    config: Mapping[str, Any] = field(default_factory=dict)
+    colour_models: tuple[ColourModel | None, ...] = ()
+    store: dict[str, Any] = field(default_factory=dict, compare=False)
 
     @property
     def layout(self) -> BodyLayout:
@@ -80,6 +84,16 @@ class CueContext:
     def persons(self) -> list[Person]:
         """Each person's dimensions (``body.person``), in scene order."""
         return [b.person for b in self.bodies]
+
+    @property
+    def cl_context(self) -> object | None:
+        """The run's OpenCL context (None on the NumPy backend)."""
+        return self.compute.cl_context
+
+    @property
+    def cl_queue(self) -> object | None:
+        """The run's OpenCL queue (None on the NumPy backend)."""
+        return self.compute.cl_queue
 
 
 @dataclass(frozen=True)
@@ -109,19 +123,26 @@ class FrameData:
     frame : int
     images : list of (h, w, 3) uint8 BGR, rig order
     silhouettes : list of (h, w) uint8 0/1, rig order
-    inputs : FrameInputs
-        The packed per-frame inputs of the built-in backend (bit-packed silhouettes, packed
-        colour, boundary distances, occluder and body maps; ``stratapose.backends.packing.frame``).
     occluders : list or None
-        Per person, per camera (h, w) float32 camera depth of the other people (metres, +inf
-        where none), or None when occlusion is off.
+        Per person, per camera (h, w) float32 camera depth of the other people's previous
+        estimates (metres, +inf where none), or None when occlusion is off.
+    occluder_pack : (people, n_pix) float32 or None
+        The same maps packed: per person, every camera's (h, w) map raveled in rig order.
+    body_maps : (people, n_pix) uint32 or None
+        With ``tracker.self_occlusion``: per person and pixel the nearest own part of the
+        previous estimate and its depth (``stratapose.backends.depth``'s word layout).
+    packed : dict
+        Cue name -> what that cue's ``pack(images, silhouettes)`` returned for this frame
+        (run in the engine's background thread while the previous frame is tracked).
     """
 
     frame: int
     images: list[np.ndarray]
     silhouettes: list[np.ndarray]
-    inputs: FrameInputs
     occluders: list[list[np.ndarray]] | None = None
+    occluder_pack: np.ndarray | None = None
+    body_maps: np.ndarray | None = None
+    packed: dict[str, Any] = field(default_factory=dict)
 
 
 class ParticleBatch:

@@ -154,7 +154,13 @@ class Dynamics(Protocol):
 
 @runtime_checkable
 class Cue(Protocol):
-    """An image cue (made once per run by ``CueRecord.factory(context, settings)``)."""
+    """An image cue (made once per run by ``CueRecord.factory(context, settings)``).
+
+    Optionally a cue also has ``pack(images, silhouettes) -> object``: called once per frame
+    in the engine's background thread (while the previous frame is tracked), its result
+    reaches :meth:`prepare_frame` as ``data.packed[<cue name>]`` (the built-in cues pack their
+    kernels' inputs this way).
+    """
 
     def prepare_frame(self, data: FrameData) -> None:
         """Once per frame, before any layer."""

@@ -171,8 +171,8 @@ def _track(tracker, out: Path, frames: range, ident: dict, old: dict, previous_r
     elif (out / output.CHECKPOINT).exists():
         (out / output.CHECKPOINT).unlink()
     record = {
-        "format_version": RUN_FORMAT, **ident, "device": getattr(tracker.backend, "device", "cpu (numpy)"),
-        "backend_used": tracker.backend.name, "versions": package_versions(), "plugins": plugins,
+        "format_version": RUN_FORMAT, **ident, "device": tracker.compute.device,
+        "backend_used": tracker.compute.backend, "versions": package_versions(), "plugins": plugins,
         "people": tracker.ids, "bodies": tracker.people_record(),
         "runs": previous_runs + [{"started": time.time(), "frames_tracked": 0}],
         "timings_s": {}, "complete": False,

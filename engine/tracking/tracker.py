@@ -9,7 +9,6 @@ frame's estimate, are added once it exists.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import time
 from pathlib import Path
@@ -19,12 +18,9 @@ from typing import Any
 
 import numpy as np
 
-from stratapose.backends.factory import make_backend
+from stratapose.backends.compute import make_compute
 from stratapose.backends.costs import CueSums, part_costs, total_cost, weighted_cost_abstaining
 from stratapose.backends.depth import OccluderBuffer, body_maps, occluders_from_body, splat_spacing
-from stratapose.backends.packing.frame import pack_frame
-from stratapose.backends.packing.scene import build_scene_inputs
-from stratapose.backends.settings import CueSettings
 from stratapose.plugin.protocols import BodyModel
 from stratapose.plugin.context import CueContext, DynamicsContext, FrameData, ParticleBatch, check_cue_output
 from stratapose.errors import InputError, PluginError
@@ -45,25 +41,6 @@ STAGES = ("decode", "segmentation", "maps", "kernels", "sampling", "output")
 EDGE_CUES = ("edge", "edge-dt")
 OCCLUDER_POINTS = 400  # surface points per part splatted into the occluder depth maps
 BODY_MAP_POINTS = 1000  # surface points per part splatted into the body maps
-
-
-def cue_settings(cfg: dict[str, Any]) -> CueSettings:
-    """The built-in cues' thresholds from ``[cue.*]`` and ``tracker.occlusion_margin``."""
-    known = {
-        "overlap": {"k_contour"},
-        "edge": {"t_max"},
-        "edge-dt": {"t_max"},
-        "colour": {"reading", "k_black", "k_colour", "k_hue", "k_saturation"},
-    }
-    kw: dict[str, Any] = {"occlusion_margin": float(cfg["tracker"]["occlusion_margin"])}
-    for cue, keys in known.items():
-        sub = cfg["cue"].get(cue, {})
-        bad = set(sub) - keys
-        if bad:
-            raise InputError(f"config [cue.{cue}]: unknown keys {sorted(bad)}; expected some of {sorted(keys)}")
-        for k, v in sub.items():
-            kw["colour_reading" if k == "reading" else k] = v
-    return CueSettings(**kw)
 
 
 def cue_weight(cfg: dict[str, Any], cue: str) -> float:
@@ -128,8 +105,7 @@ class Tracker:
         P = self.layout.n_params
         self._other_columns = [[i for i in range(P) if i not in set(self.layout.layer_params(j))]
                                for j in range(len(self.layout.layers))]
-        self.settings = cue_settings(cfg)
-        self.backend = make_backend(backend, self.settings, device=device, threads=threads)
+        self.compute = make_compute(backend, device=device, threads=threads)
         self.occlusion = bool(t["occlusion"]) and len(self.persons) > 1
         self.self_occlusion = bool(t["self_occlusion"])
         self.weights = {c: cue_weight(cfg, c) for c in names}
@@ -191,7 +167,7 @@ class Tracker:
                                        "segment_frames", "transforms", "segment_frames_from_joints", "shapes",
                                        "surface", "rings") if not hasattr(body, m)]
                 raise PluginError(f"{self.calls.origin('body_models', name)}: its factory returned a "
-                                  f"{type(body).__name__} without {missing} (see the BodyModel protocol)")
+                                  f"{type(body).__name__!r}, which lacks {missing} (see the BodyModel protocol)")
             if not isinstance(body.layout, BodyLayout):
                 raise PluginError(f"{self.calls.origin('body_models', name)}: layout must be a BodyLayout, got "
                                   f"{type(body.layout).__name__}")
@@ -252,14 +228,9 @@ class Tracker:
         if "colour" in self.cue_names and colour_models is None:
             colour_models = self._colour_models(images)
         self.colour_models = list(colour_models) if colour_models is not None else []
-        edge = any(c in EDGE_CUES for c in self.cue_names)
-        inputs = build_scene_inputs(self.scene.rig, self.bodies,
-                                    colour_models if "colour" in self.cue_names else None, rings=edge)
-        self.backend.set_scene(inputs)
         ctx = CueContext(
             rig=self.scene.rig, bodies=tuple(self.bodies), person_ids=tuple(self.ids), fps=float(self.scene.fps),
-            cue_names=self.cue_names, backend=self.backend, cl_context=getattr(self.backend, "ctx", None),
-            cl_queue=getattr(self.backend, "queue", None),
+            cue_names=self.cue_names, compute=self.compute, config=self.cfg,
             colour_models=tuple(self.colour_models) if self.colour_models else tuple(None for _ in self.ids),
         )
         self.cues = [self.calls.call("cues", rec.name, "its factory", rec.factory, ctx,
@@ -324,18 +295,30 @@ class Tracker:
         self.rng.bit_generator.state = rng_state
 
     # -- per frame ------------------------------------------------------------------------
-    def _load(self, frame: int) -> tuple[int, list, list, Any, dict[str, float]]:
-        """Decode, segment and pack one frame (runs in the background thread)."""
+    @property
+    def backend(self):
+        """The cue backend of the built-in cues (None when the config names none)."""
+        for cue in self.cues:
+            backend = getattr(cue, "backend", None)
+            if backend is not None:
+                return backend
+        return None
+
+    def _load(self, frame: int) -> tuple[int, list, list, dict[str, Any], dict[str, float]]:
+        """Decode, segment and let every cue with a ``pack`` method pack the frame (runs in the
+        background thread)."""
         t0 = time.perf_counter()
         images = self.reader.read(frame)
         t1 = time.perf_counter()
         sils = self.silhouettes.masks(frame, images)
         t2 = time.perf_counter()
-        want_colour = "colour" in self.cue_names
-        inputs = pack_frame(self.backend.scene.cameras, sils, images if want_colour else None,
-                            distance="edge-dt" in self.cue_names)
+        packed = {}
+        for cue, rec in zip(self.cues, self.cue_records):
+            pack = getattr(cue, "pack", None)
+            if pack is not None:
+                packed[rec.name] = self.calls.call("cues", rec.name, "pack", pack, images, sils)
         t3 = time.perf_counter()
-        return frame, images, sils, inputs, {"decode": t1 - t0, "segmentation": t2 - t1, "maps": t3 - t2}
+        return frame, images, sils, packed, {"decode": t1 - t0, "segmentation": t2 - t1, "maps": t3 - t2}
 
     def _occluders(self) -> tuple[list, np.ndarray]:
         """Per person, per camera depth maps of the other people's previous estimates, and
@@ -467,21 +450,19 @@ class Tracker:
                                             (shape[0],) + self.state_shapes[k])
         return x, new
 
-    def track_frame(self, frame: int, images, sils, inputs) -> dict[str, dict[str, Any]]:
-        """Track one frame; returns the estimates per person id."""
+    def track_frame(self, frame: int, images, sils, packed: dict[str, Any]) -> dict[str, dict[str, Any]]:
+        """Track one frame (``packed``: what each cue's ``pack`` gave); returns the estimates
+        per person id."""
         t0 = time.perf_counter()
-        occ = None
+        occ = occ_pack = body = None
         if self.self_occlusion:  # body maps of every person's previous estimate, and from them
             body = self._body_maps()  # the occluder maps
-            inputs = dataclasses.replace(inputs, body=body)
             if self.occlusion:
-                occ, packed = occluders_from_body(body, self.scene.rig)
-                inputs = dataclasses.replace(inputs, occ=packed)
+                occ, occ_pack = occluders_from_body(body, self.scene.rig)
         elif self.occlusion:  # the occluder maps alone: one splat of each whole body (cheaper)
-            occ, packed = self._occluders()
-            inputs = dataclasses.replace(inputs, occ=packed)
+            occ, occ_pack = self._occluders()
         self.timings["maps"] += time.perf_counter() - t0
-        data = FrameData(frame, images, sils, inputs, occ)
+        data = FrameData(frame, images, sils, occluders=occ, occluder_pack=occ_pack, body_maps=body, packed=packed)
         self.calls.observe("stratapose_frame_start", frame=frame, data=data)
         for cue, rec in zip(self.cues, self.cue_records):
             c0 = time.perf_counter()
