@@ -22,7 +22,8 @@
  *   packed pixel (uint): bits 0..7 hue (q * 360/256 degrees), 8..15 saturation (q/255),
  *     16..23 value (q/255), bit 31 silhouette.
  *   bit-packed silhouette: bit (x & 31) of word  word_off + y * words_per_row + (x >> 5).
- *   body-map word (uint, per person and pixel): bits 0-2 the person's nearest own part (7 none),
+ *   body-map word (uint, per person and pixel): bits 0-2 the person's nearest own part (7 none; the layout is
+ *   stratapose.backends.bodymap's, passed as -DSP_BODY_* build options),
  *     bits 3-31 its camera depth in whole millimetres.
  */
 #pragma OPENCL FP_CONTRACT OFF

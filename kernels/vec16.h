@@ -99,11 +99,12 @@ inline void sp_unpack16(uint16 w, float16* h, float16* s, float16* v)
     *v = convert_float16((w >> 16) & 255u) / 255.0f;
 }
 
-/* Body-map rule (common.h layout), for a sample of part `part` at camera depth z: hidden when
+/* Body-map rule (the word layout of stratapose.backends.bodymap, given by the host as the
+ * build options SP_BODY_NONE, SP_BODY_PART_BITS, SP_BODY_DEPTH_UNIT), for a sample of part `part` at camera depth z: hidden when
  * the person's nearest own part there is another part, nearer by more than `margin`. */
 inline int16 sp_body_hides16(uint16 w, int part, float16 z, float margin)
 {
-    uint16 lab = w & 7u;
-    float16 d = convert_float16(w >> 3) * 0.001f;
-    return (lab != 7u) & (lab != (uint)part) & (z > d + margin);
+    uint16 lab = w & SP_BODY_NONE;
+    float16 d = convert_float16(w >> SP_BODY_PART_BITS) * SP_BODY_DEPTH_UNIT;
+    return (lab != SP_BODY_NONE) & (lab != (uint)part) & (z > d + margin);
 }

@@ -14,6 +14,8 @@ from collections.abc import Sequence
 import cv2
 import numpy as np
 
+from stratapose.backends.bodymap import BODY_DEPTH_UNIT, BODY_EMPTY, BODY_FAR, BODY_NONE, BODY_PART_BITS, BODY_UNITS_PER_METRE
+
 
 def splat_depth(camera, points: np.ndarray, spacing: float, max_radius: int = 6,
                 out: np.ndarray | None = None) -> np.ndarray:
@@ -111,12 +113,6 @@ def occluder_maps(rig, people_points: Sequence[np.ndarray], spacing: float,
     return result
 
 
-#: Body-map word (``FrameInputs.body``, kernels/common.h): bits 0-2 the person's nearest own part
-#: at the pixel (``BODY_NONE`` where none), bits 3-31 its camera depth in whole millimetres
-#: (``BODY_FAR`` where none).
-BODY_NONE = 7
-BODY_FAR = (1 << 29) - 1
-BODY_EMPTY = np.uint32(BODY_NONE | (BODY_FAR << 3))
 
 
 class OccluderBuffer:
@@ -268,8 +264,8 @@ def body_maps(rig, people_parts: Sequence[Sequence[np.ndarray]], spacing,
                 label[sl] = np.where(hit, np.uint32(q), label[sl])
             mm = np.full(near.shape, BODY_FAR, np.uint32)
             fin = np.isfinite(near)
-            mm[fin] = np.minimum(np.floor(near[fin].astype(np.float64) * 1000.0), BODY_FAR).astype(np.uint32)
-            out[i, o:o + w * h].reshape(h, w)[v0:v1, u0:u1] = label | (mm << np.uint32(3))
+            mm[fin] = np.minimum(np.floor(near[fin].astype(np.float64) * BODY_UNITS_PER_METRE), BODY_FAR).astype(np.uint32)
+            out[i, o:o + w * h].reshape(h, w)[v0:v1, u0:u1] = label | (mm << np.uint32(BODY_PART_BITS))
         o += w * h
     return out
 
@@ -299,8 +295,8 @@ def occluders_from_body(body: np.ndarray, rig) -> tuple[list[list[np.ndarray]], 
     maps : per person, per camera (h, w) float32 views of ``packed``
     packed : (people, n_pix) float32, as ``FrameInputs.occ``
     """
-    depth = np.where((body & np.uint32(7)) == BODY_NONE, np.float32(np.inf),
-                     (body >> np.uint32(3)).astype(np.float32) * np.float32(0.001))
+    depth = np.where((body & np.uint32(BODY_NONE)) == BODY_NONE, np.float32(np.inf),
+                     (body >> np.uint32(BODY_PART_BITS)).astype(np.float32) * np.float32(BODY_DEPTH_UNIT))
     P = body.shape[0]
     packed = np.empty_like(depth)
     for i in range(P):

@@ -19,6 +19,7 @@ from importlib import resources
 
 import numpy as np
 
+from stratapose.backends import bodymap
 from stratapose.backends.base import CueBackend
 from stratapose.backends.checks import check_array
 from stratapose.backends.costs import CueSums
@@ -119,7 +120,7 @@ class OpenCLBackend(CueBackend):
         key = (source, tuple(options))
         prog = self._programs.get(key)
         if prog is None:
-            opts = [*BUILD_OPTIONS, *options]
+            opts = [*BUILD_OPTIONS, *bodymap.build_options(), *options]
             try:
                 prog = self.cl.Program(self.ctx, kernel_source(source)).build(options=opts)
             except self.cl.Error as exc:

@@ -1,6 +1,6 @@
 """Forward kinematics, two-bone IK with swivel, joints -> parameters, and segment frames.
 
-Conventions (``shared/reference/conventions.md``, Body model):
+Conventions of paper-22 (docs/formats of the README, Body model):
 
 - Parameters (..., 22): torso centre (world), torso rotation vector (torso axes -> world
   axes), then per limb (l_arm, r_arm, l_leg, r_leg) the wrist/ankle in the torso frame and

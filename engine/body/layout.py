@@ -1,9 +1,11 @@
-"""Names and indices of the body model: parts, joints, segments, limbs, parameter slices.
+"""The body layout: the conventions' 15 joints, the generic :class:`BodyLayout` a body model
+declares (:class:`ParamGroup`, sampling layers, segments), and the names and indices of the
+built-in ``paper-22`` (parts, segments, limbs, parameter slices; :data:`PAPER22_LAYOUT`).
 
-Fixed by the conventions (``shared/reference/conventions.md``, Body model) and
-``docs/design.md`` (Body layout). A body-model plugin keeps all of these.
+Other body models declare their own layout; only the 15 joints (first, in this order) and the
+meaning of the part names ``torso``, ``l_arm``, ``r_arm``, ``l_leg``, ``r_leg`` are shared.
 
-Parameter vector (22,)::
+paper-22's parameter vector (22,)::
 
     [0:3]   torso centre, world
     [3:6]   torso rotation vector (torso axes -> world axes)
@@ -34,14 +36,9 @@ __all__ = [
     "NUM_SEGMENTS",
     "TORSO_POS",
     "TORSO_ROT",
-    "TORSO_PARAMS",
     "Limb",
     "LIMBS",
-    "LIMB_TARGET",
-    "LIMB_SWIVEL",
-    "LIMB_PARAMS",
     "limb_slices",
-    "TORSO_JOINTS",
 ]
 
 PARTS: tuple[str, ...] = ("torso", "l_arm", "r_arm", "l_leg", "r_leg")
@@ -68,8 +65,6 @@ JOINTS: tuple[str, ...] = (
 JOINT_INDEX: dict[str, int] = {name: i for i, name in enumerate(JOINTS)}
 NUM_JOINTS = len(JOINTS)
 
-#: Joints fixed in the torso frame (the others come from the limbs' IK).
-TORSO_JOINTS: tuple[str, ...] = ("pelvis", "thorax", "head", "l_shoulder", "r_shoulder", "l_hip", "r_hip")
 
 SEGMENTS: tuple[str, ...] = (
     "torso",
@@ -99,7 +94,6 @@ PART_SEGMENTS: tuple[tuple[int, ...], ...] = tuple(
 NUM_PARAMS = 22
 TORSO_POS = slice(0, 3)
 TORSO_ROT = slice(3, 6)
-TORSO_PARAMS = slice(0, 6)
 
 
 def limb_slices(k: int) -> tuple[slice, int]:
@@ -184,9 +178,6 @@ def _make_limb(k: int) -> Limb:
 
 
 LIMBS: tuple[Limb, ...] = tuple(_make_limb(k) for k in range(4))
-LIMB_TARGET: tuple[slice, ...] = tuple(limb.target for limb in LIMBS)
-LIMB_SWIVEL: tuple[int, ...] = tuple(limb.swivel for limb in LIMBS)
-LIMB_PARAMS: tuple[slice, ...] = tuple(limb.params for limb in LIMBS)
 
 
 # --------------------------------------------------------------------------------------

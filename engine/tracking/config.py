@@ -49,8 +49,6 @@ from typing import Any
 
 from stratapose.errors import InputError
 
-PARTS = ("torso", "l_arm", "r_arm", "l_leg", "r_leg")
-
 DEFAULTS: dict[str, Any] = {
     "tracker": {
         "particles": 500,

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from stratapose.backends.bodymap import BODY_DEPTH_UNIT, BODY_NONE, BODY_PART_BITS
 from stratapose.colour.hsv import HUE_SCALE
 
 F = np.float32
@@ -125,7 +126,7 @@ def colour_match(h, s, v, mh, ms, mv, k_black, k_colour, k_hue, k_sat, printed: 
 
 def body_hides(w: np.ndarray, part: int, z: np.ndarray, margin) -> np.ndarray:
     """sp_body_hides16: the nearest own part at the pixel is another part, nearer than z - margin."""
-    lab = w & np.uint32(7)
-    d = (w >> np.uint32(3)).astype(F) * F(0.001)
+    lab = w & np.uint32(BODY_NONE)
+    d = (w >> np.uint32(BODY_PART_BITS)).astype(F) * F(BODY_DEPTH_UNIT)
     with np.errstate(invalid="ignore"):
-        return (lab != 7) & (lab != part) & (z > d + F(margin))
+        return (lab != BODY_NONE) & (lab != part) & (z > d + F(margin))
