@@ -33,6 +33,7 @@ _LAZY = {
     "MemorySource": "stratapose.scene.memory",
     "FrameSource": "stratapose.scene.memory",
     "BodyLayout": "stratapose.body.layout",
+    "synthesise": "stratapose.synth.take",
 }
 
 __all__ = ["__version__", "PLUGIN_API", *_LAZY]
