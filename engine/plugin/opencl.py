@@ -39,7 +39,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from stratapose.cameras.rig import CameraRig
 
 __all__ = ["HEADER", "PLUGIN_OPENCL_API", "BUILD_OPTIONS", "header_source", "plugin_source", "build_program",
-           "DeviceFrame", "project", "project_raw", "silhouette_bit"]
+           "DeviceFrame", "pack_rig", "project", "project_raw", "silhouette_bit"]
 
 #: File name of the public header, as a plugin includes it: ``#include "stratapose_plugin.h"``.
 HEADER = "stratapose_plugin.h"
