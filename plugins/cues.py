@@ -62,14 +62,16 @@ class BuiltinCue:
         return self.group.get(batch, self.name)
 
 
-#: One group per engine backend (i.e. per run), shared by that run's built-in cues.
+#: One group per engine backend (i.e. per run), shared by that run's built-in cues; a context on
+#: the same backend with other built-in cue names (``stratapose bench kernels --cue``) makes a new one.
 _GROUPS: "weakref.WeakKeyDictionary[object, _BackendGroup]" = weakref.WeakKeyDictionary()
 
 
 def _factory(name: str):
     def make(context: CueContext, settings: dict) -> BuiltinCue:
         group = _GROUPS.get(context.backend)
-        if group is None:
+        names = tuple(n for n in context.cue_names if n in BUILTIN_CUES)
+        if group is None or group.names != names:  # a context with other cues gets its own group
             group = _GROUPS[context.backend] = _BackendGroup(context)
         return BuiltinCue(name, group)
 
