@@ -58,3 +58,15 @@ def test_default_cases():  # pragma: no cover - minutes on a 2-core machine
     assert out.returncode == 0, out.stderr
     cases = {r["case"] for r in json.loads(out.stdout)}
     assert cases == {"light", "heavy", "limit"}
+
+
+def test_cue_records_of_builtin_cues():
+    """``--cue`` times registered cues through the plugin protocol; two built-in cues in one run
+    each get their own context (and backend group)."""
+    records, log = _bench("--cue", "overlap", "--cue", "edge", "--backend", "numpy")
+    assert "timing overlap, edge" in log
+    assert [r["cues"] for r in records] == ["cue:overlap", "cue:edge"]
+    for r in records:
+        assert set(r) == FIELDS | {"prepare_ms", "evaluate_ms", "distribution"}
+        assert r["distribution"] == "stratapose" and r["speedup_vs_numpy"] == 1.0
+        assert r["evaluate_ms"] > 0 and r["lookups_per_s"] > 0

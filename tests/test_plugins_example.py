@@ -193,3 +193,34 @@ def test_track_calls_the_plugin_once_per_frame_and_layer(scene, plugins_on_path,
 
     # a broken plugin is skipped above, and fatal with strict_plugins
     assert _track(scene, tmp_path / "strict", ["overlap"], "strict_plugins = true\n") == 1
+
+
+
+def test_bench_kernels_times_the_example_cue(plugins_on_path, capsys):
+    """``stratapose bench kernels --cue redness``: the third-party cue through the registry, on
+    the bench's backend and on the NumPy reference, in the bench's record format."""
+    import stratapose_redness as sr
+
+    sr.INSTANCES.clear()
+    repeats = 2
+    argv = ["bench", "kernels", "--cue", "redness", "--people", "1", "--cameras", "2", "--particles", "8",
+            "--size", "160x120", "--repeats", str(repeats), "--reference-repeats", str(repeats), "--json"]
+    assert main(argv) == 0
+    records = json.loads(capsys.readouterr().out)
+    fields = {"case", "cues", "backend", "people", "cameras", "particles", "width", "height", "points_per_part",
+              "contour_points", "repeats", "median_ms", "p25_ms", "p75_ms", "evals_per_s", "lookups_per_s",
+              "speedup_vs_numpy", "prepare_ms", "evaluate_ms", "distribution"}
+    assert records and all(set(r) == fields for r in records)
+    assert {r["cues"] for r in records} == {"cue:redness"} and {r["case"] for r in records} == {"custom"}
+    assert "numpy" in {r["backend"] for r in records}  # the reference, also when OpenCL is timed
+    for r in records:
+        assert r["distribution"] == DIST and r["cameras"] == 2 and r["particles"] == 8
+        assert r["prepare_ms"] > 0 and r["evaluate_ms"] > 0 and r["p25_ms"] <= r["median_ms"] <= r["p75_ms"]
+        assert r["lookups_per_s"] > 0 and r["speedup_vs_numpy"] > 0
+    # one cue per backend; a warm-up and the repeats, each prepare_frame then both layers
+    assert len(sr.INSTANCES) == len(records)
+    for cue in sr.INSTANCES:
+        assert cue.prepared == [0] * (repeats + 1)
+        assert cue.evaluated == [(0, 0), (0, 1)] * (repeats + 1)
+    assert main(["bench", "kernels", "--cue", "no-such-cue", "--repeats", "1"]) == 1
+    assert "no cue named 'no-such-cue'" in capsys.readouterr().err

@@ -11,6 +11,13 @@ per-part costs; the ``all:*`` records also include the per-frame work (HSV conve
 packing, distance transforms for edge-dt, in a 2-thread pool; upload). The NumPy reference runs the same work
 in the same run (``speedup_vs_numpy``), and a ``limit`` record measures the machine's random
 gather throughput from the same packed silhouettes.
+
+With ``--cue NAME`` (:func:`run_cue_bench`) any registered cue, built-in or third-party, is
+timed instead, through the plugin protocol: its factory gets a ``CueContext`` on the bench's
+backend (default settings), then each repeat calls ``prepare_frame`` once with the case's
+``FrameData`` (packed once beforehand, not timed) and ``evaluate`` for both layers of every
+person. Its ``cue:NAME`` records carry three more fields: ``prepare_ms`` and ``evaluate_ms``
+(medians of the two parts), ``distribution`` (the cue's).
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -62,6 +70,12 @@ class Prepared:
     silhouettes: list[np.ndarray]
     transforms: np.ndarray  # (people, P, 13, 12) float32
     points_per_part: int
+    params: np.ndarray | None = None  # (people, P, 22) float64, the particles of ``transforms``
+    rig: Any = None  # CameraRig
+    bodies: tuple = ()  # per person its body model (paper-22)
+    person_ids: tuple[str, ...] = ()
+    fps: float = 25.0
+    colour_models: tuple = ()
 
 
 def dynamics_sd() -> np.ndarray | None:
@@ -111,15 +125,18 @@ def prepare(case: Case, rng: np.random.Generator, seed: int = 0, log: Callable[[
     bodies = [Paper22(p) for p in persons]
     models = build_colour_models(scene.rig, images, bodies, poses)
     inputs = build_scene_inputs(scene.rig, bodies, models)
-    T = []
+    T, X = [], []
     for i, person in enumerate(persons):
         params = perturb_params(inverse(joints[i], person), case.particles, rng, sd=dynamics_sd())
         R, t = segment_transforms(params, person)
         T.append(packed_transforms(R, t))
+        X.append(params)
     ppp = int(np.diff(inputs.grid.part_start).min())
     log(f"{case.name}: {case.people} people, {case.cameras} cameras, {case.particles} particles, "
         f"{case.size[0]}x{case.size[1]}, {ppp} points per part, {inputs.rings.n_rings} contour rings")
-    return Prepared(case, inputs, list(images), list(sils), np.ascontiguousarray(np.stack(T)), ppp)
+    return Prepared(case, inputs, list(images), list(sils), np.ascontiguousarray(np.stack(T)), ppp,
+                    params=np.stack(X), rig=scene.rig, bodies=tuple(bodies),
+                    person_ids=tuple(p.id for p in scene.people), fps=float(scene.fps), colour_models=tuple(models))
 
 
 def pack(prep: Prepared, cues: Sequence[str]) -> FrameInputs:
@@ -277,6 +294,110 @@ def run_bench(cases: Sequence[Case], backend: CueBackend, reference: CueBackend 
         for rec in limits:
             rec["speedup_vs_numpy"] = ref["median_ms"] / rec["median_ms"]
     return records + limits
+
+
+def cue_context(prep: Prepared, backend: CueBackend, name: str):
+    """The ``CueContext`` a cue's factory gets in the bench: the case's rig, bodies, colour
+    models, and ``backend`` (its OpenCL context and queue, None on the NumPy backend)."""
+    from stratapose.plugin.context import CueContext
+
+    return CueContext(rig=prep.rig, bodies=prep.bodies, person_ids=prep.person_ids, fps=prep.fps, cue_names=(name,),
+                      backend=backend, cl_context=getattr(backend, "ctx", None),
+                      cl_queue=getattr(backend, "queue", None), colour_models=prep.colour_models)
+
+
+def bench_cue(record: Any, backend: CueBackend, prep: Prepared, repeats: int, distribution: str = "") -> dict:
+    """The ``cue:<name>`` record of one registered cue on one backend.
+
+    Parameters
+    ----------
+    record : CueRecord
+        The cue's record (``registry.cue(name)``); its factory is called once, with ``{}``.
+    backend : CueBackend
+        The engine backend of the context (the scene is set on it first).
+    prep : Prepared
+        The case.
+    repeats : int
+        Timed repeats after one untimed warm-up (whose outputs are checked with
+        ``check_cue_output``).
+    distribution : str
+        Reported in the record.
+
+    Returns
+    -------
+    dict
+        The fields of the other records (``median_ms`` etc. of prepare_frame plus both layers'
+        evaluate; ``lookups_per_s`` from the samples the cue counted, ``contour_points`` 0)
+        and ``prepare_ms``, ``evaluate_ms`` (medians), ``distribution``.
+    """
+    from stratapose.plugin.context import FrameData, ParticleBatch, check_cue_output
+
+    backend.set_scene(prep.scene)
+    cue = record.factory(cue_context(prep, backend, record.name), {})
+    data = FrameData(0, prep.images, prep.silhouettes, pack(prep, SINGLE_CUES), None)
+    layout = prep.bodies[0].layout
+    C = prep.case.cameras
+
+    def once() -> tuple[float, float, list]:
+        batches = [ParticleBatch(k, parts, prep.params, prep.transforms, layout=layout)
+                   for k, parts in enumerate(layout.layers)]  # fresh per repeat, as per frame
+        t0 = time.perf_counter()
+        cue.prepare_frame(data)
+        t1 = time.perf_counter()
+        outs = [cue.evaluate(b) for b in batches]
+        t2 = time.perf_counter()
+        return t1 - t0, t2 - t1, list(zip(batches, outs))
+
+    _, _, first = once()  # warm: kernel builds, first launches
+    samples = 0.0
+    for batch, out in first:
+        check_cue_output(record.name, out, batch, record.per_camera, C)
+        samples += float(np.maximum(out[1], 0).sum())
+    prep_ts, eval_ts = [], []
+    for _ in range(repeats):
+        a, b, _ = once()
+        prep_ts.append(a)
+        eval_ts.append(b)
+    rec = _record(prep, f"cue:{record.name}", backend.name, np.add(prep_ts, eval_ts), samples, 0.0)
+    rec.update(prepare_ms=1000 * float(np.median(prep_ts)), evaluate_ms=1000 * float(np.median(eval_ts)),
+               distribution=distribution)
+    return rec
+
+
+def run_cue_bench(cases: Sequence[Case], names: Sequence[str], registry: Any, backend: CueBackend,
+                  reference: CueBackend | None, repeats: int, reference_repeats: int, rng: np.random.Generator,
+                  seed: int = 0, log: Callable[[str], None] = print) -> list[dict]:
+    """Per case, a ``cue:<name>`` record of every named cue on ``backend`` (then on the NumPy
+    ``reference``, whose context has no OpenCL: the cue's NumPy path), as :func:`run_bench`
+    orders its records; no ``limit`` record.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Registered cue names (``registry.cue(name)``; an unknown one is a ``PluginError``).
+    registry : Registry
+        From ``stratapose.plugin.registry.load_registry()``.
+    """
+    records = [registry.cue(n) for n in names]  # unknown names fail before any scene is made
+    dists = {n: registry.kinds["cues"][n].distribution for n in names}
+    out: list[dict] = []
+    for case in cases:
+        prep = prepare(case, rng, seed, log)
+        log(f"{case.name}: timing {', '.join(names)} on {backend.name} ({repeats} repeats)")
+        mine = [bench_cue(r, backend, prep, repeats, dists[r.name]) for r in records]
+        if reference is not None and reference is not backend:
+            log(f"{case.name}: timing {', '.join(names)} on the NumPy reference ({reference_repeats} repeats)")
+            ref = [bench_cue(r, reference, prep, reference_repeats, dists[r.name]) for r in records]
+            for a, b in zip(mine, ref):
+                a["speedup_vs_numpy"] = b["median_ms"] / a["median_ms"]
+                b["speedup_vs_numpy"] = 1.0
+            out += mine + ref
+        else:
+            if reference is backend:
+                for a in mine:
+                    a["speedup_vs_numpy"] = 1.0
+            out += mine
+    return out
 
 
 def format_table(records: Sequence[dict]) -> str:

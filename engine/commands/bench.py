@@ -22,13 +22,22 @@ def register(sub) -> argparse.ArgumentParser:
                      "both layers of every person on synth scenes, with the NumPy reference on the same "
                      "work and the machine's random-gather throughput as the limit. Default cases: light "
                      "(1 person, 3 cameras, 500 particles) and heavy (2 people, 5 cameras, 1000 "
-                     "particles), 640x480; any of --people/--cameras/--particles/--size makes one custom case."))
+                     "particles), 640x480; any of --people/--cameras/--particles/--size makes one custom case. "
+                     "With --cue NAME, times that registered cue (built-in or third-party, through the plugin "
+                     "protocol) instead: records cues='cue:NAME', whose median_ms is prepare_frame plus evaluate "
+                     "of both layers for every person (the frame packed once beforehand, not timed; default "
+                     "settings), lookups_per_s the samples the cue counted per second, and three more fields: "
+                     "prepare_ms and evaluate_ms (the medians of the two) and distribution (the cue's); "
+                     "speedup_vs_numpy compares with the same cue on the NumPy backend; no limit record."))
     k.add_argument("--case", choices=("light", "heavy", "all"), default="all", help="default cases to run (all)")
     k.add_argument("--people", type=int, choices=(1, 2), help="custom case: number of people")
     k.add_argument("--cameras", type=int, metavar="N", help="custom case: number of cameras")
     k.add_argument("--particles", type=int, metavar="N", help="custom case: particles per person")
     k.add_argument("--size", metavar="WxH", help="custom case: image size (default 640x480)")
     k.add_argument("--backend", choices=("auto", "opencl", "numpy"), default="auto", help="backend to time (auto)")
+    k.add_argument("--cue", action="append", metavar="NAME",
+                   help="time this registered cue (repeatable; see `stratapose plugins`) instead of the kernels: "
+                        "records 'cue:NAME' with the extra fields prepare_ms, evaluate_ms, distribution")
     k.add_argument("--device", metavar="NAME", help="OpenCL device (substring of its name)")
     k.add_argument("--threads", type=int, metavar="N", help="PoCL worker threads")
     k.add_argument("--local-size", type=int, default=32, metavar="N", help="OpenCL work-group size (32)")
@@ -107,9 +116,16 @@ def run(args: argparse.Namespace) -> int:
     if not 1 <= args.local_size <= 1024:
         raise InputError(f"--local-size must be 1..1024, got {args.local_size}")
     from stratapose.backends.factory import make_backend
-    from stratapose.bench.kernels import format_table, run_bench
+    from stratapose.bench.kernels import format_table, run_bench, run_cue_bench
 
     cases = _cases(args)
+    registry = None
+    if args.cue:
+        from stratapose.plugin.registry import load_registry
+
+        registry = load_registry()
+        for name in args.cue:
+            registry.cue(name)  # an unknown name fails here, naming the known ones
 
     def log(msg: str) -> None:
         print(msg, file=sys.stderr, flush=True)
@@ -119,8 +135,12 @@ def run(args: argparse.Namespace) -> int:
     if not args.no_reference:
         reference = backend if backend.name == "numpy" else make_backend("numpy")
     log(f"backend {backend.name} ({backend.device})")
-    records = run_bench(cases, backend, reference, args.repeats, args.reference_repeats,
-                        np.random.default_rng(args.seed), args.seed, log)
+    if registry is not None:
+        records = run_cue_bench(cases, list(dict.fromkeys(args.cue)), registry, backend, reference, args.repeats,
+                                args.reference_repeats, np.random.default_rng(args.seed), args.seed, log)
+    else:
+        records = run_bench(cases, backend, reference, args.repeats, args.reference_repeats,
+                            np.random.default_rng(args.seed), args.seed, log)
     if args.json:
         print(json.dumps(records, indent=1))
     else:
