@@ -35,6 +35,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from stratapose.body.layout import BodyLayout
     from stratapose.body.person import Person
     from stratapose.cameras.rig import CameraRig
+    from stratapose.plugin.opencl import DeviceFrame
     from stratapose.plugin.protocols import BodyModel
 
 
@@ -63,6 +64,10 @@ class CueContext:
         Each person's colour model when the config has a colour cue (else None entries).
     store : dict
         Per-run space the cues of one plugin may share (key it by your plugin's name).
+    device : DeviceFrame or None
+        On OpenCL: the engine's device buffers of the cameras and of each frame's bit-packed
+        silhouettes (:class:`stratapose.plugin.opencl.DeviceFrame`; the silhouettes are
+        uploaded the first time a cue reads them in a frame). None on the NumPy backend.
     """
 
     rig: CameraRig
@@ -74,6 +79,7 @@ class CueContext:
     config: Mapping[str, Any] = field(default_factory=dict)
     colour_models: tuple[ColourModel | None, ...] = ()
     store: dict[str, Any] = field(default_factory=dict, compare=False)
+    device: DeviceFrame | None = None
 
     @property
     def layout(self) -> BodyLayout:
@@ -134,6 +140,8 @@ class FrameData:
     packed : dict
         Cue name -> what that cue's ``pack(images, silhouettes)`` returned for this frame
         (run in the engine's background thread while the previous frame is tracked).
+    device : DeviceFrame or None
+        ``CueContext.device`` holding this frame's silhouettes (OpenCL only).
     """
 
     frame: int
@@ -143,6 +151,7 @@ class FrameData:
     occluder_pack: np.ndarray | None = None
     body_maps: np.ndarray | None = None
     packed: dict[str, Any] = field(default_factory=dict)
+    device: DeviceFrame | None = None
 
 
 class ParticleBatch:

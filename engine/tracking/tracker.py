@@ -228,10 +228,16 @@ class Tracker:
         if "colour" in self.cue_names and colour_models is None:
             colour_models = self._colour_models(images)
         self.colour_models = list(colour_models) if colour_models is not None else []
+        self.device = None
+        if self.compute.backend == "opencl":
+            from stratapose.plugin.opencl import DeviceFrame
+
+            self.device = DeviceFrame.from_rig(self.compute.cl_context, self.compute.cl_queue, self.scene.rig)
         ctx = CueContext(
             rig=self.scene.rig, bodies=tuple(self.bodies), person_ids=tuple(self.ids), fps=float(self.scene.fps),
             cue_names=self.cue_names, compute=self.compute, config=self.cfg,
             colour_models=tuple(self.colour_models) if self.colour_models else tuple(None for _ in self.ids),
+            device=self.device,
         )
         self.cues = [self.calls.call("cues", rec.name, "its factory", rec.factory, ctx,
                                      dict(self.cfg["cue"].get(rec.name, {}))) for rec in self.cue_records]
@@ -462,7 +468,10 @@ class Tracker:
         elif self.occlusion:  # the occluder maps alone: one splat of each whole body (cheaper)
             occ, occ_pack = self._occluders()
         self.timings["maps"] += time.perf_counter() - t0
-        data = FrameData(frame, images, sils, occluders=occ, occluder_pack=occ_pack, body_maps=body, packed=packed)
+        if self.device is not None:
+            self.device.stage(sils)
+        data = FrameData(frame, images, sils, occluders=occ, occluder_pack=occ_pack, body_maps=body, packed=packed,
+                         device=self.device)
         self.calls.observe("stratapose_frame_start", frame=frame, data=data)
         for cue, rec in zip(self.cues, self.cue_records):
             c0 = time.perf_counter()
