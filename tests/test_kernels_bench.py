@@ -67,6 +67,6 @@ def test_cue_records_of_builtin_cues():
     assert "timing overlap, edge" in log
     assert [r["cues"] for r in records] == ["cue:overlap", "cue:edge"]
     for r in records:
-        assert set(r) == FIELDS | {"prepare_ms", "evaluate_ms", "distribution"}
+        assert set(r) == FIELDS | {"prepare_ms", "evaluate_ms", "pack_ms", "distribution"}
         assert r["distribution"] == "stratapose" and r["speedup_vs_numpy"] == 1.0
         assert r["evaluate_ms"] > 0 and r["lookups_per_s"] > 0

@@ -210,7 +210,7 @@ def test_bench_kernels_times_the_example_cue(plugins_on_path, capsys):
     records = json.loads(capsys.readouterr().out)
     fields = {"case", "cues", "backend", "people", "cameras", "particles", "width", "height", "points_per_part",
               "contour_points", "repeats", "median_ms", "p25_ms", "p75_ms", "evals_per_s", "lookups_per_s",
-              "speedup_vs_numpy", "prepare_ms", "evaluate_ms", "distribution"}
+              "speedup_vs_numpy", "prepare_ms", "evaluate_ms", "pack_ms", "distribution"}
     assert records and all(set(r) == fields for r in records)
     assert {r["cues"] for r in records} == {"cue:redness"} and {r["case"] for r in records} == {"custom"}
     assert "numpy" in {r["backend"] for r in records}  # the reference, also when OpenCL is timed

@@ -27,7 +27,7 @@ def register(sub) -> argparse.ArgumentParser:
                      "protocol) instead: records cues='cue:NAME', whose median_ms is prepare_frame plus evaluate "
                      "of both layers for every person (the frame packed once beforehand, not timed; default "
                      "settings), lookups_per_s the samples the cue counted per second, and three more fields: "
-                     "prepare_ms and evaluate_ms (the medians of the two) and distribution (the cue's); "
+                     "prepare_ms and evaluate_ms (the medians of the two), pack_ms (its pack, untimed in median_ms) and distribution (the cue's); "
                      "speedup_vs_numpy compares with the same cue on the NumPy backend; no limit record."))
     k.add_argument("--case", choices=("light", "heavy", "all"), default="all", help="default cases to run (all)")
     k.add_argument("--people", type=int, choices=(1, 2), help="custom case: number of people")
@@ -37,7 +37,7 @@ def register(sub) -> argparse.ArgumentParser:
     k.add_argument("--backend", choices=("auto", "opencl", "numpy"), default="auto", help="backend to time (auto)")
     k.add_argument("--cue", action="append", metavar="NAME",
                    help="time this registered cue (repeatable; see `stratapose plugins`) instead of the kernels: "
-                        "records 'cue:NAME' with the extra fields prepare_ms, evaluate_ms, distribution")
+                        "records 'cue:NAME' with the extra fields prepare_ms, evaluate_ms, pack_ms, distribution")
     k.add_argument("--device", metavar="NAME", help="OpenCL device (substring of its name)")
     k.add_argument("--threads", type=int, metavar="N", help="PoCL worker threads")
     k.add_argument("--local-size", type=int, default=32, metavar="N", help="OpenCL work-group size (32)")
