@@ -1,7 +1,7 @@
 """A z-buffered, vectorised ray-casting renderer of people in the synthetic studio.
 
 For each camera the unit world ray of every pixel centre (lens distortion
-included, ``Camera.rays``) is computed once. To draw a person, each of the 13
+included, ``Camera.rays``) is computed once. To draw a person, each of the
 segments' bounding boxes is projected to a pixel rectangle; only the rays in
 that rectangle are moved into the segment frame and intersected in closed form
 with the segment's primitives (``ray_intersect``). The nearest hit per pixel
@@ -39,6 +39,8 @@ SHIRT_SEGMENTS = (0, 1, 4)  # torso (with neck and head), upper arms
 SKIN_SEGMENTS = (2, 3, 5, 6)  # forearms, hands
 TROUSER_SEGMENTS = (7, 8, 10, 11)  # thighs, shins
 SHOE_SEGMENTS = (9, 12)  # feet
+#: neck-25's head segment (neck and head; the studio renders with it): skin and hair.
+HEAD_SEGMENT = 13
 
 #: Clothing palettes, BGR in [0, 1]: shirt, shirt stripe, trousers, skin, hair, shoes.
 #: No garment is blue, so the blue screen keys cleanly.
@@ -87,7 +89,8 @@ def clothing_for(index: int, rng: np.random.Generator) -> Clothing:
 
 
 def head_primitive(prims: Sequence[object]) -> int:
-    """Index of the head in the torso segment's primitives: the ellipsoid highest on +y, or -1."""
+    """Index of the head in a segment's primitives (paper-22's torso, neck-25's head): the ellipsoid
+    highest on +y, or -1."""
     best, best_y = -1, -np.inf
     for k, prim in enumerate(prims):
         c = getattr(prim, "centre", None)
@@ -110,6 +113,11 @@ def albedo(body: "Body", seg: int, p: np.ndarray, which: np.ndarray, prims: Sequ
         return np.broadcast_to(c.trousers, (k, 3)) * (1.0 + 0.15 * noise)[:, None]
     if seg in SHOE_SEGMENTS:
         return np.broadcast_to(c.shoes, (k, 3)) * (1.0 + 0.1 * noise)[:, None]
+    if seg == HEAD_SEGMENT:
+        # origin at the thorax: the hair's texture in the torso frame at zero head rotation, so
+        # a head on the torso's axis looks as it did as part of the torso segment
+        noise = np.sin((p + [0.0, body.neck_y, 0.0]) @ c.waves.T + c.phases[:3]).mean(axis=1)
+        return _head_albedo(c, p, which, prims, np.array(np.broadcast_to(c.skin, (k, 3))), noise)
     along = p[:, 1] if seg == 0 else p[:, 2]
     s = np.clip(2.5 * np.sin(2 * np.pi * along / c.stripe_period + c.phases[3]), -1.0, 1.0) * 0.5 + 0.5
     out = (1.0 - s)[:, None] * c.shirt + s[:, None] * c.stripe
@@ -118,6 +126,14 @@ def albedo(body: "Body", seg: int, p: np.ndarray, which: np.ndarray, prims: Sequ
     # Neck and head: the torso segment's primitives that start at or above the thorax.
     skin_prims = [i for i, prim in enumerate(prims) if primitive_bounds(prim)[0][1] >= body.neck_y - 1e-9]
     out[np.isin(which, skin_prims)] = c.skin
+    if head_primitive(prims) not in skin_prims:  # a torso without its head (neck-25's)
+        return out
+    return _head_albedo(c, p, which, prims, out, noise)
+
+
+def _head_albedo(c: Clothing, p: np.ndarray, which: np.ndarray, prims: Sequence[object], out: np.ndarray,
+                 noise: np.ndarray) -> np.ndarray:
+    """``out (K, 3)`` with the head primitive's points (``head_primitive``) skin and hair."""
     h = head_primitive(prims)
     if h >= 0:
         on_head = which == h
@@ -134,13 +150,14 @@ class Body:
 
     Attributes
     ----------
-    shapes : sequence of 13 sequences of primitives
-        ``shapes.segment_shapes(person)``: per segment, primitives in segment
-        coordinates with ``ray_intersect`` and a bounding box.
-    R : (13, 3, 3)
+    shapes : sequence of S sequences of primitives
+        Per segment, primitives in segment coordinates with ``ray_intersect`` and a
+        bounding box: paper-22's 13 (``shapes.segment_shapes(person)``) or neck-25's 14
+        (``Neck25.shapes()``, segment :data:`HEAD_SEGMENT` the neck and head).
+    R : (S, 3, 3)
         Segment-to-world linear maps (``p_world = R p + t``): rotations, or
         rotations whose z column is scaled (bones stretched to measured joints).
-    t : (13, 3)
+    t : (S, 3)
         Segment origins in the world.
     clothing : Clothing
         Colours and texture of this person.
@@ -149,7 +166,8 @@ class Body:
     neck_y : float
         Torso-frame y of the thorax (half the torso length): the torso
         segment's primitives whose bounding box starts at or above it (neck,
-        head) show skin, and hair on the head.
+        head) show skin, and hair on the head; the head segment's hair texture is taken
+        this far up.
     """
 
     shapes: Sequence[Sequence[object]]

@@ -29,10 +29,9 @@ import numpy as np
 from stratapose.cameras.calibration.anipose import write_anipose
 from stratapose.cameras.rig import CameraRig
 from stratapose.errors import InputError
-from stratapose.body.kinematics import segment_transforms_from_joints
 from stratapose.body.layout import JOINTS
+from stratapose.body.models.neck25 import Neck25
 from stratapose.body.person import Person
-from stratapose.body.shapes import segment_shapes
 from stratapose.synth.render import Body, Renderer, clothing_for
 
 #: Person ids handed out in order.
@@ -142,8 +141,9 @@ def write_scene(
         The studio cameras (written to ``calibration.toml``).
     joints : (F, P, 15, 3)
         World joints of every person at every frame (metres, +z up); the
-        ground truth, and what the rendered body follows
-        (``kinematics.segment_transforms_from_joints``).
+        ground truth, and what the rendered body follows: ``neck-25``'s segments placed
+        on the joints (``Neck25.segment_frames_from_joints``), so the head turns about the
+        neck to the head joint while the limbs and torso are paper-22's.
     persons : sequence of P Person
         Body models; their ``id`` names the people (in label order 1..P).
     fps : float
@@ -186,9 +186,10 @@ def write_scene(
         (out / "images" / cam.name).mkdir(parents=True)
         (out / "masks" / cam.name).mkdir(parents=True)
 
-    shapes = [segment_shapes(p) for p in persons]
+    models = [Neck25(p) for p in persons]
+    shapes = [m.shapes() for m in models]
     clothing = [clothing_for(i, rng) for i in range(num_people)]
-    poses = [segment_transforms_from_joints(joints[:, i], persons[i]) for i in range(num_people)]
+    poses = [m.segment_frames_from_joints(joints[:, i]) for i, m in enumerate(models)]
     renderers = [Renderer(cam) for cam in rig]
     jpeg = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY, cv2.IMWRITE_JPEG_SAMPLING_FACTOR, cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444]
     png = [cv2.IMWRITE_PNG_COMPRESSION, 3]
