@@ -1,4 +1,9 @@
-"""`stratapose show SCENE --frame K -o sheet.png [--poses OUT/poses.jsonl]`: a contact sheet."""
+"""`stratapose show SCENE --frame K -o sheet.png [--poses OUT/poses.jsonl]`: a contact sheet.
+
+The tracked model is drawn with each person's body model as ``OUT/run.json`` names it
+(``bodies.<id>.body_model``, its ``[body_model.<name>]`` settings from the run's config),
+made through the plugin registry; a run.json of format 1 (or none) means paper-22.
+"""
 
 from __future__ import annotations
 
@@ -11,7 +16,9 @@ from pathlib import Path
 import cv2
 
 from stratapose.errors import InputError
-from stratapose.body.layout import NUM_PARAMS, PARTS
+
+#: The body model of a run whose run.json does not name one (format 1).
+DEFAULT_BODY_MODEL = "paper-22"
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -53,24 +60,67 @@ def find_frame_object(path: Path, frame: int) -> tuple[dict | None, int]:
     return None, 0
 
 
+def run_body_models(poses_path: Path, persons: dict) -> dict:
+    """Per person id, the body model a run tracked with (``run.json`` beside ``poses_path``).
+
+    Parameters
+    ----------
+    poses_path : the run's ``poses.jsonl``.
+    persons : id -> Person of the scene.
+
+    Returns
+    -------
+    id -> body model made by the registry's factory (paper-22 when run.json is absent, of
+    format 1, or does not name the person's model).
+    """
+    import json
+
+    from stratapose.plugin.registry import load_registry
+
+    run_path = poses_path.parent / "run.json"
+    record: dict = {}
+    if run_path.is_file():
+        try:
+            record = json.loads(run_path.read_text(encoding="utf-8"))
+        except ValueError as exc:
+            raise InputError(f"{run_path}: not valid JSON: {exc}") from None
+    bodies = record.get("bodies") if isinstance(record.get("bodies"), dict) else {}
+    config = record.get("config") if isinstance(record.get("config"), dict) else {}
+    registry = load_registry()
+    out = {}
+    for pid, person in persons.items():
+        entry = bodies.get(pid) if isinstance(bodies.get(pid), dict) else {}
+        name = entry.get("body_model", DEFAULT_BODY_MODEL)
+        settings = dict(config.get("body_model", {}).get(name, {}))
+        out[pid] = registry.body_model(name).factory(person, settings)
+    return out
+
+
 def check_poses(obj: dict, where: str, people: dict) -> None:
-    """Each person of a poses line needs a known id, 22 finite ``params`` and valid ``lost`` names."""
+    """Each person of a poses line needs a known id, the body model's number of finite
+    ``params`` and ``lost`` names of its parts (``people``: id -> body model, or Person for
+    paper-22)."""
+    from stratapose.body.layout import PAPER22_LAYOUT
+
     entries = obj.get("people")
     if not isinstance(entries, dict):
         raise InputError(f"{where}: expected a \"people\" object, got {type(entries).__name__}")
     for pid, entry in entries.items():
         if pid not in people:
             raise InputError(f"{where}: person {pid!r} is not in the scene (people: {', '.join(people)})")
+        layout = getattr(people[pid], "layout", PAPER22_LAYOUT)
+        n_params, parts = layout.n_params, list(layout.parts)
         params = entry.get("params") if isinstance(entry, dict) else None
         if (
             not isinstance(params, list)
-            or len(params) != NUM_PARAMS
+            or len(params) != n_params
             or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in params)
         ):
-            raise InputError(f"{where}: person {pid!r}: \"params\" must be {NUM_PARAMS} finite numbers, got {params!r}")
+            raise InputError(f"{where}: person {pid!r}: \"params\" must be {n_params} finite numbers ({layout.name}), "
+                             f"got {params!r}")
         lost = entry.get("lost", [])
-        if not isinstance(lost, list) or any(p not in PARTS for p in lost):
-            raise InputError(f"{where}: person {pid!r}: \"lost\" must be a list of part names {list(PARTS)}, got {lost!r}")
+        if not isinstance(lost, list) or any(p not in parts for p in lost):
+            raise InputError(f"{where}: person {pid!r}: \"lost\" must be a list of part names {parts}, got {lost!r}")
 
 
 def run(args: argparse.Namespace) -> int:
@@ -108,6 +158,7 @@ def run(args: argparse.Namespace) -> int:
         poses, lineno = find_frame_object(path, frame)
         if poses is None:
             raise InputError(f"{path}: no line for frame {frame}")
+        persons = run_body_models(path, persons)
         check_poses(poses, f"{path}:{lineno}", persons)
 
     with FrameReader(scene) as reader:

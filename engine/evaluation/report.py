@@ -127,6 +127,21 @@ def _read_poses(path: Path, person_ids: Sequence[str]) -> list[dict]:
     return objects
 
 
+def _run_parts(run_path: Path) -> dict[str, list[str]]:
+    """Per person id, the body model's part names from ``run.json`` (format 2; empty for
+    format 1 or no run.json: paper-22's parts are counted anyway)."""
+    import json
+
+    try:
+        bodies = json.loads(run_path.read_text(encoding="utf-8")).get("bodies")
+    except (OSError, ValueError, AttributeError):
+        return {}
+    if not isinstance(bodies, dict):
+        return {}
+    return {pid: [p for p in b.get("parts", []) if isinstance(p, str)] for pid, b in bodies.items()
+            if isinstance(b, dict)}
+
+
 def evaluate_run(out: str | Path, scene_folder: str | Path, truth: str | Path | None = None) -> Evaluation:
     """Evaluate ``OUT/poses.jsonl`` against the scene's ``groundtruth.jsonl`` (or ``truth``).
 
@@ -164,6 +179,7 @@ def evaluate_run(out: str | Path, scene_folder: str | Path, truth: str | Path | 
                          f"{scene.init_frame}) is in {truth_path} (poses frames {span(tracked_frames)}, "
                          f"truth frames {span(list(truth_by_frame))})")
     by_frame = {obj["frame"]: obj for obj in poses}
+    model_parts = _run_parts(out / "run.json")
     results = []
     for pid in ids:
         tracked = np.stack([joints_array(by_frame[f], pid) for f in frames])
@@ -173,7 +189,9 @@ def evaluate_run(out: str | Path, scene_folder: str | Path, truth: str | Path | 
                              f"({frames[0]}-{frames[-1]})")
         flags = [by_frame[f]["people"][pid].get("lost") for f in frames]
         flags = [lost if isinstance(lost, list) else [] for lost in flags]
-        flagged = {part: sum(part in lost for lost in flags) for part in PARTS}
+        seen = (p for lost in flags for p in lost if isinstance(p, str))
+        named = list(dict.fromkeys([*PARTS, *model_parts.get(pid, ()), *seen]))  # e.g. neck-25's head
+        flagged = {part: sum(part in lost for lost in flags) for part in named}
         results.append(evaluate_person(pid, frames, tracked, true, scene.fps, flagged))
     return Evaluation(people=tuple(results), poses_path=poses_path, truth_path=truth_path,
                       init_frame=scene.init_frame, fps=scene.fps, without_truth=without)

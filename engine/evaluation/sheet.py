@@ -6,10 +6,11 @@ A sheet is a grid of the camera images (downscaled so the sheet stays under
 - the ground-truth skeleton of every person: the 15 joints projected with
   ``Camera.project`` and joined by :data:`BONES` (one colour per person);
 - optionally the tracked model: per person and part, the posed surface points
-  of ``shapes.surface_grid`` (``kinematics.segment_transforms`` of the 22
-  parameters) projected, the convex hull of each segment's points filled per
-  part and the part's outer contour drawn; parts listed in ``lost`` are drawn
-  in red and labelled "lost <part>".
+  of the person's body model (``BodyModel.surface`` posed by
+  ``BodyModel.segment_frames`` of its parameters; paper-22 or any other)
+  projected, the convex hull of each segment's points filled per part and the
+  part's outer contour drawn; parts listed in ``lost`` are drawn in red and
+  labelled "lost <part>".
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from typing import Mapping, Sequence
 import cv2
 import numpy as np
 
-from stratapose.body.layout import JOINT_INDEX, JOINTS, PARTS
+from stratapose.body.layout import JOINT_INDEX, JOINTS
 
 #: Bones of the skeleton drawing, as joint-name pairs.
 BONES: tuple[tuple[str, str], ...] = (
@@ -85,36 +86,50 @@ def draw_skeleton(tile: np.ndarray, camera, joints: np.ndarray, scale: float, co
         cv2.circle(tile, tuple(pts[i]), 24, colour, -1, cv2.LINE_AA, shift=4)
 
 
-def posed_surfaces(params: np.ndarray, person) -> list[tuple[np.ndarray, np.ndarray]]:
-    """World surface points of the model at ``params (22,)``.
+def posed_surfaces(params: np.ndarray, body) -> list[tuple[np.ndarray, np.ndarray]]:
+    """World surface points of a body model at ``params (P,)``.
+
+    Parameters
+    ----------
+    params : (P,) the body model's parameters.
+    body : a body model (``stratapose.plugin.protocols.BodyModel``), or a Person
+        (paper-22's model of it).
 
     Returns
     -------
-    list of 5 (points (M, 3), segment (M,) int)
-        Per part, in ``PARTS`` order.
+    list of (points (M, 3), segment (M,) int)
+        Per part, in the layout's part order.
     """
-    from stratapose.body.kinematics import segment_transforms
-    from stratapose.body.shapes import pose_points, surface_grid
+    from stratapose.body.person import Person
+    from stratapose.body.shapes import pose_points
 
-    R, t = segment_transforms(np.asarray(params, float).reshape(1, -1), person)
+    if isinstance(body, Person):
+        from stratapose.body.models.paper22 import Paper22
+
+        body = Paper22(body)
+    R, t = body.segment_frames(np.asarray(params, float).reshape(1, -1))
     out = []
-    for surf in surface_grid(person):
+    for surf in body.surface():
         pts = pose_points(surf.points, surf.segment, R, t)[0]
         out.append((pts, np.asarray(surf.segment, int)))
     return out
 
 
 def draw_model(
-    tile: np.ndarray, camera, surfaces: Sequence[tuple[np.ndarray, np.ndarray]], lost: Sequence[str], scale: float
+    tile: np.ndarray, camera, surfaces: Sequence[tuple[np.ndarray, np.ndarray]], lost: Sequence[str], scale: float,
+    parts: Sequence[str] | None = None,
 ) -> None:
     """Draw the outline of each part (``surfaces`` from :func:`posed_surfaces`) into ``tile``.
 
     Each segment's projected points (in front of the camera) are filled as a
     convex hull into a per-part mask, whose outer contour is drawn; lost
     parts in :data:`LOST_COLOUR` (named once per person in the sheet's first view).
+    ``parts``: the part names of ``surfaces`` (default paper-22's).
     """
+    if parts is None:
+        from stratapose.body.layout import PARTS as parts
     h, w = tile.shape[:2]
-    for part, (pts, seg) in zip(PARTS, surfaces):
+    for part, (pts, seg) in zip(parts, surfaces):
         front = camera.depth(pts) > 0
         uv = _to_tile(camera.project(pts), scale)
         mask = np.zeros((h, w), np.uint8)
@@ -162,10 +177,11 @@ def contact_sheet(
         ``{"frame", "people": {id: {"joints": {name: [x, y, z] | null}}}}``;
         its skeletons are drawn.
     poses : frame object, optional
-        A ``poses.jsonl`` line: per person ``params`` (22) and ``lost`` (part
+        A ``poses.jsonl`` line: per person ``params`` and ``lost`` (part
         names); the tracked model's outlines are drawn.
-    persons : mapping id -> Person
-        Body models; needed with ``poses``.
+    persons : mapping id -> body model or Person
+        Each person's body model (a Person: paper-22's of it); needed with
+        ``poses``.
     title : str, optional
         Text in the first tile's bottom-left corner (e.g. the frame number).
     max_width : int
@@ -184,21 +200,23 @@ def contact_sheet(
     models = {}
     if poses is not None:
         for pid, entry in poses.get("people", {}).items():
-            models[pid] = (posed_surfaces(entry["params"], persons[pid]), list(entry.get("lost", [])))
+            body = persons[pid]
+            parts = getattr(getattr(body, "layout", None), "parts", None)
+            models[pid] = (posed_surfaces(entry["params"], body), list(entry.get("lost", [])), parts)
     for k, (img, cam) in enumerate(zip(images, cameras)):
         if img.ndim == 2:
             img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
         w, h = cam.size
         tile = cv2.resize(img, (max(1, round(w * scale)), max(1, round(h * scale))), interpolation=cv2.INTER_AREA)
-        for surfaces, lost in models.values():
-            draw_model(tile, cam, surfaces, lost, scale)
+        for surfaces, lost, parts in models.values():
+            draw_model(tile, cam, surfaces, lost, scale, parts)
         if truth is not None:
             for i, entry in enumerate(truth.get("people", {}).values()):
                 joints = _joint_array(entry.get("joints", {}))
                 draw_skeleton(tile, cam, joints, scale, PERSON_COLOURS[i % len(PERSON_COLOURS)])
         _text(tile, cam.name, (3, 14), (255, 255, 255))
         if k == 0:  # the tracker's lost parts, once per person
-            for i, (pid, (_, lost)) in enumerate(models.items()):
+            for i, (pid, (_, lost, _)) in enumerate(models.items()):
                 if lost:
                     _text(tile, f"{pid} lost: {', '.join(lost)}", (3, 32 + 16 * i), LOST_COLOUR)
         if title and k == 0:
