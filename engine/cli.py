@@ -12,7 +12,7 @@ import sys
 
 from stratapose import __version__
 from stratapose.commands import COMMANDS
-from stratapose.errors import InputError, StrataposeError
+from stratapose.errors import StrataposeError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -28,18 +28,6 @@ def build_parser() -> argparse.ArgumentParser:
         p = module.register(sub)
         p.set_defaults(_run=module.run)
     return parser
-
-
-def run_command(argv: list[str]) -> None:
-    """Run one subcommand in this process (for commands built from others: demo, bench).
-
-    Errors propagate as exceptions; a non-zero exit code becomes an error naming the command
-    line (:class:`InputError` for 2, bad input)."""
-    args = build_parser().parse_args(argv)
-    code = int(args._run(args) or 0)
-    if code:
-        kind = InputError if code == 2 else StrataposeError
-        raise kind(f"'stratapose {' '.join(argv)}' exited with {code}")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -22,8 +22,6 @@ person. Its ``cue:NAME`` records carry three more fields: ``prepare_ms`` and ``e
 
 from __future__ import annotations
 
-import contextlib
-import io
 import tempfile
 import time
 from collections.abc import Callable, Sequence
@@ -96,7 +94,6 @@ def dynamics_sd() -> np.ndarray | None:
 def prepare(case: Case, rng: np.random.Generator, seed: int = 0, log: Callable[[str], None] = print) -> Prepared:
     """Write a synth scene for ``case``, key it, build the colour model and the particles."""
     from stratapose.backends.packing.scene import build_scene_inputs
-    from stratapose.cli import main as cli_main
     from stratapose.backends.colour_model import build_colour_models
     from stratapose.scene.reader import FrameReader
     from stratapose.body.kinematics import inverse, packed_transforms, segment_transforms, segment_transforms_from_joints
@@ -104,16 +101,13 @@ def prepare(case: Case, rng: np.random.Generator, seed: int = 0, log: Callable[[
     from stratapose.scene.segmentation.settings import SegmentationSettings
     from stratapose.scene.segmentation.silhouettes import segment
     from stratapose.synth.names import default_motion
+    from stratapose.synth.take import synthesise
 
     motion = default_motion(case.people)
     with tempfile.TemporaryDirectory(prefix="stratapose-bench-") as tmp:
         out = Path(tmp) / case.name
-        argv = ["synth", str(out), "--people", str(case.people), "--cameras", str(case.cameras),
-                "--num-frames", "1", "--motion", motion, "--seed", str(seed), "--no-progress",
-                "--size", f"{case.size[0]}x{case.size[1]}"]
-        with contextlib.redirect_stdout(io.StringIO()):
-            if cli_main(argv) != 0:
-                raise RuntimeError(f"bench: synth {' '.join(argv[1:])} failed")
+        synthesise(out, people=case.people, cameras=case.cameras, num_frames=1, motion=motion, seed=seed,
+                   size=case.size)
         scene = load_scene(out)
         images = FrameReader(scene).read(scene.init_frame)
     sils = segment(images, scene.rig, SegmentationSettings(method="chroma"))

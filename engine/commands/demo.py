@@ -64,17 +64,23 @@ def _opencl_available() -> bool:
 def run(args: argparse.Namespace) -> int:
     import json
 
-    from stratapose.cli import run_command
-    from stratapose.evaluation.report import evaluate_run
+    from stratapose.api import load_config, load_scene
+    from stratapose.evaluation.report import evaluate_run, write_error_plot
+    from stratapose.evaluation.show import write_frame_sheet
+    from stratapose.synth.take import synthesise
+    from stratapose.tracking.run import track_to_folder
 
     out = Path(args.out)
     _prepare(out)
-    scene = out / "scene"
+    scene_dir = out / "scene"
     track = out / "track"
     sheet = out / "sheet.png"
     plot = out / "error.png"
-    call = run_command
     frames, particles, backend = args.num_frames, args.particles, args.backend
+    if frames < 2:
+        raise InputError(f"--num-frames must be at least 2, got {frames}")
+    if particles < 2:
+        raise InputError(f"--particles must be at least 2, got {particles}")
     note = ""
     if backend == "numpy" or (backend == "auto" and not _opencl_available()):
         why = "NumPy backend asked for" if backend == "numpy" else "no OpenCL device"
@@ -82,27 +88,26 @@ def run(args: argparse.Namespace) -> int:
         note = (f"  ({why}: the NumPy backend is slow, so the demo is shrunk to {frames} frames "
                 f"and {particles} particles per person)")
         print(note.strip())
-    progress = ["--no-progress"] if args.no_progress else []
+    progress = not args.no_progress
     t0 = time.perf_counter()
-    call(["synth", str(scene), "--people", "2", "--motion", "bump", "--num-frames", str(frames),
-          "--seed", str(args.seed), "--force", *progress])
+    synthesise(scene_dir, people=2, motion="bump", num_frames=frames, seed=args.seed, force=True, progress=progress)
     t1 = time.perf_counter()
-    call(["validate", str(scene)])
-    call(["track", str(scene), "-o", str(track), "--particles", str(particles), "--seed", str(args.seed),
-          "--backend", backend, "--force", *progress])
+    scene = load_scene(scene_dir)  # validates the folder
+    config = load_config(overrides={"tracker": {"particles": particles}})
+    track_to_folder(scene, track, config, seed=args.seed, backend=backend, force=True, progress=progress)
     t2 = time.perf_counter()
-    result = evaluate_run(track, scene)
+    result = evaluate_run(track, scene_dir)
     (out / "evaluation.json").write_text(json.dumps(result.to_json(), indent=2) + "\n")
-    call(["evaluate", str(track), str(scene), "--plot", str(plot)])
+    write_error_plot(result, plot)
     mid = frames // 2
-    call(["show", str(scene), "--frame", str(mid), "-o", str(sheet), "--poses", str(track / "poses.jsonl")])
+    write_frame_sheet(scene, sheet, mid, track / "poses.jsonl")
     t3 = time.perf_counter()
     run_info = json.loads((track / "run.json").read_text())
     fps = run_info["runs"][-1].get("fps")
     ev = result.to_json()
     print()
     print("stratapose demo: two people bumping, 5 cameras, 640x480")
-    print(f"  scene:        {scene}  ({frames} frames, synthesised in {t1 - t0:.1f} s)")
+    print(f"  scene:        {scene_dir}  ({frames} frames, synthesised in {t1 - t0:.1f} s)")
     print(f"  tracking:     {track / 'poses.jsonl'}  ({particles} particles per person, backend "
           f"{run_info['backend_used']}, {t2 - t1:.1f} s, {fps} frames/s)")
     print(f"  mean joint error: {ev['overall_mm']:.1f} mm")

@@ -95,16 +95,12 @@ def _spans(frames: list[int]) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from stratapose.evaluation.metrics import LOST_MM
-    from stratapose.evaluation.report import evaluate_run
-    from stratapose.evaluation.plot import Series, error_plot, write_png
+    from stratapose.evaluation.report import evaluate_run, write_error_plot
 
     evaluation = evaluate_run(args.out, args.scene, args.truth)
     result = evaluation.to_json()
     if args.plot:
-        series = [Series(p.id, p.frames, p.frame_errors, p.lost.any(axis=1)) for p in evaluation.people]
-        write_png(error_plot(series, threshold_label=f"lost threshold ({LOST_MM:g} mm)", marks_label="a part lost",
-                             title=f"mean joint error per frame: {evaluation.poses_path.parent.name}"), args.plot)
+        write_error_plot(evaluation, args.plot)
     if args.json:
         print(json.dumps(result, allow_nan=False))
         skipped = result["extra"]["frames_without_truth"]

@@ -1,24 +1,13 @@
-"""`stratapose show SCENE --frame K -o sheet.png [--poses OUT/poses.jsonl]`: a contact sheet.
-
-The tracked model is drawn with each person's body model as ``OUT/run.json`` names it
-(``bodies.<id>.body_model``, its ``[body_model.<name>]`` settings from the run's config),
-made through the plugin registry; a run.json of format 1 (or none) means paper-22.
-"""
+"""`stratapose show SCENE --frame K -o sheet.png [--poses OUT/poses.jsonl]`: a contact sheet
+(:mod:`stratapose.evaluation.show`)."""
 
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import sys
 from pathlib import Path
 
-import cv2
-
 from stratapose.errors import InputError
-
-#: The body model of a run whose run.json does not name one (format 1).
-DEFAULT_BODY_MODEL = "paper-22"
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -40,135 +29,17 @@ def register(sub) -> argparse.ArgumentParser:
     return p
 
 
-def find_frame_object(path: Path, frame: int) -> tuple[dict | None, int]:
-    """The frame object for ``frame`` in a jsonl file and its line number (``None, 0`` if absent)."""
-    try:
-        with open(path, encoding="utf-8") as fh:
-            for lineno, line in enumerate(fh, 1):
-                if not line.strip():
-                    continue
-                try:
-                    obj = json.loads(line)
-                except json.JSONDecodeError as exc:
-                    if line.endswith("\n"):
-                        raise InputError(f"{path}:{lineno}: not valid JSON: {exc}") from None
-                    break  # a trailing incomplete line (a run in progress)
-                if isinstance(obj, dict) and obj.get("frame") == frame:
-                    return obj, lineno
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read: {exc}") from None
-    return None, 0
-
-
-def run_body_models(poses_path: Path, persons: dict) -> dict:
-    """Per person id, the body model a run tracked with (``run.json`` beside ``poses_path``).
-
-    Parameters
-    ----------
-    poses_path : the run's ``poses.jsonl``.
-    persons : id -> Person of the scene.
-
-    Returns
-    -------
-    id -> body model made by the registry's factory (paper-22 when run.json is absent, of
-    format 1, or does not name the person's model).
-    """
-    import json
-
-    from stratapose.plugin.registry import load_registry
-
-    run_path = poses_path.parent / "run.json"
-    record: dict = {}
-    if run_path.is_file():
-        try:
-            record = json.loads(run_path.read_text(encoding="utf-8"))
-        except ValueError as exc:
-            raise InputError(f"{run_path}: not valid JSON: {exc}") from None
-    bodies = record.get("bodies") if isinstance(record.get("bodies"), dict) else {}
-    config = record.get("config") if isinstance(record.get("config"), dict) else {}
-    registry = load_registry()
-    out = {}
-    for pid, person in persons.items():
-        entry = bodies.get(pid) if isinstance(bodies.get(pid), dict) else {}
-        name = entry.get("body_model", DEFAULT_BODY_MODEL)
-        settings = dict(config.get("body_model", {}).get(name, {}))
-        out[pid] = registry.body_model(name).factory(person, settings)
-    return out
-
-
-def check_poses(obj: dict, where: str, people: dict) -> None:
-    """Each person of a poses line needs a known id, the body model's number of finite
-    ``params`` and ``lost`` names of its parts (``people``: id -> body model, or Person for
-    paper-22)."""
-    from stratapose.body.layout import PAPER22_LAYOUT
-
-    entries = obj.get("people")
-    if not isinstance(entries, dict):
-        raise InputError(f"{where}: expected a \"people\" object, got {type(entries).__name__}")
-    for pid, entry in entries.items():
-        if pid not in people:
-            raise InputError(f"{where}: person {pid!r} is not in the scene (people: {', '.join(people)})")
-        layout = getattr(people[pid], "layout", PAPER22_LAYOUT)
-        n_params, parts = layout.n_params, list(layout.parts)
-        params = entry.get("params") if isinstance(entry, dict) else None
-        if (
-            not isinstance(params, list)
-            or len(params) != n_params
-            or not all(isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in params)
-        ):
-            raise InputError(f"{where}: person {pid!r}: \"params\" must be {n_params} finite numbers ({layout.name}), "
-                             f"got {params!r}")
-        lost = entry.get("lost", [])
-        if not isinstance(lost, list) or any(p not in parts for p in lost):
-            raise InputError(f"{where}: person {pid!r}: \"lost\" must be a list of part names {parts}, got {lost!r}")
-
-
 def run(args: argparse.Namespace) -> int:
-    from stratapose.scene.reader import FrameReader
+    from stratapose.evaluation.show import write_frame_sheet
     from stratapose.scene.load import load_scene
-    from stratapose.evaluation.sheet import contact_sheet
 
     scene = load_scene(args.scene)
-    frame = scene.init_frame if args.frame is None else args.frame
-    if frame not in scene.frames:
-        raise InputError(
-            f"--frame {frame}: not a frame of the scene {scene.folder} (frames {scene.frames.start}.."
-            f"{scene.frames.stop - 1})"
-        )
-    if args.max_width < 64:
-        raise InputError(f"--max-width must be at least 64 pixels, got {args.max_width}")
     out = Path(args.output)
     if out.suffix.lower() not in (".png", ".jpg", ".jpeg"):
         raise InputError(f"-o {out}: the sheet is written as .png or .jpg, got {out.suffix or 'no suffix'!r}")
-
-    truth = None
-    if scene.groundtruth_path is not None:
-        truth, _ = find_frame_object(scene.groundtruth_path, frame)
-    if truth is None and scene.init_frame == frame:
-        truth = scene.init
-    if truth is None:
-        print(f"stratapose show: no ground truth for frame {frame} (groundtruth.jsonl, or init.json at "
+    sheet = write_frame_sheet(scene, out, args.frame, args.poses, args.max_width)
+    if not sheet.truth:
+        print(f"stratapose show: no ground truth for frame {sheet.frame} (groundtruth.jsonl, or init.json at "
               f"frame {scene.init_frame}): no skeleton drawn", file=sys.stderr)
-    poses = None
-    persons = {p.id: p.person for p in scene.people}
-    if args.poses is not None:
-        path = Path(args.poses)
-        if not path.is_file():
-            raise InputError(f"--poses {path}: file not found")
-        poses, lineno = find_frame_object(path, frame)
-        if poses is None:
-            raise InputError(f"{path}: no line for frame {frame}")
-        persons = run_body_models(path, persons)
-        check_poses(poses, f"{path}:{lineno}", persons)
-
-    with FrameReader(scene) as reader:
-        images = reader.read(frame)
-    sheet = contact_sheet(
-        images, list(scene.rig), truth=truth, poses=poses, persons=persons,
-        title=f"{scene.name} frame {frame}", max_width=args.max_width,
-    )
-    out.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(out), sheet):
-        raise InputError(f"-o {out}: could not write the image")
-    print(f"wrote {out} ({sheet.shape[1]}x{sheet.shape[0]}, {len(images)} views, frame {frame})")
+    print(f"wrote {out} ({sheet.image.shape[1]}x{sheet.image.shape[0]}, {sheet.views} views, frame {sheet.frame})")
     return 0

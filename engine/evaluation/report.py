@@ -195,3 +195,14 @@ def evaluate_run(out: str | Path, scene_folder: str | Path, truth: str | Path | 
         results.append(evaluate_person(pid, frames, tracked, true, scene.fps, flagged))
     return Evaluation(people=tuple(results), poses_path=poses_path, truth_path=truth_path,
                       init_frame=scene.init_frame, fps=scene.fps, without_truth=without)
+
+
+def write_error_plot(evaluation: Evaluation, path: str | Path) -> Path:
+    """The PNG plot of each person's mean joint error per frame, lost (truth) frames marked
+    (``stratapose evaluate --plot``)."""
+    from stratapose.evaluation.plot import Series, error_plot, write_png
+
+    series = [Series(p.id, p.frames, p.frame_errors, p.lost.any(axis=1)) for p in evaluation.people]
+    write_png(error_plot(series, threshold_label=f"lost threshold ({LOST_MM:g} mm)", marks_label="a part lost",
+                         title=f"mean joint error per frame: {evaluation.poses_path.parent.name}"), path)
+    return Path(path)
