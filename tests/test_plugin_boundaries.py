@@ -330,3 +330,34 @@ def test_a_record_for_a_newer_plugin_api_is_refused():
         stratapose_register_cues=lambda: [CueRecord(name="future", factory=ProbeCue, api=99)]))])
     assert "future" not in reg.kinds["cues"]
     assert any("plugin API 99" in msg for msg in reg.broken)
+
+
+# ----------------------------------------------------------------------------------------
+# the plugin guide's dynamics and body-model examples run as written
+# ----------------------------------------------------------------------------------------
+def _guide_block(heading: str) -> types.ModuleType:
+    import re
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "plugins.md").read_text()
+    section = text[text.index(heading):]
+    section = section[:section.index("\n## ", 3)]
+    code = re.findall(r"```python\n(.*?)```", section, re.S)[-1]
+    module = types.ModuleType(heading.split()[-2])
+    exec(compile(code, f"docs/plugins.md ({heading})", "exec"), module.__dict__)
+    return module
+
+
+def test_the_guides_dynamics_and_body_model_examples_track(scene):
+    dyn = _guide_block("## A dynamics plugin")
+    body = _guide_block("## A body model plugin")
+    reg = load_registry(use_entry_points=False, extra_plugins=[("guide-dynamics", dyn), ("guide-body", body)])
+    cfg = stratapose.load_config(overrides={"tracker": {"particles": 12, "dynamics": "random-walk",
+                                                        "body_model": "slim-22"},
+                                            "dynamics": {"random-walk": {"sd": 0.01}}})
+    with stratapose.Tracker(scene, cfg, backend="numpy", registry=reg) as t:
+        results = list(t.track(range(0, 3)))
+        ck = t.checkpoint()
+        assert t.bodies[0].person.radii["thigh"][0] == pytest.approx(0.9 * stratapose.load_scene(scene).people[0]
+                                                                     .person.radii["thigh"][0])
+    assert [r.frame for r in results] == [0, 1, 2]
+    assert ck.state["alice/state:drift"].shape == (12, 3) and np.any(ck.state["alice/state:drift"] != 0)
