@@ -20,14 +20,14 @@ import numpy as np
 
 from stratapose.backends.compute import make_compute
 from stratapose.backends.costs import CueSums, part_costs, total_cost, weighted_cost_abstaining
-from stratapose.backends.depth import OccluderBuffer, body_maps, occluders_from_body, splat_spacing
-from stratapose.plugin.protocols import BodyModel
+from stratapose.tracking.occlusion import OcclusionMaps
 from stratapose.plugin.context import CueContext, DynamicsContext, FrameData, ParticleBatch, check_cue_output
 from stratapose.errors import InputError, PluginError
 from stratapose.tracking.estimate import mean_pose
 from stratapose.scene.reader import FrameReader
 from stratapose.tracking.particles import ParticleSet
 from stratapose.tracking.plugin_calls import PluginCalls
+from stratapose.tracking.models import make_bodies, part_betas, state_layout
 from stratapose.backends.opencl_env import check_not_forked
 from stratapose.plugin.registry import Registry, load_registry
 from stratapose.tracking.resampling import get_resampler
@@ -39,8 +39,6 @@ log = logging.getLogger(__name__)
 
 STAGES = ("decode", "segmentation", "maps", "kernels", "sampling", "output")
 EDGE_CUES = ("edge", "edge-dt")
-OCCLUDER_POINTS = 400  # surface points per part splatted into the occluder depth maps
-BODY_MAP_POINTS = 1000  # surface points per part splatted into the body maps
 
 
 def cue_weight(cfg: dict[str, Any], cue: str) -> float:
@@ -92,16 +90,16 @@ class Tracker:
         self.cue_names = names
         check_not_forked(backend)
         self.ids = [sp.id for sp in scene.people]
-        self.bodies = self._make_bodies(t["body_model"], [sp.person for sp in scene.people])
+        self.bodies = make_bodies(self.calls, self.registry, cfg, t["body_model"], [sp.person for sp in scene.people])
         self.layout = self.bodies[0].layout
         self.persons = [b.person for b in self.bodies]
-        self.beta = self._betas()
+        self.beta = part_betas(cfg, self.layout)
         self.dynamics_name = t["dynamics"]
         dyn_rec = self.registry.dynamics(self.dynamics_name)
         dctx = DynamicsContext(fps=float(scene.fps), layout=self.layout, person_ids=tuple(self.ids))
         self.dynamics = self.calls.call("dynamics", self.dynamics_name, "its factory", dyn_rec.factory,
                                         dict(cfg["dynamics"].get(self.dynamics_name, {})), dctx)
-        self.state_parts = self._state_parts()
+        self.state_parts, self.state_shapes = state_layout(self.calls, self.dynamics_name, self.dynamics, self.layout)
         P = self.layout.n_params
         self._other_columns = [[i for i in range(P) if i not in set(self.layout.layer_params(j))]
                                for j in range(len(self.layout.layers))]
@@ -119,9 +117,7 @@ class Tracker:
         self.lost = np.zeros((len(self.persons), n_parts), bool)
         self.lost_run = np.zeros((len(self.persons), n_parts), np.int64)  # consecutive frames lost
         self.cues: list[Any] = []
-        self._body_cache: dict[int, tuple[list, list, list]] = {}
-        self._occluder_cache: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-        self._occ_buffer: OccluderBuffer | None = None
+        self.occlusion_maps = OcclusionMaps(scene.rig, self.bodies, self.occlusion, self.self_occlusion)
         self.colour_models: list = []
         self.built_colour: list[bool] = []  # per person: built at the init frame (not read)
 
@@ -148,67 +144,6 @@ class Tracker:
                         "parts": list(body.layout.parts), "joints": list(body.layout.joints),
                         "height": p.height, "lengths": dict(p.lengths),
                         "radii": {k: list(v) for k, v in p.radii.items()}}
-        return out
-
-    def _make_bodies(self, name: str, persons: list) -> list:
-        """Each person's body model from the config's record, checked against the protocol."""
-        from stratapose.body.layout import BodyLayout
-
-        rec = self.registry.body_model(name)
-        settings = dict(self.cfg.get("body_model", {}).get(name, {}))
-        bodies = []
-        for person in persons:
-            if isinstance(person, BodyModel):  # a frame source may give the body model itself
-                bodies.append(person)
-                continue
-            body = self.calls.call("body_models", name, "its factory", rec.factory, person, settings)
-            if not isinstance(body, BodyModel):
-                missing = [m for m in ("name", "layout", "person", "joints", "params_from_joints", "constrain",
-                                       "segment_frames", "transforms", "segment_frames_from_joints", "shapes",
-                                       "surface", "rings") if not hasattr(body, m)]
-                raise PluginError(f"{self.calls.origin('body_models', name)}: its factory returned a "
-                                  f"{type(body).__name__!r}, which lacks {missing} (see the BodyModel protocol)")
-            if not isinstance(body.layout, BodyLayout):
-                raise PluginError(f"{self.calls.origin('body_models', name)}: layout must be a BodyLayout, got "
-                                  f"{type(body.layout).__name__}")
-            bodies.append(body)
-        if not bodies:
-            raise InputError("the scene has no people to track")
-        if any(b.layout != bodies[0].layout for b in bodies):
-            raise PluginError(f"{self.calls.origin('body_models', name)}: every person of a run needs the same "
-                              "layout")
-        return bodies
-
-    def _betas(self) -> np.ndarray:
-        """beta per part of the layout: ``[beta] <part>``, else ``[beta] default``."""
-        table = self.cfg["beta"]
-        parts = self.layout.parts
-        unknown = sorted(set(table) - set(parts) - {"default"} - set(("torso", "l_arm", "r_arm", "l_leg", "r_leg")))
-        if unknown:
-            raise InputError(f"config [beta]: unknown parts {unknown} for body model {self.layout.name!r}; "
-                             f"expected some of {list(parts)} or 'default'")
-        return np.array([float(table.get(p, table.get("default", 2.0))) for p in parts])
-
-    def _state_parts(self) -> dict[str, int]:
-        """State key -> part index from the dynamics model's ``state_spec``, checked."""
-        spec = self.calls.call("dynamics", self.dynamics_name, "state_spec", self.dynamics.state_spec)
-        out: dict[str, int] = {}
-        self.state_shapes: dict[str, tuple[int, ...]] = {}
-        for item in list(spec or []):
-            name, part, shape = getattr(item, "name", None), getattr(item, "part", None), getattr(item, "shape", None)
-            if not isinstance(name, str) or name in out:
-                raise PluginError(f"{self.calls.origin('dynamics', self.dynamics_name)}: state_spec: names must be "
-                                  f"distinct strings, got {name!r}")
-            if part not in self.layout.parts:
-                raise PluginError(f"{self.calls.origin('dynamics', self.dynamics_name)}: state {name!r}: part "
-                                  f"{part!r} is not one of {list(self.layout.parts)}")
-            try:
-                shape = tuple(int(x) for x in shape)
-            except TypeError:
-                raise PluginError(f"{self.calls.origin('dynamics', self.dynamics_name)}: state {name!r}: shape must "
-                                  f"be a tuple of ints, got {shape!r}") from None
-            out[name] = self.layout.parts.index(part)
-            self.state_shapes[name] = shape
         return out
 
     # -- set-up -------------------------------------------------------------------------
@@ -243,11 +178,7 @@ class Tracker:
                                      dict(self.cfg["cue"].get(rec.name, {}))) for rec in self.cue_records]
         self.sets = [ParticleSet.at(p, self.n, self.layout.n_parts, self.state_shapes) for p in self.init_params]
         self.estimates = [p.copy() for p in self.init_params]
-        for body in self.bodies:  # the surface grids of the maps once, here, not in the first frame
-            if self.self_occlusion:
-                self._body_surface(body)
-            elif self.occlusion:
-                self._occluder_surface(body)
+        self.occlusion_maps.prepare()  # the surface grids of the maps once, here, not in the first frame
 
     def colour_path(self, pid: str):
         """``people/<id>.colour.npz`` in the scene folder (conventions, person file); None for
@@ -325,49 +256,6 @@ class Tracker:
                 packed[rec.name] = self.calls.call("cues", rec.name, "pack", pack, images, sils)
         t3 = time.perf_counter()
         return frame, images, sils, packed, {"decode": t1 - t0, "segmentation": t2 - t1, "maps": t3 - t2}
-
-    def _occluders(self) -> tuple[list, np.ndarray]:
-        """Per person, per camera depth maps of the other people's previous estimates, and
-        the same maps packed as ``FrameInputs.occ`` (people, sum over cameras of h w) float32
-        (the maps are views of it; one persistent buffer, see ``depth.OccluderBuffer``)."""
-        pts = []
-        for body, est in zip(self.bodies, self.estimates):
-            R, t = body.segment_frames(est[None])
-            points, g = self._occluder_surface(body)
-            pts.append(np.einsum("mij,mj->mi", R[0, g], points) + t[0, g])
-        if self._occ_buffer is None:
-            self._occ_buffer = OccluderBuffer(self.scene.rig, len(pts))
-        return self._occ_buffer.update(pts, spacing=0.03)
-
-    def _occluder_surface(self, body) -> tuple[np.ndarray, np.ndarray]:
-        """The body's occluder surface points (M, 3) in segment coordinates and their segment
-        indices (M,) int64, all parts concatenated; computed once per body."""
-        cache = self._occluder_cache
-        if id(body) not in cache:
-            surf = body.surface(OCCLUDER_POINTS)
-            cache[id(body)] = (np.concatenate([s.points for s in surf]),
-                               np.concatenate([s.segment.astype(np.int64) for s in surf]))
-        return cache[id(body)]
-
-    def _body_surface(self, body) -> tuple[list, list, list]:
-        """Per part: the body-map surface points (M, 3) in segment coordinates, their segment
-        indices (M,) and the splat spacing; computed once per body."""
-        cache = self._body_cache
-        if id(body) not in cache:
-            surf = body.surface(BODY_MAP_POINTS)
-            cache[id(body)] = ([s.points for s in surf], [s.segment.astype(np.int64) for s in surf],
-                               [splat_spacing(s.points) for s in surf])
-        return cache[id(body)]
-
-    def _body_maps(self) -> np.ndarray:
-        """Body maps (people, n_pix) uint32 of every person's previous estimate (depth.body_maps)."""
-        parts, spacing = [], []
-        for body, est in zip(self.bodies, self.estimates):
-            R, t = body.segment_frames(est[None])
-            pts, segs, sp = self._body_surface(body)
-            parts.append([np.einsum("mij,mj->mi", R[0, g], p) + t[0, g] for p, g in zip(pts, segs)])
-            spacing.append(sp)
-        return body_maps(self.scene.rig, parts, spacing)
 
     def _evaluate(self, params_list, layer: int) -> LayerFitness:
         """Log fitness (people, L, N) of one layer: every cue once, costs weighted by lambda,
@@ -460,13 +348,7 @@ class Tracker:
         """Track one frame (``packed``: what each cue's ``pack`` gave); returns the estimates
         per person id."""
         t0 = time.perf_counter()
-        occ = occ_pack = body = None
-        if self.self_occlusion:  # body maps of every person's previous estimate, and from them
-            body = self._body_maps()  # the occluder maps
-            if self.occlusion:
-                occ, occ_pack = occluders_from_body(body, self.scene.rig)
-        elif self.occlusion:  # the occluder maps alone: one splat of each whole body (cheaper)
-            occ, occ_pack = self._occluders()
+        occ, occ_pack, body = self.occlusion_maps.maps(self.estimates)
         self.timings["maps"] += time.perf_counter() - t0
         if self.device is not None:
             self.device.stage(sils)
