@@ -31,3 +31,21 @@ def shared_path(*parts: str) -> Path:
 def shared():
     """Fixture: ``shared("real", "surrey-bluescreen", "cam0.png") -> Path`` (see :func:`shared_path`)."""
     return shared_path
+
+
+def write_dist_info(site: Path, dist: str, version: str, entries: dict[str, str]) -> Path:
+    """A ``*.dist-info`` folder in ``site`` declaring ``entries`` (entry-point name -> module)
+    in the group ``stratapose``: to ``importlib.metadata`` an installed distribution once
+    ``site`` is on ``sys.path``."""
+    info = site / f"{dist.replace('-', '_')}-{version}.dist-info"
+    info.mkdir(parents=True)
+    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {dist}\nVersion: {version}\n")
+    lines = "".join(f"{name} = {module}\n" for name, module in entries.items())
+    (info / "entry_points.txt").write_text(f"[stratapose]\n{lines}")
+    return info
+
+
+@pytest.fixture
+def dist_info():
+    """Fixture: ``dist_info(site, dist, version, {entry: module})`` (see :func:`write_dist_info`)."""
+    return write_dist_info

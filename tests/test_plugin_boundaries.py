@@ -29,12 +29,9 @@ DIST = "sp-thirdparty"
 
 
 @pytest.fixture
-def thirdparty(tmp_path, monkeypatch):
+def thirdparty(tmp_path, monkeypatch, dist_info):
     site = tmp_path / "site"
-    info = site / "sp_thirdparty-0.3.dist-info"
-    info.mkdir(parents=True)
-    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {DIST}\nVersion: 0.3\n")
-    (info / "entry_points.txt").write_text("[stratapose]\nthirdparty = sp_thirdparty\n")
+    dist_info(site, DIST, "0.3", {"thirdparty": "sp_thirdparty"})
     monkeypatch.syspath_prepend(str(PACKAGES))
     monkeypatch.syspath_prepend(str(site))
     sys.modules.pop("sp_thirdparty", None)
@@ -361,3 +358,43 @@ def test_the_guides_dynamics_and_body_model_examples_track(scene):
                                                                      .person.radii["thigh"][0])
     assert [r.frame for r in results] == [0, 1, 2]
     assert ck.state["alice/state:drift"].shape == (12, 3) and np.any(ck.state["alice/state:drift"] != 0)
+
+
+@pytest.mark.parametrize("fault, message", [
+    ("evaluate", r"cue 'probe' .*: evaluate \(layer 0\) failed: KeyError"),
+    ("pack", r"cue 'probe' .*: pack failed: MemoryError"),
+])
+def test_a_failing_evaluate_or_pack_names_the_cue(scene, fault, message):
+    class Bad(ProbeCue):
+        def pack(self, images, silhouettes):
+            if fault == "pack":
+                raise MemoryError("no room")
+            return None
+
+        def evaluate(self, batch):
+            if fault == "evaluate":
+                raise KeyError("l_arm")
+            return super().evaluate(batch)
+
+    reg = load_registry(use_entry_points=False, extra_plugins=[("bad-cue", _plugin(
+        stratapose_register_cues=lambda: [CueRecord(name="probe", factory=lambda c, s: Bad(c, s))]))])
+    with pytest.raises(PluginError, match=message):
+        _track(scene, reg, cues=["overlap", "probe"])
+
+
+def test_the_01_import_paths_still_work_with_a_deprecation_warning():
+    import importlib
+
+    for old, new in (("stratapose.hookspecs", "stratapose.plugin.hookspecs"),
+                     ("stratapose.records", "stratapose.plugin.records"),
+                     ("stratapose.cue_protocol", "stratapose.plugin.context")):
+        sys.modules.pop(old, None)
+        with pytest.warns(DeprecationWarning, match=f"{old} is deprecated: import from {new}"):
+            module = importlib.import_module(old)
+        new_module = importlib.import_module(new)
+        for name in new_module.__all__:
+            assert getattr(module, name) is getattr(new_module, name)
+    from stratapose.body.models.paper22 import Paper22
+    from stratapose.plugins.body_models import Paper22 as Old
+
+    assert Old is Paper22

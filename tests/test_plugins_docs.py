@@ -30,16 +30,13 @@ def doc_files() -> dict[str, str]:
 
 
 @pytest.fixture
-def example(tmp_path, monkeypatch):
+def example(tmp_path, monkeypatch, dist_info):
     files = doc_files()
     assert set(files) == {"stratapose_joints/origins_outside.cl", "stratapose_joints/__init__.py"}
     for path, text in files.items():
         (tmp_path / path).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / path).write_text(text)
-    info = tmp_path / "stratapose_joints-0.1.dist-info"
-    info.mkdir()
-    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: stratapose-joints\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text("[stratapose]\nstratapose-joints = stratapose_joints\n")
+    dist_info(tmp_path, "stratapose-joints", "0.1", {"stratapose-joints": "stratapose_joints"})
     monkeypatch.syspath_prepend(str(tmp_path))
     sys.modules.pop("stratapose_joints", None)
     import stratapose_joints

@@ -30,20 +30,13 @@ BROKEN_DIST = "sp-broken-example"
 MODULES = ("stratapose_redness", "sp_broken_example_mod")
 
 
-def _dist_info(site: Path, folder: str, name: str, entries: str) -> None:
-    info = site / folder
-    info.mkdir(parents=True)
-    (info / "METADATA").write_text(f"Metadata-Version: 2.1\nName: {name}\nVersion: 0.1\n")
-    (info / "entry_points.txt").write_text(f"[stratapose]\n{entries}\n")
-
-
 @pytest.fixture
-def plugins_on_path(tmp_path, monkeypatch):
+def plugins_on_path(tmp_path, monkeypatch, dist_info):
     """The example cue and a broken plugin, each discoverable through its own dist-info."""
     site = tmp_path / "site"
     site.mkdir()
-    _dist_info(site, "stratapose_redness-0.1.dist-info", DIST, "redness = stratapose_redness")
-    _dist_info(site, "sp_broken_example-0.1.dist-info", BROKEN_DIST, "kaputt = sp_broken_example_mod")
+    dist_info(site, DIST, "0.1", {"redness": "stratapose_redness"})
+    dist_info(site, BROKEN_DIST, "0.1", {"kaputt": "sp_broken_example_mod"})
     (site / "sp_broken_example_mod.py").write_text("raise RuntimeError('deliberately broken plugin')\n")
     monkeypatch.syspath_prepend(str(EXAMPLE))
     monkeypatch.syspath_prepend(str(site))

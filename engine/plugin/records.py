@@ -22,6 +22,16 @@ def _check_api(kind: str, name: str, api: Any) -> None:
                           f"API {PLUGIN_API}: upgrade stratapose or use an older release of the plugin")
 
 
+class _Checked:
+    """The checks every record makes when it is built (name, factory, description, api)."""
+
+    KIND = "record"
+
+    def __post_init__(self) -> None:
+        _check(self.KIND, self.name, self.factory, self.description)
+        _check_api(self.KIND, self.name, self.api)
+
+
 def _check(kind: str, name: Any, factory: Any, description: Any) -> None:
     if not isinstance(name, str) or not _NAME.match(name):
         raise PluginError(
@@ -34,7 +44,7 @@ def _check(kind: str, name: Any, factory: Any, description: Any) -> None:
 
 
 @dataclass(frozen=True)
-class CueRecord:
+class CueRecord(_Checked):
     """A cue.
 
     Attributes
@@ -60,15 +70,16 @@ class CueRecord:
     description: str = ""
     api: int = PLUGIN_API
 
+    KIND = "cue"
+
     def __post_init__(self) -> None:
-        _check("cue", self.name, self.factory, self.description)
-        _check_api("cue", self.name, self.api)
+        super().__post_init__()
         if not isinstance(self.per_camera, bool):
             raise PluginError(f"cue record {self.name!r}: per_camera must be a bool")
 
 
 @dataclass(frozen=True)
-class DynamicsRecord:
+class DynamicsRecord(_Checked):
     """A dynamics model.
 
     Attributes
@@ -87,14 +98,11 @@ class DynamicsRecord:
     factory: Callable[..., Any]
     description: str = ""
     api: int = PLUGIN_API
-
-    def __post_init__(self) -> None:
-        _check("dynamics", self.name, self.factory, self.description)
-        _check_api("dynamics", self.name, self.api)
+    KIND = "dynamics"
 
 
 @dataclass(frozen=True)
-class BodyModelRecord:
+class BodyModelRecord(_Checked):
     """A body model.
 
     Attributes
@@ -115,10 +123,7 @@ class BodyModelRecord:
     factory: Callable[..., Any]
     description: str = ""
     api: int = PLUGIN_API
-
-    def __post_init__(self) -> None:
-        _check("body model", self.name, self.factory, self.description)
-        _check_api("body model", self.name, self.api)
+    KIND = "body model"
 
 
 RECORD_TYPES = {"cues": CueRecord, "dynamics": DynamicsRecord, "body_models": BodyModelRecord}
