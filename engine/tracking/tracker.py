@@ -107,6 +107,9 @@ class Tracker:
         self.occlusion = bool(t["occlusion"]) and len(self.persons) > 1
         self.self_occlusion = bool(t["self_occlusion"])
         self.weights = {c: cue_weight(cfg, c) for c in names}
+        #: Multiplies the dynamics noise: a float, or (parts,) per part (the start-pose search
+        #: anneals it; 1 in tracking).
+        self.noise_scale: float | np.ndarray = 1.0
         self.timings = {s: 0.0 for s in STAGES}
         self.cue_timings = {c: 0.0 for c in names}
         self.reader = FrameReader(scene) if isinstance(scene, Scene) else scene
@@ -309,6 +312,8 @@ class Tracker:
             if wide.any():
                 pick = self.rng.random((s.n, n_parts)) < float(t["lost_fraction"])
                 scale = np.where(pick & wide[None, :], float(t["lost_widen"]), 1.0)
+            if np.any(np.asarray(self.noise_scale) != 1.0):
+                scale = scale * np.asarray(self.noise_scale, float)
             out.append(scale)
         return out
 

@@ -1,0 +1,403 @@
+"""The automatic start pose (``stratapose init``): people found in the visual hull's floor
+plan, each pose found by a global search with the engine's own cues on one frame.
+
+1. The silhouettes of the frame are carved into a visual hull (:mod:`stratapose.tracking.hull`);
+   its floor-plan blobs are the people.
+2. Blobs are matched to the scene's ``[[people]]`` by height: the assignment that minimises
+   the summed absolute difference between each person file's height and its blob's hull
+   height (the hull overestimates a little, equally for everyone). A person without a blob is
+   an error naming them.
+3. Every person's particles start from wide priors: the blob's floor position (a few cm),
+   any heading (uniform), a standing height (a few cm), limbs anywhere within a wide cone
+   around hanging. The tracker then samples the same frame again and again with its
+   hierarchical sampler and the ``overlap`` and ``edge-dt`` cues (colour needs a pose to build
+   its model), the dynamics' noise annealed from ``start_scale`` down to ``end_scale``
+   times its default over ``iterations`` steps (velocities off). The mean of the last step
+   is the start pose.
+
+No learned model, and the truth (``groundtruth.jsonl``, ``init.json``) is never read.
+"""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+import logging
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from stratapose.body.layout import JOINT_INDEX, JOINTS
+from stratapose.errors import InputError
+from stratapose.tracking.hull import Blob, blobs, carve, floor_frame
+from stratapose.tracking.particles import ParticleSet
+
+log = logging.getLogger(__name__)
+
+__all__ = ["InitSettings", "InitResult", "find_people", "match_blobs", "standing_joints", "search_start_pose"]
+
+
+@dataclass(frozen=True)
+class InitSettings:
+    """Settings of the search (defaults measured on synthetic takes).
+
+    Attributes
+    ----------
+    particles : per person.
+    iterations : annealing steps on the frame.
+    start_scale, end_scale : the dynamics noise multiplier at the first and last step.
+    position_sd : metres, the prior around the blob centre.
+    limb_sd : metres, the prior of hands and feet around hanging.
+    cell : metres, the hull's cell size.
+    anatomy_weight : the weight of the search's prior cue (knees forward, elbows back).
+    refine, refine_scale : steps re-annealing the pose found and its front-back twin, from
+        ``refine_scale`` down to ``end_scale``.
+    limb_restarts : searches of the limbs from their prior with the torso held (each kept
+        only where it fits better).
+    """
+
+    particles: int = 600
+    iterations: int = 30
+    start_scale: float = 4.0
+    end_scale: float = 0.5
+    position_sd: float = 0.05
+    limb_sd: float = 0.15
+    cell: float = 0.05
+    anatomy_weight: float = 0.5
+    refine: int = 15
+    refine_scale: float = 2.0
+    limb_restarts: int = 2
+
+
+@dataclass(frozen=True)
+class InitResult:
+    """``init``'s answer: the frame object (all 15 joints of every person), the blobs found
+    and the one matched to each person, and each person's confidence per part."""
+
+    frame_object: dict
+    blobs: list[Blob]
+    matched: dict[str, Blob]
+    confidence: dict[str, dict[str, float]]
+
+
+def find_people(rig, silhouettes, up: str, cell: float = 0.05) -> list[Blob]:
+    """The floor-plan blobs of one frame's silhouettes (tallest first)."""
+    return blobs(carve(rig, silhouettes, up, cell=cell))
+
+
+def match_blobs(people: list[tuple[str, float]], found: list[Blob]) -> dict[str, Blob]:
+    """Person id -> blob by height (the assignment minimising the summed |height
+    difference|; exhaustive for up to 8 people).
+
+    Raises
+    ------
+    InputError
+        When there are fewer blobs than people, naming the people left without one.
+    """
+    import itertools
+
+    if len(found) < len(people):
+        order = sorted(people, key=lambda p: -p[1])
+        missing = [pid for pid, _ in order[len(found):]]
+        raise InputError(f"init: found {len(found)} people in the silhouettes' visual hull for {len(people)} in "
+                         f"scene.toml; not found: {', '.join(missing)} (check the silhouettes with stratapose show, "
+                         f"or give init.json)")
+    if len(people) > 8:
+        raise InputError(f"init: at most 8 people, got {len(people)}")
+    best, best_cost = None, np.inf
+    for perm in itertools.permutations(range(len(found)), len(people)):
+        cost = sum(abs(found[j].height - h) for (_, h), j in zip(people, perm))
+        if cost < best_cost - 1e-12:
+            best, best_cost = perm, cost
+    return {pid: found[j] for (pid, _), j in zip(people, best)}
+
+
+def standing_joints(person, centre: np.ndarray, heading: np.ndarray, floor) -> np.ndarray:
+    """World joints (N, 15, 3) of a person standing upright on ``centre`` (N, 3) floor points,
+    facing ``heading`` (N,) radians in the floor plane, arms and legs hanging straight."""
+    heading = np.asarray(heading, float)
+    n = heading.shape[0]
+    fwd = np.cos(heading)[:, None] * floor.e1 + np.sin(heading)[:, None] * floor.e2  # torso +z
+    up = np.broadcast_to(floor.up, (n, 3))
+    left = np.cross(up, fwd)  # torso +x = y cross z
+    R = np.stack([left, up, fwd], axis=-1)  # torso axes -> world (columns)
+    L = person.lengths
+    leg = (L["thigh"] + L["shin"]) * 0.99
+    ankle_up = 1.7 * person.radii["foot"][2]  # the ankle above the sole
+    centre_h = ankle_up + leg + 0.5 * L["torso"]
+    local = np.zeros((15, 3))
+    for name, p in person.torso_joints().items():
+        local[JOINT_INDEX[name]] = p
+    arm = (L["upper_arm"] + L["forearm"]) * 0.97
+    for side in ("l", "r"):
+        sh = local[JOINT_INDEX[f"{side}_shoulder"]]
+        out = np.sign(sh[0]) * 0.04
+        local[JOINT_INDEX[f"{side}_elbow"]] = sh + np.array([out * 0.5, -L["upper_arm"], -0.01])
+        local[JOINT_INDEX[f"{side}_wrist"]] = sh + np.array([out, -arm, 0.0])
+        hip = local[JOINT_INDEX[f"{side}_hip"]]
+        local[JOINT_INDEX[f"{side}_knee"]] = hip + np.array([0.0, -L["thigh"], 0.02])
+        local[JOINT_INDEX[f"{side}_ankle"]] = hip + np.array([0.0, -leg, 0.0])
+    origin = np.asarray(centre, float) + centre_h * floor.up
+    return np.einsum("nij,kj->nki", R, local) + origin[:, None, :]
+
+
+def _prior_joints(person, blob: Blob, floor, n: int, rng: np.random.Generator, s: InitSettings) -> np.ndarray:
+    """(n, 15, 3) joints drawn from the wide prior around ``blob``."""
+    heading = rng.uniform(0.0, 2 * np.pi, n)
+    centre = blob.centre + rng.normal(0.0, s.position_sd, (n, 1)) * floor.e1 \
+        + rng.normal(0.0, s.position_sd, (n, 1)) * floor.e2
+    joints = standing_joints(person, centre, heading, floor)
+    joints += rng.normal(0.0, 0.03, (n, 1, 1)) * floor.up  # standing height
+    for name in ("l_wrist", "r_wrist", "l_ankle", "r_ankle"):
+        k = JOINT_INDEX[name]
+        sd = s.limb_sd if "wrist" in name else 0.5 * s.limb_sd
+        joints[:, k] += rng.normal(0.0, sd, (n, 3))
+    return joints
+
+
+class AnatomyCue:
+    """The search's prior as a cue. For each limb part with a swivel (an ``angle`` group):
+    how far the swivel is beyond ``free`` radians from 0 (the knee's forward, the elbow's
+    backward side), over the rest of the half turn; and with several people, the fraction of
+    the part's segment origins (elbow, wrist, knee, ...) inside another person's torso (a
+    cylinder of radius ``torso_radius`` about their mean torso axis). Other parts abstain.
+
+    Front and back of a standing person give nearly the same silhouettes, and an arm inside
+    another person's body is hidden in the union of the silhouettes: without this prior the
+    search may settle facing backwards with its knees bent the wrong way, or with a hand in
+    a neighbour's chest."""
+
+    def __init__(self, context, settings) -> None:
+        self.layout = context.layout
+        self.free = float(settings.get("free", 0.6))
+        self.torso_radius = float(settings.get("torso_radius", 0.17))
+        self.angle = {g.part: g.index[0] for g in self.layout.groups if g.kind == "angle"}
+        self.root = self.layout.layers[0]
+        self.t_idx = next((list(g.index) for g in self.layout.groups if g.kind == "translation"), None)
+        self.r_idx = next((list(g.index) for g in self.layout.groups if g.kind == "rotation" and g.part in self.root),
+                          None)
+        self.half = [0.5 * b.person.lengths["torso"] + 0.1 for b in context.bodies]
+
+    def prepare_frame(self, data) -> None:
+        pass
+
+    def _torsos(self, params: np.ndarray):
+        """Per person, the mean torso centre (3,) and axis (3,) of its particles."""
+        from stratapose.geometry.rotation import rotvec_to_matrix
+
+        out = []
+        for q in range(params.shape[0]):
+            c = params[q][:, self.t_idx].mean(axis=0)
+            axis = rotvec_to_matrix(params[q][:, self.r_idx])[:, :, 1].mean(axis=0)
+            out.append((c, axis / max(np.linalg.norm(axis), 1e-12)))
+        return out
+
+    def evaluate(self, batch):
+        from stratapose.plugin.protocols import ABSTAIN
+
+        people, n = batch.params.shape[:2]
+        L = len(batch.parts)
+        sums = np.zeros((people, n, L), np.float32)
+        counts = np.full((people, n, L), ABSTAIN, np.float32)
+        torsos = self._torsos(batch.params) if people > 1 and self.t_idx and self.r_idx else None
+        T = batch.transforms if torsos is not None else None
+        for j, part in enumerate(batch.parts):
+            if part not in self.angle:
+                continue
+            a = np.angle(np.exp(1j * batch.params[..., self.angle[part]]))  # wrapped to (-pi, pi]
+            cost = np.clip((np.abs(a) - self.free) / (np.pi - self.free), 0.0, 1.0)
+            if torsos is not None:
+                segs = [k for k in self.layout.part_segments(part) if self.layout.segment_parent[k] >= 0]
+                X = np.asarray(T[:, :, segs, 9:12], float)  # (people, N, s, 3) segment origins
+                inside = np.zeros(X.shape[:3], bool)
+                for q, (c, axis) in enumerate(torsos):
+                    d = X - c
+                    along = d @ axis
+                    radial = np.linalg.norm(d - along[..., None] * axis, axis=-1)
+                    hit = (radial < self.torso_radius) & (np.abs(along) < self.half[q])
+                    hit[q] = False  # a person's own torso is not another's
+                    inside |= hit
+                cost = 0.5 * cost + 0.5 * inside.mean(axis=2)
+            sums[..., j] = cost
+            counts[..., j] = 1.0
+        return sums, counts
+
+
+def search_registry(strict: bool = False):
+    """The plugin registry with the search's ``init-anatomy`` prior cue added."""
+    import types
+
+    from stratapose.plugin.hookspecs import hookimpl
+    from stratapose.plugin.records import CueRecord
+    from stratapose.plugin.registry import load_registry
+
+    @hookimpl
+    def stratapose_register_cues():
+        return [CueRecord(name="init-anatomy", factory=AnatomyCue,
+                          description="the start-pose search's prior: knees forward, elbows backward")]
+
+    plugin = types.SimpleNamespace(stratapose_register_cues=stratapose_register_cues)
+    return load_registry(strict=strict, extra_plugins=[("stratapose.init-search", plugin)])
+
+
+def search_config(cfg: dict[str, Any], settings: InitSettings) -> dict[str, Any]:
+    """The tracker config of the search: the run's, with the silhouette cues only, the search's
+    particle count and no velocities."""
+    out = copy.deepcopy(cfg)
+    out["tracker"]["particles"] = int(settings.particles)
+    out["tracker"]["cues"] = ([c for c in out["tracker"]["cues"] if c != "colour"] or ["overlap", "edge-dt"]) \
+        + ["init-anatomy"]
+    out["weights"]["init-anatomy"] = float(settings.anatomy_weight)
+    out["tracker"]["lost_patience"] = 10 ** 6  # no recovery widening during the search
+    dyn = out["tracker"]["dynamics"]
+    if dyn == "paper":
+        out["dynamics"].setdefault("paper", {})
+        out["dynamics"]["paper"]["velocity_damping"] = 0.0
+        out["dynamics"]["paper"]["torso_velocity_damping"] = 0.0
+    return out
+
+
+def search_start_pose(scene, cfg: dict[str, Any], *, frame: int | None = None, seed: int = 0,
+                      settings: InitSettings | None = None, backend: str = "auto", device: str | None = None,
+                      threads: int | None = None, registry: Any = None) -> InitResult:
+    """Find every person of ``scene`` at ``frame`` (default its first frame).
+
+    Parameters
+    ----------
+    scene : Scene
+        A loaded scene (``init.json`` not needed; never read here).
+    cfg : the effective tracker config (its body model and cues are used).
+    seed : the search's random seed.
+
+    Returns
+    -------
+    InitResult
+    """
+    from stratapose.scene.reader import FrameReader
+    from stratapose.scene.segmentation.silhouettes import Silhouettes
+    from stratapose.tracking.tracker import Tracker
+
+    s = settings or InitSettings()
+    frame = scene.frames[0] if frame is None else int(frame)
+    if frame not in scene.frames:
+        raise InputError(f"--frame {frame}: not a frame of the scene (frames {scene.frames.start}.."
+                         f"{scene.frames.stop - 1})")
+    floor = floor_frame(scene.up)
+    with FrameReader(scene) as reader:
+        images = reader.read(frame)
+        sils = Silhouettes(scene, reader).masks(frame, images)
+    found = find_people(scene.rig, sils, scene.up, s.cell)
+    matched = match_blobs([(p.id, p.person.height) for p in scene.people], found)
+    log.info("init: %d people in the visual hull at frame %d: %s", len(found), frame,
+             ", ".join(f"{pid} at {np.round(b.centre, 2).tolist()} ({b.height:.2f} m)" for pid, b in matched.items()))
+    rng = np.random.default_rng(seed)
+    standing = {sp.id: standing_joints(sp.person, matched[sp.id].centre[None], np.zeros(1), floor)[0]
+                for sp in scene.people}
+    seed_obj = _frame_object(frame, {pid: j for pid, j in standing.items()})
+    search_scene = dataclasses.replace(scene, init=seed_obj)
+    tracker = Tracker(search_scene, search_config(cfg, s), backend=backend, device=device, threads=threads,
+                      seed=seed, registry=registry or search_registry())
+    with tracker:
+        tracker.setup()
+        for p, sp in enumerate(scene.people):  # the wide priors
+            joints = _prior_joints(sp.person, matched[sp.id], floor, s.particles, rng, s)
+            body = tracker.bodies[p]
+            params = body.constrain(np.asarray(body.params_from_joints(joints), float), None)
+            tracker.sets[p].params[:] = params
+        _, images, sils, packed, _ = tracker._load(frame)
+        est = None
+        for scale in np.geomspace(s.start_scale, s.end_scale, s.iterations):
+            tracker.noise_scale = float(scale)
+            est = tracker.track_frame(frame, images, sils, packed)
+        # front and back: refine the pose found and its twin (left and right swapped, the
+        # heading turned), keep for each person the one that fits better
+        runs = []
+        for twin in (False, True):
+            if twin:
+                for p, pid in enumerate(tracker.ids):
+                    body = tracker.bodies[p]
+                    x = body.constrain(np.asarray(body.params_from_joints(mirror_labels(est[pid]["joints"][:15])[None]),
+                                                  float), None)[0]
+                    tracker.sets[p] = ParticleSet.at(x, s.particles, tracker.layout.n_parts, tracker.state_shapes)
+            score, last = np.zeros(len(tracker.ids)), None
+            schedule = np.geomspace(s.refine_scale, s.end_scale, s.refine)
+            for k, scale in enumerate(schedule):  # both re-annealed alike from mid noise
+                tracker.noise_scale = float(scale)
+                last = tracker.track_frame(frame, images, sils, packed)
+                if k >= s.refine - 3:
+                    score += [np.log(np.maximum(last[pid]["confidence"], 1e-9)).sum() for pid in tracker.ids]
+            runs.append((score, last, [ps.copy() for ps in tracker.sets]))
+        pick = [int(runs[1][0][p] > runs[0][0][p]) for p in range(len(tracker.ids))]
+        log.info("init: %s", ", ".join(f"{pid} {'twin' if k else 'as found'} (log fit {runs[0][0][p]:.1f} / "
+                                        f"{runs[1][0][p]:.1f})" for p, (pid, k) in enumerate(zip(tracker.ids, pick))))
+        tracker.sets = [runs[pick[p]][2][p].copy() for p in range(len(tracker.ids))]
+        best_score = np.array([runs[pick[p]][0][p] for p in range(len(tracker.ids))])
+        est = {pid: runs[pick[p]][1][pid] for p, pid in enumerate(tracker.ids)}
+        # the limbs again from their wide prior with the torso held: an arm or leg caught in a
+        # wrong place (behind the body, crossed, reaching into another person) gets more
+        # chances; each restart is kept only for the people it fits better
+        for _ in range(s.limb_restarts):
+            best_score = _restart_limbs(tracker, scene, matched, floor, rng, s, frame, images, sils, packed,
+                                        best_score, est)
+    obj = _frame_object(frame, {pid: e["joints"][:15] for pid, e in est.items()})
+    conf = {pid: {part: float(c) for part, c in zip(tracker.layout.parts, e["confidence"])} for pid, e in est.items()}
+    return InitResult(obj, found, matched, conf)
+
+
+def mirror_labels(joints: np.ndarray) -> np.ndarray:
+    """The 15 joints (15, 3) with every left and right label swapped (the same points: the
+    pose's front-back twin, turned half round with its limbs relabelled)."""
+    out = np.array(joints, float, copy=True)
+    for k, name in enumerate(JOINTS):
+        if name.startswith("l_"):
+            out[k], out[JOINT_INDEX["r_" + name[2:]]] = joints[JOINT_INDEX["r_" + name[2:]]], joints[k]
+    return out
+
+
+def _frame_object(frame: int, joints: dict[str, np.ndarray]) -> dict:
+    return {"frame": int(frame), "people": {pid: {"joints": {name: [float(x) for x in j[k]] for k, name in
+                                                             enumerate(JOINTS)}} for pid, j in joints.items()}}
+
+
+def heading_of(joints: np.ndarray, up: str) -> float:
+    """The facing direction (radians in the floor plan) of 15 joints: the torso's +z."""
+    floor = floor_frame(up)
+    left = joints[JOINT_INDEX["l_hip"]] - joints[JOINT_INDEX["r_hip"]]
+    left = left + joints[JOINT_INDEX["l_shoulder"]] - joints[JOINT_INDEX["r_shoulder"]]
+    fwd = np.cross(left, floor.up)
+    return float(np.arctan2(fwd @ floor.e2, fwd @ floor.e1))
+
+def _restart_limbs(tracker, scene, matched, floor, rng, s: InitSettings, frame, images, sils, packed,
+                   best_score: np.ndarray, est: dict) -> np.ndarray:
+    """One limb restart (see :func:`search_start_pose`); updates ``est`` and the tracker's sets
+    where it fits better and returns the new best scores."""
+    kept = [ps.copy() for ps in tracker.sets]
+    root = list(tracker.layout.layers[0])
+    cols = [c for part in range(tracker.layout.n_parts) if part not in root for c in tracker.layout.part_params(part)]
+    for p, sp in enumerate(scene.people):
+        body = tracker.bodies[p]
+        draw = np.asarray(body.params_from_joints(_prior_joints(sp.person, matched[sp.id], floor, s.particles, rng, s)),
+                          float)
+        x = tracker.sets[p].params.copy()
+        x[:, cols] = draw[:, cols]
+        tracker.sets[p].params[:] = body.constrain(x, None)
+    is_root = np.isin(np.arange(tracker.layout.n_parts), root)
+    score, last = np.zeros(len(tracker.ids)), None
+    schedule = np.geomspace(s.start_scale, s.end_scale, s.iterations)
+    for k, scale in enumerate(schedule):
+        tracker.noise_scale = np.where(is_root, s.end_scale, scale)
+        last = tracker.track_frame(frame, images, sils, packed)
+        if k >= len(schedule) - 3:
+            score += [np.log(np.maximum(last[pid]["confidence"], 1e-9)).sum() for pid in tracker.ids]
+    out = best_score.copy()
+    for p, pid in enumerate(tracker.ids):
+        if score[p] > best_score[p]:
+            est[pid] = last[pid]
+            out[p] = score[p]
+        else:
+            tracker.sets[p] = kept[p]
+    log.info("init: limbs re-searched: %s", ", ".join(
+        f"{pid} {'kept' if score[p] > best_score[p] else 'dropped'} ({best_score[p]:.1f} -> {score[p]:.1f})"
+        for p, pid in enumerate(tracker.ids)))
+    return out

@@ -1,0 +1,116 @@
+"""The automatic start pose: the visual hull's floor-plan blobs, the matching of blobs to
+people by height, and the annealed search on synthetic takes whose truth is known (the
+search never reads init.json or groundtruth.jsonl: the truth is compared afterwards).
+Headings are varied by turning the camera rig about the vertical axis (the same images seen
+by a turned studio: the truth turns with it)."""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import stratapose
+from stratapose.cameras.rig import CameraRig
+from stratapose.cli import main
+from stratapose.errors import InputError
+from stratapose.scene.frame_objects import joints_array
+from stratapose.tracking.hull import Blob, blobs, carve, floor_frame
+from stratapose.tracking.init_search import InitSettings, match_blobs, mirror_labels, search_start_pose
+
+
+def _synth(folder: Path, people: int, frames: int = 2) -> Path:
+    motion = "bump" if people == 2 else "walk"
+    assert main(["synth", str(folder), "--people", str(people), "--motion", motion, "--num-frames", str(frames),
+                 "--no-progress"]) == 0
+    return folder
+
+
+@pytest.fixture(scope="module")
+def one(tmp_path_factory) -> Path:
+    return _synth(tmp_path_factory.mktemp("init1") / "s", 1)
+
+
+@pytest.fixture(scope="module")
+def two(tmp_path_factory) -> Path:
+    return _synth(tmp_path_factory.mktemp("init2") / "s", 2)
+
+
+def turned(scene, angle: float):
+    """The scene seen by its rig turned by ``angle`` about world +z, and that rotation."""
+    c, s = np.cos(angle), np.sin(angle)
+    Rz = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return dataclasses.replace(scene, rig=CameraRig([dataclasses.replace(cam, R=cam.R @ Rz.T) for cam in scene.rig])), Rz
+
+
+def test_floor_frames_are_right_handed():
+    for up in ("+x", "-x", "+y", "-y", "+z", "-z"):
+        f = floor_frame(up)
+        np.testing.assert_allclose(np.cross(f.e1, f.e2), f.up, atol=1e-12)
+        X = np.array([0.3, -1.2, 2.0])
+        np.testing.assert_allclose(f.to_world(*f.to_floor(X)), X, atol=1e-12)
+
+
+def test_hull_blobs_are_the_people(two):
+    from stratapose.scene.reader import FrameReader
+    from stratapose.scene.segmentation.silhouettes import Silhouettes
+
+    sc = stratapose.load_scene(two, truth=True)
+    with FrameReader(sc) as reader:
+        sils = Silhouettes(sc, reader).masks(0)
+    found = blobs(carve(sc.rig, sils, sc.up))
+    truth = sc.groundtruth()[0]
+    assert len(found) == 2
+    for p in sc.people:
+        pelvis = joints_array(truth, p.id)[0]
+        d = min(np.linalg.norm(b.centre[:2] - pelvis[:2]) for b in found)
+        assert d < 0.05, (p.id, d)
+    for b in found:  # the hull stands about as tall as the people (it overestimates a little)
+        assert 1.4 < b.height < 2.0
+
+
+def test_blobs_are_matched_by_height_and_a_missing_person_is_named():
+    def blob(h):
+        return Blob(np.zeros(3), np.zeros(2), h, 0.1)
+
+    found = [blob(1.82), blob(1.55), blob(1.70)]
+    got = match_blobs([("ann", 1.58), ("bo", 1.84), ("cy", 1.69)], found)
+    assert {k: v.height for k, v in got.items()} == {"ann": 1.55, "bo": 1.82, "cy": 1.70}
+    with pytest.raises(InputError, match=r"found 1 people .* for 2 in scene.toml; not found: ann"):
+        match_blobs([("ann", 1.58), ("bo", 1.84)], [blob(1.8)])
+
+
+def test_mirror_labels_swaps_left_and_right():
+    j = np.arange(45.0).reshape(15, 3)
+    m = mirror_labels(j)
+    np.testing.assert_array_equal(mirror_labels(m), j)
+    np.testing.assert_array_equal(m[0:3], j[0:3])  # pelvis, thorax, head
+    np.testing.assert_array_equal(m[3], j[6])  # l_shoulder <- r_shoulder
+
+
+@pytest.mark.parametrize("scene_name, angle", [("one", 0.0), ("one", 2.4), ("two", 4.0)])
+def test_the_search_finds_the_start_pose(scene_name, angle, request):
+    sc0 = stratapose.load_scene(request.getfixturevalue(scene_name), truth=True)
+    truth = sc0.groundtruth()[0]
+    sc, Rz = turned(sc0, angle)
+    result = search_start_pose(sc, stratapose.load_config(), seed=1)
+    for p in sc.people:
+        err = np.linalg.norm(joints_array(result.frame_object, p.id) - joints_array(truth, p.id) @ Rz.T, axis=1)
+        assert err.mean() < 0.05, (p.id, np.round(1000 * err))
+    assert set(result.matched) == {p.id for p in sc.people}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene_name", ["one", "two"])
+def test_the_search_finds_every_heading(scene_name, request):
+    sc0 = stratapose.load_scene(request.getfixturevalue(scene_name), truth=True)
+    truth = sc0.groundtruth()[0]
+    worst = []
+    for k in range(8):
+        sc, Rz = turned(sc0, 2 * np.pi * k / 8)
+        result = search_start_pose(sc, stratapose.load_config(), seed=k, settings=InitSettings())
+        worst.append(max(np.linalg.norm(joints_array(result.frame_object, p.id) - joints_array(truth, p.id) @ Rz.T,
+                                        axis=1).mean() for p in sc.people))
+    assert max(worst) < 0.05, np.round(1000 * np.array(worst))
