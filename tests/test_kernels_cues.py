@@ -16,7 +16,7 @@ from stratapose.backends.packing.rings import ContourRings, segment_rings
 from stratapose.backends.settings import CueSettings
 from stratapose.cameras.rig import CameraRig
 from stratapose.errors import NoDeviceError
-from stratapose.body.shapes import EllipticCylinder
+from stratapose.body.primitives import EllipticCylinder
 
 
 def _backends(settings=None):

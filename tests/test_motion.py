@@ -277,7 +277,8 @@ def test_bump_bodies_inside_every_camera():
     ring (as `stratapose synth` builds it: ring first, then motion, one Generator),
     every other frame of a 12 s take."""
     from stratapose.body.kinematics import segment_transforms_from_joints
-    from stratapose.body.shapes import pose_points, surface_grid
+    from stratapose.body.shapes import surface_grid
+    from stratapose.body.surface import pose_points
     from stratapose.synth.studio import camera_ring
 
     rng = np.random.default_rng(0)

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from stratapose.body import shapes
+from stratapose.body import primitives, shapes
 from stratapose.body.layout import JOINT_INDEX, PAPER22_LAYOUT, SEGMENTS
 from stratapose.body.models.neck25 import HEAD_SEGMENT, Neck25, minimal_rotvec, neck25_layout
 from stratapose.body.models.paper22 import Paper22
@@ -145,7 +145,7 @@ def test_head_segment_primitives_are_on_the_joints(person, model):
     prims = model.shapes()
     assert len(prims) == 14 and len(prims[0]) == 3  # the torso keeps cylinder and caps
     neck, head = prims[HEAD_SEGMENT]
-    assert isinstance(neck, shapes.Frustum) and neck.axis == 1 and isinstance(head, shapes.Ellipsoid)
+    assert isinstance(neck, primitives.Frustum) and neck.axis == 1 and isinstance(head, primitives.Ellipsoid)
     for R, t in (model.segment_frames(x), model.segment_frames_from_joints(J)):
         assert R.shape == (20, 14, 3, 3) and t.shape == (20, 14, 3)
         centre = np.einsum("nij,j->ni", R[:, 13], head.centre) + t[:, 13]

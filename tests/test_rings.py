@@ -7,18 +7,18 @@ import numpy as np
 from stratapose.body.models.paper22 import Paper22
 import pytest
 
-from stratapose.body import shapes
+from stratapose.body import primitives, shapes
 from stratapose.backends.packing.rings import ContourRings, primitive_rings, ring_points, segment_rings
 from stratapose.errors import InputError
 from stratapose.body.layout import PART_SEGMENTS
 from stratapose.body.person import Person
 
 PRIMITIVES = [
-    (shapes.Frustum(0.0, 0.3, 0.06, 0.04), 2),
-    (shapes.Frustum(0.1, 0.2, 0.05, 0.05, axis=1), 1),
-    (shapes.EllipticCylinder(-0.25, 0.25, 0.16, 0.1), 1),
-    (shapes.Ellipsoid((0.01, -0.02, 0.05), (0.05, 0.03, 0.1)), 2),
-    (shapes.Ellipsoid((0.0, 0.5, 0.0), (0.08, 0.11, 0.09)), 1),
+    (primitives.Frustum(0.0, 0.3, 0.06, 0.04), 2),
+    (primitives.Frustum(0.1, 0.2, 0.05, 0.05, axis=1), 1),
+    (primitives.EllipticCylinder(-0.25, 0.25, 0.16, 0.1), 1),
+    (primitives.Ellipsoid((0.01, -0.02, 0.05), (0.05, 0.03, 0.1)), 2),
+    (primitives.Ellipsoid((0.0, 0.5, 0.0), (0.08, 0.11, 0.09)), 1),
 ]
 
 
@@ -33,7 +33,7 @@ def test_rings_lie_on_the_primitive_with_its_normals(prim, axis):
     nu = n / np.linalg.norm(n, axis=-1, keepdims=True)
     assert np.abs((nu * prim.normal(p)).sum(-1) - 1.0).max() < 1e-9
     # rings about 2 cm apart along the slicing axis
-    k = prim._geom()[0] if not isinstance(prim, shapes.Ellipsoid) else axis
+    k = prim._geom()[0] if not isinstance(prim, primitives.Ellipsoid) else axis
     h = np.sort(c[:, k])
     assert np.all(np.abs(np.diff(h) - 0.02) < 0.005)
 
@@ -89,7 +89,7 @@ def test_person_rings_cover_every_part():
 
 def test_bad_inputs_are_clear_errors():
     with pytest.raises(InputError, match="spacing"):
-        primitive_rings(shapes.Frustum(0.0, 0.3, 0.06, 0.04), 2, 0.0)
+        primitive_rings(primitives.Frustum(0.0, 0.3, 0.06, 0.04), 2, 0.0)
     empty = (np.zeros((0, 21)), np.zeros(0))
     with pytest.raises(InputError, match=r"rings\[0\]: expected 5 parts"):
         ContourRings.from_parts([[empty] * 4], n_parts=5)

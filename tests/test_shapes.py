@@ -6,7 +6,9 @@ import numpy as np
 import pytest
 
 from stratapose.body import kinematics as K
+from stratapose.body import primitives as Pr
 from stratapose.body import shapes as S
+from stratapose.body import surface as Su
 from stratapose.body import contours as C
 from stratapose.body.layout import LIMBS, PART_SEGMENTS, PARTS, SEGMENT_INDEX
 from stratapose.body.person import Person
@@ -14,21 +16,21 @@ from stratapose.body.person import Person
 PERSON = Person.from_height("shape", 1.75)
 
 PRIMS = [
-    S.Ellipsoid((0.1, -0.2, 0.05), (0.3, 0.1, 0.05)),
-    S.Frustum(-0.1, 0.3, 0.08, 0.04),
-    S.Frustum(0.0, 0.25, 0.0, 0.06),  # a pointed cone
-    S.Frustum(0.05, 0.4, 0.05, 0.05, axis=1),
-    S.Frustum(-0.2, 0.1, 0.03, 0.09, axis=0),
-    S.EllipticCylinder(-0.25, 0.25, 0.17, 0.11),
+    Pr.Ellipsoid((0.1, -0.2, 0.05), (0.3, 0.1, 0.05)),
+    Pr.Frustum(-0.1, 0.3, 0.08, 0.04),
+    Pr.Frustum(0.0, 0.25, 0.0, 0.06),  # a pointed cone
+    Pr.Frustum(0.05, 0.4, 0.05, 0.05, axis=1),
+    Pr.Frustum(-0.2, 0.1, 0.03, 0.09, axis=0),
+    Pr.EllipticCylinder(-0.25, 0.25, 0.17, 0.11),
 ]
 
 
 def _inside_reference(prim, p):
     """Independent inside test from the primitive's defining parameters."""
     p = np.asarray(p, float)
-    if isinstance(prim, S.Ellipsoid):
+    if isinstance(prim, Pr.Ellipsoid):
         return np.sum(((p - prim.centre) / np.asarray(prim.semi_axes)) ** 2, axis=-1) < 1.0
-    if isinstance(prim, S.EllipticCylinder):
+    if isinstance(prim, Pr.EllipticCylinder):
         y = p[..., 1]
         return (y > prim.y0) & (y < prim.y1) & ((p[..., 0] / prim.a) ** 2 + (p[..., 2] / prim.b) ** 2 < 1.0)
     k = prim.axis
@@ -89,14 +91,14 @@ def test_ray_intersect_against_marching(prim):
 
 
 def test_ray_intersect_behind_and_broadcast():
-    e = S.Ellipsoid((0, 0, 0), (1, 1, 1))
+    e = Pr.Ellipsoid((0, 0, 0), (1, 1, 1))
     t0, t1 = e.ray_intersect(np.array([0, 0, 5.0]), np.array([0, 0, 1.0]))  # pointing away
     assert np.isinf(t0) and np.isinf(t1)
     t0, t1 = e.ray_intersect(np.zeros((4, 5, 3)) + [0, 0, 5.0], np.array([0, 0, -2.0]))
     assert t0.shape == (4, 5)
     np.testing.assert_allclose(t0, 2.0)
     np.testing.assert_allclose(t1, 3.0)
-    f = S.Frustum(0.0, 1.0, 0.5, 0.5)
+    f = Pr.Frustum(0.0, 1.0, 0.5, 0.5)
     t0, t1 = f.ray_intersect(np.array([0, 0, 0.5]), np.array([1.0, 0, 0]))  # origin inside
     assert np.isclose(t0, -0.5) and np.isclose(t1, 0.5)
 
@@ -105,7 +107,7 @@ def test_segment_shapes_layout():
     shapes = S.segment_shapes(PERSON)
     assert len(shapes) == 13 and all(len(s) >= 1 for s in shapes)
     T, nh = PERSON.lengths["torso"], PERSON.lengths["neck_head"]
-    head = max((p for p in shapes[0] if isinstance(p, S.Ellipsoid)), key=lambda p: p.centre[1])
+    head = max((p for p in shapes[0] if isinstance(p, Pr.Ellipsoid)), key=lambda p: p.centre[1])
     assert np.allclose(head.centre, [0, T / 2 + nh, 0])
     hx, hz, hy = PERSON.radii["head"]
     assert np.allclose(head.semi_axes, [hx, hy, hz])
@@ -137,13 +139,13 @@ def _rigid_union(shapes, seg):
     for limb in LIMBS:
         l2 = PERSON.limb_lengths(limb.index)[1]
         if seg == limb.extremity and not limb.is_leg:
-            prims.append(S.Frustum(-l2, 0.0, *PERSON.radii["forearm"]))
+            prims.append(Pr.Frustum(-l2, 0.0, *PERSON.radii["forearm"]))
         if seg == limb.lower and not limb.is_leg:
             h = shapes[limb.extremity][0]
-            prims.append(S.Ellipsoid(np.add(h.centre, [0, 0, l2]), h.semi_axes))
+            prims.append(Pr.Ellipsoid(np.add(h.centre, [0, 0, l2]), h.semi_axes))
         if seg == limb.extremity and limb.is_leg:
             r_prox, r_dist = PERSON.radii["shin"]
-            prims.append(S.Frustum(0.0, l2, r_dist, r_prox, axis=1))
+            prims.append(Pr.Frustum(0.0, l2, r_dist, r_prox, axis=1))
     return prims
 
 
@@ -153,7 +155,7 @@ def test_surface_grid_on_outer_surface_with_outward_normals():
     assert len(grid) == len(PARTS)
     eps = 1e-6
     for part, surf in enumerate(grid):
-        assert surf.points.shape == (S.DEFAULT_POINTS_PER_PART, 3)
+        assert surf.points.shape == (Su.DEFAULT_POINTS_PER_PART, 3)
         assert surf.normals.shape == surf.points.shape and surf.segment.dtype == np.int8
         assert set(np.unique(surf.segment)) == set(PART_SEGMENTS[part])
         np.testing.assert_allclose(np.linalg.norm(surf.normals, axis=1), 1.0, atol=1e-12)
@@ -181,7 +183,7 @@ def test_surface_grid_is_deterministic_and_sized():
 def test_surface_density_is_uniform_by_area():
     # one elongated ellipsoid as the whole torso: the share of points above z = 0.2 a must equal
     # the share of area there (integrated here on a fine latitude-longitude grid)
-    e = S.Ellipsoid((0.0, 0.0, 0.0), (0.06, 0.1, 0.3))
+    e = Pr.Ellipsoid((0.0, 0.0, 0.0), (0.06, 0.1, 0.3))
     shapes = S.segment_shapes(PERSON)
     shapes[0] = [e]
     surf = S.surface_grid(PERSON, 2000, shapes=shapes)[0]
@@ -197,7 +199,7 @@ def test_surface_density_is_uniform_by_area():
     expected = dA[c * np.cos(T) > 0.18].sum() / dA.sum()
     assert abs(share - expected) < 0.015
     # and the frustum's area shares between lateral surface and caps
-    f = S.Frustum(0.0, 0.4, 0.1, 0.02)
+    f = Pr.Frustum(0.0, 0.4, 0.1, 0.02)
     shapes[0] = [f]
     surf = S.surface_grid(PERSON, 3000, shapes=shapes)[0]
     slant = np.hypot(0.4, 0.08)
@@ -215,8 +217,8 @@ def test_pose_points_and_normals():
     params[:, 0:3] = rng.normal(size=(3, 3))
     R, t = K.segment_transforms(params, PERSON)
     surf = S.surface_grid(PERSON)[1]
-    w = S.pose_points(surf.points, surf.segment, R, t)
-    n = S.pose_normals(surf.normals, surf.segment, R)
+    w = Su.pose_points(surf.points, surf.segment, R, t)
+    n = Su.pose_normals(surf.normals, surf.segment, R)
     assert w.shape == (3, len(surf.points), 3)
     for i in (0, 2):
         for m in (0, 100, 255):
@@ -290,14 +292,14 @@ def test_occluding_contour_is_tangent_and_on_the_silhouette_boundary():
 
 
 def test_contour_spacing_about_two_centimetres():
-    e = S.Ellipsoid((0, 0, 0), (0.05, 0.04, 0.13))  # a foot
+    e = Pr.Ellipsoid((0, 0, 0), (0.05, 0.04, 0.13))  # a foot
     cam = np.array([[4.0, 0.3, 0.2]])
     p, n, v = e.contour(cam, 0.02)
     assert v.all()
     q = p[0]
     gaps = np.linalg.norm(np.roll(q, -1, axis=0) - q, axis=1)
     assert gaps.max() < 0.02 and gaps.max() < 1.6 * gaps.min()
-    f = S.Frustum(0.0, 0.3, 0.05, 0.04)
+    f = Pr.Frustum(0.0, 0.3, 0.05, 0.04)
     p, n, v = f.contour(np.array([[3.0, 0.0, 0.15]]), 0.02)
     n_line = int(np.ceil(np.hypot(0.3, 0.01) / 0.02)) + 1
     assert v[0, : 2 * n_line].all()  # both generators, every 0.3 / 16 m
@@ -330,21 +332,21 @@ def test_contour_batch_matches_single_calls_and_is_fixed_size():
 
 
 def test_camera_inside_gives_no_contour():
-    e = S.Ellipsoid((0, 0, 0), (0.1, 0.1, 0.1))
+    e = Pr.Ellipsoid((0, 0, 0), (0.1, 0.1, 0.1))
     _, _, v = e.contour(np.array([[0.01, 0.0, 0.0]]), 0.02)
     assert not v.any()
-    f = S.Frustum(0.0, 1.0, 0.2, 0.2)
+    f = Pr.Frustum(0.0, 1.0, 0.2, 0.2)
     _, _, v = f.contour(np.array([[0.0, 0.0, 0.5]]), 0.02)
     assert not v.any()
 
 
 def test_area_and_sample_surface_closed_forms():
-    assert np.isclose(S.Ellipsoid((0, 0, 0), (0.2, 0.2, 0.2)).area(), 4 * np.pi * 0.04, rtol=1e-9)
-    f = S.Frustum(0.0, 0.4, 0.1, 0.02)
+    assert np.isclose(Pr.Ellipsoid((0, 0, 0), (0.2, 0.2, 0.2)).area(), 4 * np.pi * 0.04, rtol=1e-9)
+    f = Pr.Frustum(0.0, 0.4, 0.1, 0.02)
     assert np.isclose(f.area(), np.pi * 0.12 * np.hypot(0.4, 0.08) + np.pi * (0.01 + 0.0004), rtol=1e-9)
     a, b = 0.3, 0.1
     ramanujan = np.pi * (3 * (a + b) - np.sqrt((3 * a + b) * (a + 3 * b)))
-    c = S.EllipticCylinder(0.0, 1.0, a, b)
+    c = Pr.EllipticCylinder(0.0, 1.0, a, b)
     assert np.isclose(c.area(), ramanujan + 2 * np.pi * a * b, rtol=1e-4)
     p, n = c.sample_surface(1000)
     assert abs(len(p) - 1000) < 30

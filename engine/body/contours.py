@@ -17,7 +17,8 @@ import numpy as np
 
 from stratapose.body.layout import PARTS, PART_SEGMENTS
 from stratapose.body.person import Person
-from stratapose.body.shapes import DEFAULT_SPACING, Primitive, segment_shapes
+from stratapose.body.primitives import DEFAULT_SPACING, Primitive
+from stratapose.body.shapes import segment_shapes
 
 __all__ = ["ContourBatch", "contour_batch", "occluding_contour", "HIDDEN_CHORD"]
 

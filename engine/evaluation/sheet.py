@@ -101,7 +101,7 @@ def posed_surfaces(params: np.ndarray, body) -> list[tuple[np.ndarray, np.ndarra
         Per part, in the layout's part order.
     """
     from stratapose.body.person import Person
-    from stratapose.body.shapes import pose_points
+    from stratapose.body.surface import pose_points
 
     if isinstance(body, Person):
         from stratapose.body.models.paper22 import Paper22

@@ -17,7 +17,7 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover
     from stratapose.body.layout import BodyLayout
     from stratapose.body.person import Person
-    from stratapose.body.shapes import PartSurface
+    from stratapose.body.surface import PartSurface
     from stratapose.plugin.context import FrameData, ParticleBatch
 
 __all__ = ["BodyModel", "Dynamics", "Cue", "StateSpec", "ABSTAIN"]
@@ -96,7 +96,7 @@ class BodyModel(Protocol):
         ...
 
     def shapes(self) -> list[list[object]]:
-        """Per segment, its primitives (``stratapose.body.shapes`` Frustum, EllipticCylinder,
+        """Per segment, its primitives (``stratapose.body.primitives`` Frustum, EllipticCylinder,
         Ellipsoid) in the segment frame."""
         ...
 

@@ -222,7 +222,7 @@ def primitive_rings(prim, slice_axis: int, spacing: float = 0.02, max_axial: flo
     Parameters
     ----------
     prim
-        ``shapes.Frustum``, ``shapes.EllipticCylinder`` or ``shapes.Ellipsoid``.
+        ``primitives.Frustum``, ``primitives.EllipticCylinder`` or ``primitives.Ellipsoid``.
     slice_axis
         Axis an ellipsoid is sliced along (frustums and cylinders use their own axis).
     spacing
@@ -232,11 +232,11 @@ def primitive_rings(prim, slice_axis: int, spacing: float = 0.02, max_axial: flo
         Ellipsoid rings whose unit normal has an axial component of at least this somewhere
         are left out (the tips, where the contour runs across the rings).
     """
-    from stratapose.body import shapes
+    from stratapose.body import primitives
 
     if spacing <= 0:
         raise InputError(f"ring spacing: expected > 0, got {spacing}")
-    if isinstance(prim, shapes.Ellipsoid):
+    if isinstance(prim, primitives.Ellipsoid):
         k = int(slice_axis)
         i, j = [a for a in range(3) if a != k]
         c, s = np.asarray(prim.centre, float), np.asarray(prim.semi_axes, float)
@@ -259,7 +259,7 @@ def primitive_rings(prim, slice_axis: int, spacing: float = 0.02, max_axial: flo
         Nc[:, i] = rho / s[i]
         Ns[:, j] = rho / s[j]
         return finish(P0, Pc, Ps, N0, Nc, Ns)
-    if isinstance(prim, (shapes.Frustum, shapes.EllipticCylinder)):
+    if isinstance(prim, (primitives.Frustum, primitives.EllipticCylinder)):
         k, z0, z1, r0, r1, ex, ey, _ = prim._geom()
         i, j, _ = prim._cross()
         n = max(1, int(round((z1 - z0) / spacing)))

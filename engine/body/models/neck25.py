@@ -27,7 +27,7 @@ from typing import Any
 
 import numpy as np
 
-from stratapose.body import kinematics, shapes
+from stratapose.body import kinematics, primitives, shapes
 from stratapose.body.layout import (CONVENTION_JOINTS, JOINT_INDEX, PAPER22_LAYOUT, SEGMENTS, BodyLayout,
                                     ParamGroup)
 from stratapose.body.models.paper22 import Paper22
@@ -217,7 +217,7 @@ class Neck25(Paper22):
         top = float(self._thorax[1])
         out[0] = out[0] + [(HEAD_SEGMENT, _shift_y(p, top)) for p in prims[HEAD_SEGMENT]]
         head = [(HEAD_SEGMENT, p) for p in prims[HEAD_SEGMENT]]
-        head += [(0, _shift_y(p, -top)) for p in prims[0] if isinstance(p, shapes.Ellipsoid) and p.centre[1] > 0]
+        head += [(0, _shift_y(p, -top)) for p in prims[0] if isinstance(p, primitives.Ellipsoid) and p.centre[1] > 0]
         return out + [head]
 
     def ring_axis(self, segment: int) -> int:
@@ -236,9 +236,9 @@ def _above(prim: Any, y: float) -> bool:
 
 def _shift_y(prim: Any, dy: float) -> Any:
     """The same primitive moved by ``dy`` along its segment's y."""
-    if isinstance(prim, shapes.Ellipsoid):
+    if isinstance(prim, primitives.Ellipsoid):
         c = prim.centre
-        return shapes.Ellipsoid((c[0], c[1] + dy, c[2]), prim.semi_axes)
-    if isinstance(prim, shapes.Frustum) and prim.axis == 1:
-        return shapes.Frustum(prim.z0 + dy, prim.z1 + dy, prim.r0, prim.r1, axis=1, rims=prim.rims)
+        return primitives.Ellipsoid((c[0], c[1] + dy, c[2]), prim.semi_axes)
+    if isinstance(prim, primitives.Frustum) and prim.axis == 1:
+        return primitives.Frustum(prim.z0 + dy, prim.z1 + dy, prim.r0, prim.r1, axis=1, rims=prim.rims)
     raise InputError(f"neck-25: cannot move a {type(prim).__name__} of the neck or head along y")

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from stratapose.body import kinematics, shapes
+from stratapose.body import kinematics, shapes, surface
 from stratapose.body.layout import PAPER22_LAYOUT, BodyLayout
 from stratapose.body.person import Person
 from stratapose.errors import InputError
@@ -21,7 +21,7 @@ from stratapose.geometry.rotation import rotvec_to_matrix
 
 __all__ = ["Paper22", "DEFAULT_POINTS_PER_PART"]
 
-DEFAULT_POINTS_PER_PART = shapes.DEFAULT_POINTS_PER_PART
+DEFAULT_POINTS_PER_PART = surface.DEFAULT_POINTS_PER_PART
 
 
 class Paper22:
@@ -103,12 +103,12 @@ class Paper22:
         """The axis an ellipsoid of ``segment`` is sliced along for contour rings."""
         return 1 if segment == 0 else 2
 
-    def surface(self, points_per_part: int | None = None) -> list[shapes.PartSurface]:
+    def surface(self, points_per_part: int | None = None) -> list[surface.PartSurface]:
         """Per part, its surface grid (``points_per_part`` points, default 256), computed once
         per size."""
         n = int(points_per_part or DEFAULT_POINTS_PER_PART)
         if n not in self._surfaces:
-            self._surfaces[n] = shapes.part_surfaces(self._model_shapes(), self.neighbours(),
+            self._surfaces[n] = surface.part_surfaces(self._model_shapes(), self.neighbours(),
                                                      tuple(self.layout.part_segments(p)
                                                            for p in range(self.layout.n_parts)), n)
         return self._surfaces[n]
