@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from stratapose.body import ik
 from stratapose.body import kinematics as K
 from stratapose.body.layout import JOINT_INDEX, JOINTS, LIMBS, SEGMENTS
 from stratapose.body.person import Person
@@ -96,7 +97,7 @@ def test_ik_clamps_unreachable_targets():
     l1, l2 = 0.3, 0.25
     root = np.zeros(3)
     targets = np.array([[2.0, 0, 0], [0, 0.549, 0], [0, 0, 0.0], [1e-5, 0, 0], [0.0, 0.0, -0.04]])
-    mid, end = K.two_bone_ik(root, targets, l1, l2, np.zeros(5), K.ARM_REFERENCE, K.FALLBACK_REFERENCE)
+    mid, end = ik.two_bone_ik(root, targets, l1, l2, np.zeros(5), K.ARM_REFERENCE, K.FALLBACK_REFERENCE)
     assert np.all(np.isfinite(mid)) and np.all(np.isfinite(end))
     d = np.linalg.norm(end, axis=1)
     np.testing.assert_allclose(d, [0.549, 0.549, 0.051, 0.051, 0.051], atol=1e-12)
@@ -106,7 +107,7 @@ def test_ik_clamps_unreachable_targets():
     np.testing.assert_allclose(np.linalg.norm(mid, axis=1), l1, atol=1e-12)
     np.testing.assert_allclose(np.linalg.norm(end - mid, axis=1), l2, atol=1e-12)
     # equal bone lengths: the lower bound is 1 mm
-    _, end = K.two_bone_ik(root, np.zeros(3), 0.3, 0.3, 0.0, K.LEG_REFERENCE, K.FALLBACK_REFERENCE)
+    _, end = ik.two_bone_ik(root, np.zeros(3), 0.3, 0.3, 0.0, K.LEG_REFERENCE, K.FALLBACK_REFERENCE)
     assert np.isclose(np.linalg.norm(end), 1e-3)
 
 
@@ -163,7 +164,7 @@ def test_swivel_fallback_near_reference(tilt_deg, fallback):
     # arm axis near torso -z (its reference); rotate about x by the tilt
     t = np.radians(tilt_deg)
     axis = np.array([0.0, -np.sin(t), -np.cos(t)])
-    mid, _ = K.two_bone_ik(np.zeros(3), 0.4 * axis, 0.3, 0.25, 0.0, K.ARM_REFERENCE, K.FALLBACK_REFERENCE)
+    mid, _ = ik.two_bone_ik(np.zeros(3), 0.4 * axis, 0.3, 0.25, 0.0, K.ARM_REFERENCE, K.FALLBACK_REFERENCE)
     off = _perp(mid, axis)
     off /= np.linalg.norm(off)
     if fallback:
@@ -172,7 +173,7 @@ def test_swivel_fallback_near_reference(tilt_deg, fallback):
         expected = _perp(np.array([0.0, 0.0, -1.0]), axis)
     expected /= np.linalg.norm(expected)
     np.testing.assert_allclose(off, expected, atol=1e-12)
-    s = K.swivel_angle(np.zeros(3), 0.4 * axis, mid, K.ARM_REFERENCE, K.FALLBACK_REFERENCE)
+    s = ik.swivel_angle(np.zeros(3), 0.4 * axis, mid, K.ARM_REFERENCE, K.FALLBACK_REFERENCE)
     assert abs(s) < 1e-12
 
 

@@ -1,4 +1,4 @@
-"""Forward kinematics, two-bone IK with swivel, joints -> parameters, and segment frames.
+"""Paper-22's forward kinematics, joints -> parameters, IK clamping and segment frames.
 
 Conventions of paper-22 (docs/formats of the README, Body model):
 
@@ -13,27 +13,24 @@ Conventions of paper-22 (docs/formats of the README, Body model):
 - IK: the root-target distance is clamped to ``[|l1 - l2| + 1 mm, l1 + l2 - 1 mm]``; a target
   at the root itself is taken along the fallback direction. Never NaN.
 
-Segment frames follow docs/design.md: a point ``p`` in segment coordinates is at ``R p + t``.
+The two-bone IK itself is :mod:`stratapose.body.ik`. Segment frames follow docs/design.md: a
+point ``p`` in segment coordinates is at ``R p + t``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from stratapose.body.ik import REACH_MARGIN, _dot, _ik, _unit, swivel_angle, swivel_basis
 from stratapose.body.layout import JOINT_INDEX, JOINTS, LIMBS, NUM_JOINTS, NUM_PARAMS, NUM_SEGMENTS
 from stratapose.body.person import Person
 from stratapose.geometry.rotation import kabsch, matrix_to_rotvec, rotvec_to_matrix
 
 __all__ = [
-    "REACH_MARGIN",
-    "SWIVEL_FALLBACK_DEG",
     "ARM_REFERENCE",
     "LEG_REFERENCE",
     "FALLBACK_REFERENCE",
     "FIT_JOINTS",
-    "swivel_basis",
-    "two_bone_ik",
-    "swivel_angle",
     "forward",
     "forward_local",
     "fit_torso",
@@ -45,9 +42,6 @@ __all__ = [
     "invert_transforms",
 ]
 
-REACH_MARGIN = 1e-3
-SWIVEL_FALLBACK_DEG = 1.0
-_COS_FALLBACK = float(np.cos(np.radians(SWIVEL_FALLBACK_DEG)))
 #: Swivel-0 reference directions in the torso frame.
 ARM_REFERENCE = np.array([0.0, 0.0, -1.0])
 LEG_REFERENCE = np.array([0.0, 0.0, 1.0])
@@ -55,139 +49,6 @@ FALLBACK_REFERENCE = np.array([0.0, -1.0, 0.0])
 #: Joints used for the Kabsch fit of the torso frame.
 FIT_JOINTS: tuple[str, ...] = ("pelvis", "thorax", "l_shoulder", "r_shoulder", "l_hip", "r_hip")
 _FIT_INDEX = np.array([JOINT_INDEX[n] for n in FIT_JOINTS])
-_TINY = 1e-12
-
-
-def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.add.reduce(a * b, axis=-1)
-
-
-def _norm(v: np.ndarray) -> np.ndarray:
-    """``np.linalg.norm(v, axis=-1)`` of real (..., 3) vectors, same arithmetic, less overhead."""
-    return np.sqrt(np.add.reduce(v * v, axis=-1))
-
-
-def _unit(v: np.ndarray, fallback: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(v / |v|, |v|); where |v| is ~0, ``fallback`` (broadcast; or a function returning it,
-    called only then) instead."""
-    n = _norm(v)
-    bad = n < _TINY
-    if not bad.any():
-        return v / n[..., None], n
-    safe = np.where(bad, 1.0, n)
-    if callable(fallback):
-        fallback = fallback()
-    u = np.where(bad[..., None], fallback, v / safe[..., None])
-    return u, n
-
-
-def _perpendicular(axis: np.ndarray) -> np.ndarray:
-    """Some unit vector perpendicular to unit ``axis`` (..., 3)."""
-    ex = np.broadcast_to(np.array([1.0, 0.0, 0.0]), axis.shape)
-    ey = np.broadcast_to(np.array([0.0, 1.0, 0.0]), axis.shape)
-    pick = np.where((np.abs(axis[..., 0]) < 0.9)[..., None], ex, ey)
-    p = pick - _dot(pick, axis)[..., None] * axis
-    return p / _norm(p)[..., None]
-
-
-def swivel_basis(
-    axis: np.ndarray, ref_dir: np.ndarray, fallback_dir: np.ndarray
-) -> tuple[np.ndarray, np.ndarray]:
-    """Orthonormal basis ``(e0, e1)`` of the plane normal to a limb axis.
-
-    ``e0`` is ``ref_dir`` made orthogonal to ``axis`` (``fallback_dir`` where the axis is
-    within 1 degree of the line of ``ref_dir``), ``e1 = axis x e0``; the mid joint at swivel
-    ``s`` lies along ``cos(s) e0 + sin(s) e1`` (right-handed about ``axis``).
-
-    Parameters
-    ----------
-    axis : (..., 3) unit limb axis (root -> end).
-    ref_dir, fallback_dir : (3,) or (..., 3) unit vectors.
-
-    Returns
-    -------
-    e0, e1 : (..., 3) unit vectors.
-    """
-    axis = np.asarray(axis, dtype=float)
-    ref = np.broadcast_to(np.asarray(ref_dir, dtype=float), axis.shape)
-    fb = np.broadcast_to(np.asarray(fallback_dir, dtype=float), axis.shape)
-    use_fb = np.abs(_dot(axis, ref)) > _COS_FALLBACK
-    r = np.where(use_fb[..., None], fb, ref)
-    p = r - _dot(r, axis)[..., None] * axis
-    e0, _ = _unit(p, lambda: _perpendicular(axis))
-    e1 = np.cross(axis, e0)
-    return e0, e1
-
-
-def _ik(root, target, l1, l2, swivel, ref_dir, fallback_dir):
-    """IK core: returns mid, clamped end, unit axis, unit swivel direction (all (..., 3))."""
-    root = np.asarray(root, dtype=float)
-    target = np.asarray(target, dtype=float)
-    root, target = np.broadcast_arrays(root, target)
-    l1 = np.asarray(l1, dtype=float)
-    l2 = np.asarray(l2, dtype=float)
-    swivel = np.asarray(swivel, dtype=float)
-    fb = np.broadcast_to(np.asarray(fallback_dir, dtype=float), root.shape)
-    axis, d = _unit(target - root, fb)
-    lo = np.abs(l1 - l2) + REACH_MARGIN
-    hi = np.maximum(l1 + l2 - REACH_MARGIN, lo)
-    dc = np.clip(d, lo, hi)
-    x = (dc * dc + l1 * l1 - l2 * l2) / (2.0 * dc)
-    h = np.sqrt(np.maximum(l1 * l1 - x * x, 0.0))
-    e0, e1 = swivel_basis(axis, ref_dir, fallback_dir)
-    u = np.cos(swivel)[..., None] * e0 + np.sin(swivel)[..., None] * e1
-    mid = root + x[..., None] * axis + h[..., None] * u
-    end = root + dc[..., None] * axis
-    return mid, end, axis, u
-
-
-def two_bone_ik(
-    root: np.ndarray,
-    target: np.ndarray,
-    l1: float | np.ndarray,
-    l2: float | np.ndarray,
-    swivel: float | np.ndarray,
-    ref_dir: np.ndarray,
-    fallback_dir: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray]:
-    """Analytic two-bone IK with a swivel angle, vectorised.
-
-    Parameters
-    ----------
-    root : (..., 3) shoulder / hip.
-    target : (..., 3) wanted wrist / ankle (same frame as ``root``).
-    l1, l2 : upper and lower bone lengths, scalars or (...).
-    swivel : (...) radians (see :func:`swivel_basis`).
-    ref_dir, fallback_dir : (3,) or (..., 3) unit swivel reference and its 1-degree fallback;
-        ``fallback_dir`` is also the limb direction when the target sits on the root.
-
-    Returns
-    -------
-    mid : (..., 3) elbow / knee, at distance ``l1`` from the root and ``l2`` from the end.
-    clamped_target : (..., 3) the end effector after clamping the distance to
-        ``[|l1 - l2| + 1 mm, l1 + l2 - 1 mm]``.
-    """
-    mid, end, _, _ = _ik(root, target, l1, l2, swivel, ref_dir, fallback_dir)
-    return mid, end
-
-
-def swivel_angle(
-    root: np.ndarray, target: np.ndarray, mid: np.ndarray, ref_dir: np.ndarray, fallback_dir: np.ndarray
-) -> np.ndarray:
-    """Swivel angle (...) in (-pi, pi] of a mid joint about the root -> target axis.
-
-    The inverse of :func:`two_bone_ik`'s swivel; 0 where the mid joint lies on the axis.
-    All points (..., 3) in one frame.
-    """
-    root = np.asarray(root, dtype=float)
-    target = np.asarray(target, dtype=float)
-    mid = np.asarray(mid, dtype=float)
-    shape = np.broadcast_shapes(root.shape, target.shape, mid.shape)
-    fb = np.broadcast_to(np.asarray(fallback_dir, dtype=float), shape)
-    axis, _ = _unit(np.broadcast_to(target - root, shape), fb)
-    e0, e1 = swivel_basis(axis, ref_dir, fallback_dir)
-    w = mid - root
-    return np.arctan2(_dot(w, e1), _dot(w, e0))
 
 
 def _check_params(params: np.ndarray) -> np.ndarray:
@@ -250,7 +111,7 @@ def forward_local(params: np.ndarray, person: Person) -> np.ndarray:
 def forward(params: np.ndarray, person: Person) -> np.ndarray:
     """Forward kinematics: parameters (..., 22) -> world joints (..., 15, 3).
 
-    Targets out of reach are clamped (see :func:`two_bone_ik`), so the wrists/ankles returned
+    Targets out of reach are clamped (see :func:`stratapose.body.ik.two_bone_ik`), so the wrists/ankles returned
     are the clamped ones; bone lengths always equal the person's.
     """
     params = _check_params(params)
@@ -303,7 +164,7 @@ def inverse(joints: np.ndarray, person: Person) -> np.ndarray:
 def clamp_targets(params: np.ndarray, person: Person) -> np.ndarray:
     """A copy of parameters (..., 22) with every wrist/ankle moved onto its reachable range.
 
-    The same arithmetic as the end effector of :func:`_ik` (so the targets equal those of
+    The same arithmetic as the end effector of ``ik._ik`` (so the targets equal those of
     :func:`forward_local`), without the elbows and knees."""
     params = _check_params(params)
     lead = params.shape[:-1]

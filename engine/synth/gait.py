@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from stratapose.body import kinematics
+from stratapose.body import ik, kinematics
 from stratapose.body.person import Person
 from stratapose.errors import InputError
 from stratapose.geometry.rotation import matrix_to_rotvec
@@ -163,7 +163,7 @@ def _arm(person: Person, side: int, flex, abduct, elbow, plane: str = "sagittal"
     flex = np.asarray(flex, dtype=float)
     el = shoulder + l1 * direction(flex)
     wr = el + l2 * direction(flex + elbow)
-    swivel = kinematics.swivel_angle(shoulder, wr, el, kinematics.ARM_REFERENCE, kinematics.FALLBACK_REFERENCE)
+    swivel = ik.swivel_angle(shoulder, wr, el, kinematics.ARM_REFERENCE, kinematics.FALLBACK_REFERENCE)
     return wr, swivel
 
 
