@@ -1,5 +1,5 @@
 """Motions of the synthetic studio: :func:`make_motion` takes a procedural motion
-(:data:`~stratapose.synth.names.MOTIONS`, in :mod:`stratapose.synth.gait`) or a BVH file.
+(:data:`~stratapose.synth.names.MOTIONS`, in :mod:`stratapose.synth.procedural`) or a BVH file.
 
 Procedural motions are 22-parameter sequences turned into joints by ``kinematics.forward``;
 a BVH file gives joints only (``retarget``). World: ``up = "+z"`` by default, floor at 0
@@ -18,7 +18,7 @@ from stratapose.body.person import Person
 from stratapose.errors import InputError
 from stratapose.geometry.rotation import matrix_to_rotvec, rotvec_to_matrix
 from stratapose.synth.bvh import read_bvh
-from stratapose.synth.gait import IDS, bump, walk, wave
+from stratapose.synth.procedural import IDS, bump, walk, wave
 from stratapose.synth.names import MOTIONS
 from stratapose.synth.retarget import ankle_height, bvh_motion, person_from_joints, place, up_rotation
 

@@ -1,8 +1,8 @@
 """The names of the procedural motions, in one place (light to import: the command line reads
 them before anything renders).
 
-The motions themselves: :mod:`stratapose.synth.gait`; :func:`stratapose.synth.motions.make_motion`
-dispatches on these names.
+The motions themselves: :mod:`stratapose.synth.procedural`;
+:func:`stratapose.synth.motions.make_motion` dispatches on these names.
 """
 
 from __future__ import annotations
