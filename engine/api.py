@@ -193,7 +193,12 @@ class Tracker:
             raise InputError(f"seed must be an integer >= 0, got {seed!r}")
         if threads is not None and (not isinstance(threads, int) or threads < 1):
             raise InputError(f"threads must be an integer >= 1, got {threads!r}")
+        from stratapose.scene.model import Scene
+        from stratapose.tracking.run import check_trackable
+
         self.source = _as_source(scene, init)
+        if isinstance(self.source, Scene):
+            check_trackable(self.source)
         self.config = _config(config)
         self._tracker = _Tracker(self.source, self.config, backend=backend, device=device, threads=threads,
                                  seed=int(seed), registry=registry)

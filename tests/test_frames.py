@@ -220,10 +220,16 @@ def test_bad_mask_labels_and_channels(tmp_path):
     scene = load_scene(root)
     with FrameReader(scene) as reader:
         np.testing.assert_array_equal(reader.read_masks(0)[0], m)
-        with pytest.raises(InputError, match="label 3"):
-            reader.read_masks(1)
+        # a value above P is a person, unlabelled (255)
+        m255 = m.copy()
+        m255[0, 0] = 255
+        np.testing.assert_array_equal(reader.read_masks(1)[0], m255)
+    # a colour mask is read as its grey level
     cv2.imwrite(str(root / "masks" / "a" / "000000.png"), np.dstack([m, m, m]))
-    with pytest.raises(SceneError, match="single-channel"):
+    with FrameReader(load_scene(root)) as reader:
+        np.testing.assert_array_equal(reader.read_masks(0)[0], m)
+    cv2.imwrite(str(root / "masks" / "a" / "000000.png"), m.astype(np.uint16) * 100)
+    with pytest.raises(SceneError, match="8-bit"):
         load_scene(root)
 
 

@@ -323,10 +323,9 @@ def test_non_contiguous_frames(tmp_path):
     for f in (3, 4):
         (folder / "images" / "cam1" / f"{f:06d}.png").unlink()
     (folder / "images" / "cam2" / "000006.png").unlink()
-    ps = problems_of(folder)
-    assert len(ps) == 2
-    assert str(folder / "images" / "cam1") in ps[0] and "3-4" in ps[0] and "cam1" in ps[0]
-    assert str(folder / "images" / "cam2") in ps[1] and " 6" in ps[1]
+    # the frames present in every camera need not be contiguous (validate, show take them one by one)
+    scene = load_scene(folder)
+    assert scene.frames == (0, 1, 2, 5, 7) and not scene.contiguous
     # frames = [0, 2] picks a contiguous range present everywhere
     set_toml(folder, "fps = 25.0", "fps = 25.0\nframes = [0, 2]")
     assert list(load_scene(folder).frames) == [0, 1, 2]
@@ -368,10 +367,11 @@ def test_wrong_image_size_pad_policy(tmp_path, caplog):
 
 
 def test_init_missing(tmp_path):
+    # a scene without init.json loads (validate, show); track refuses (tests/test_scene_patterns.py)
     folder = build_scene(tmp_path / "s")
     (folder / "init.json").unlink()
-    (p,) = problems_of(folder)
-    assert str(folder / "init.json") in p and "missing" in p
+    scene = load_scene(folder)
+    assert scene.init is None and scene.init_frame == 0
 
 
 def test_init_missing_joint_nan_and_wrong_frame(tmp_path):
@@ -441,8 +441,7 @@ def test_several_problems_reported_together(tmp_path):
     ps = problems_of(folder)
     toml = str(folder / "scene.toml")
     expected = [f"{toml}: whatever", f"{toml}: up", f"{toml}: people[0].id",
-                str(folder / "images" / "cam0" / "000000.png"), str(folder / "init.json"),
-                f"{folder / 'groundtruth.jsonl'}: line 1"]
+                str(folder / "images" / "cam0" / "000000.png"), f"{folder / 'groundtruth.jsonl'}: line 1"]
     for e in expected:
         assert any(e in p for p in ps), (e, ps)
     assert len(ps) == len(expected)
@@ -457,5 +456,5 @@ def test_validate_command(tmp_path, capsys):
     (folder / "init.json").unlink()
     assert main(["validate", str(folder)]) == 2
     lines = capsys.readouterr().out.strip().splitlines()
-    assert len(lines) == 3
+    assert len(lines) == 2
     assert all(str(folder) in line for line in lines)

@@ -22,7 +22,7 @@ def register(sub) -> argparse.ArgumentParser:
     )
     p.add_argument("scene", metavar="SCENE", help="scene folder")
     p.add_argument("--frame", type=int, default=None, metavar="K",
-                   help="scene frame number (default: init.json's frame)")
+                   help="scene frame number (default: init.json's frame, else the first frame)")
     p.add_argument("-o", "--output", required=True, metavar="SHEET.png", help="image file to write")
     p.add_argument("--poses", default=None, metavar="POSES.jsonl", help="tracker output to overlay")
     p.add_argument("--max-width", type=int, default=2000, metavar="PX", help="sheet width limit (default 2000)")
@@ -39,7 +39,8 @@ def run(args: argparse.Namespace) -> int:
         raise InputError(f"-o {out}: the sheet is written as .png or .jpg, got {out.suffix or 'no suffix'!r}")
     sheet = write_frame_sheet(scene, out, args.frame, args.poses, args.max_width)
     if not sheet.truth:
-        print(f"stratapose show: no ground truth for frame {sheet.frame} (groundtruth.jsonl, or init.json at "
-              f"frame {scene.init_frame}): no skeleton drawn", file=sys.stderr)
+        init = f"init.json at frame {scene.init_frame}" if scene.init is not None else "no init.json"
+        print(f"stratapose show: no ground truth for frame {sheet.frame} (groundtruth.jsonl, or {init}): "
+              f"no skeleton drawn", file=sys.stderr)
     print(f"wrote {out} ({sheet.image.shape[1]}x{sheet.image.shape[0]}, {sheet.views} views, frame {sheet.frame})")
     return 0

@@ -21,6 +21,7 @@ def register(sub) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     from stratapose.errors import SceneError
     from stratapose.scene.load import load_scene
+    from stratapose.scene.sources import frame_ranges
 
     try:
         scene = load_scene(args.scene)
@@ -32,10 +33,16 @@ def run(args: argparse.Namespace) -> int:
         return 2
     print(f"scene {scene.name!r}: OK")
     print(f"  cameras      {len(scene.rig)}: {', '.join(scene.rig.names)}")
-    print(f"  frames       {scene.frames.start}-{scene.frames.stop - 1} ({len(scene.frames)} frames, "
-          f"{scene.fps:g} fps), init frame {scene.init_frame}")
+    init = f"init frame {scene.init_frame}" if scene.init is not None else "no init.json yet"
+    gaps = "" if scene.contiguous else ", not contiguous: track needs contiguous frames"
+    print(f"  frames       {frame_ranges(scene.frames)} ({len(scene.frames)} frames, {scene.fps:g} fps{gaps}), "
+          f"{init}")
+    for name, src in scene.sources.items():
+        shift = f", sync offset {src.offset}" if src.offset else ""
+        print(f"    {name}: {src.path} ({len(src.frames)} frames found: {frame_ranges(src.frames)}{shift})")
     print(f"  people       {len(scene.people)}: {', '.join(scene.person_ids)}")
-    print(f"  segmentation {scene.segmentation.method}")
+    masks = "" if scene.segmentation.method != "masks" else (" ([masks])" if scene.mask_sources else " (masks/)")
+    print(f"  segmentation {scene.segmentation.method}{masks}")
     if scene.padded_cameras:
         print(f"  padded       {', '.join(scene.padded_cameras)} (size_policy = \"pad\")")
     if scene.groundtruth_path is not None:

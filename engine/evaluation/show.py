@@ -130,12 +130,12 @@ def frame_sheet(scene, frame: int | None = None, poses: str | Path | None = None
     """
     from stratapose.evaluation.sheet import contact_sheet
     from stratapose.scene.reader import FrameReader
+    from stratapose.scene.sources import frame_ranges
 
     frame = scene.init_frame if frame is None else frame
     if frame not in scene.frames:
         raise InputError(
-            f"--frame {frame}: not a frame of the scene {scene.folder} (frames {scene.frames.start}.."
-            f"{scene.frames.stop - 1})"
+            f"--frame {frame}: not a frame of the scene {scene.folder} (frames {frame_ranges(scene.frames)})"
         )
     if max_width < 64:
         raise InputError(f"--max-width must be at least 64 pixels, got {max_width}")

@@ -13,16 +13,19 @@ Choices where the conventions are silent:
 - ``format_version`` (= 1), ``fps`` (> 0), ``up`` and ``calibration`` are
   required; ``name`` defaults to the folder's name; ``size_policy`` to
   ``"error"``.
-- ``init.json`` is required (tracking starts from it) and so is at least one
-  ``[[people]]`` entry. Extra keys of a person in a frame object (``params``,
+- ``init.json`` is optional here (``Scene.init`` None, the init frame is then
+  the first frame); ``stratapose track`` refuses without it. At least one
+  ``[[people]]`` entry is required. Extra keys of a person in a frame object (``params``,
   ``confidence``, ``lost`` of a tracker line) are allowed; unknown joint
   names and people not in ``[[people]]`` are problems.
 - ``groundtruth.jsonl``: blank lines are skipped; two lines for one frame are
   a problem; frames outside the scene's frames are allowed.
 - A video's frame count is the container's (``CAP_PROP_FRAME_COUNT``).
-- Method ``masks`` needs ``masks/<camera>/<frame:06d>.png`` for every camera
-  and scene frame; ``background`` needs ``backgrounds/<camera>.png`` for
-  every camera.
+- Method ``masks`` needs a mask of every camera and scene frame: from
+  ``[masks]`` when given, else ``masks/<camera>/<frame:06d>.png``;
+  ``background`` needs ``backgrounds/<camera>.png`` for every camera.
+- Where frames and masks are (``[files]``, ``[masks]``, ``[sync]``, patterns):
+  :mod:`stratapose.scene.discovery` and :mod:`stratapose.scene.patterns`.
 """
 
 from __future__ import annotations
@@ -41,7 +44,9 @@ from stratapose.errors import CalibrationError, PersonFileError, SceneError
 from stratapose.scene.frame_objects import _frame_objects, _is_number, _read_json, check_frame_object
 from stratapose.scene.model import Scene, ScenePerson
 from stratapose.scene.segmentation.settings import parse_segmentation
-from stratapose.scene.sources import SIZE_POLICIES, CameraSource, discover_source, frame_ranges, image_info, size_problem
+from stratapose.scene.discovery import (camera_sources, check_default_masks, check_masks, file_table,
+                                        mask_sources, parse_sync, scene_frames)
+from stratapose.scene.sources import SIZE_POLICIES, discover_source, frame_ranges
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +55,7 @@ __all__ = ["load_scene", "UP_AXES", "SCENE_KEYS", "FORMAT_VERSION"]
 FORMAT_VERSION = 1
 UP_AXES = ("+x", "-x", "+y", "-y", "+z", "-z")
 SCENE_KEYS = ("format_version", "name", "fps", "up", "calibration", "calibration_format", "cameras",
-              "frames", "size_policy", "files", "segmentation", "people")
+              "frames", "size_policy", "files", "masks", "sync", "segmentation", "people")
 PERSON_ID = re.compile(r"^[A-Za-z0-9_-]+$")
 
 
@@ -104,7 +109,8 @@ def _people(cfg: dict, folder: Path, where: str, problems: list[str]) -> list[Sc
     return out
 
 
-def _rig(cfg: dict, folder: Path, where: str, problems: list[str]) -> CameraRig | None:
+def _rig(cfg: dict, folder: Path, where: str, problems: list[str]) -> tuple[CameraRig | None, list[str]]:
+    """The rig selected by ``cameras``, and the names of every camera of the calibration in its order."""
     calib = cfg.get("calibration")
     if isinstance(calib, str):
         paths = [folder / calib]
@@ -113,7 +119,7 @@ def _rig(cfg: dict, folder: Path, where: str, problems: list[str]) -> CameraRig 
     else:
         problems.append(f"{where}: calibration: expected a path or a list of paths relative to the "
                         f"scene folder, got {calib!r}")
-        return None
+        return None, []
     fmt = cfg.get("calibration_format")
     if fmt is not None and fmt not in CALIBRATION_FORMATS:
         problems.append(f"{where}: calibration_format: expected one of {' | '.join(CALIBRATION_FORMATS)}, "
@@ -123,18 +129,19 @@ def _rig(cfg: dict, folder: Path, where: str, problems: list[str]) -> CameraRig 
     for p in missing:
         problems.append(f"{p}: missing: calibration file named in {where}")
     if missing:
-        return None
+        return None, []
     try:
         rig = load_calibration(paths if len(paths) > 1 else paths[0], fmt)
     except CalibrationError as exc:
         problems.append(str(exc))
-        return None
+        return None, []
+    all_names = list(rig.names)
     cams = cfg.get("cameras")
     if cams is None:
-        return rig
+        return rig, all_names
     if not isinstance(cams, list) or not cams or not all(isinstance(c, str) for c in cams):
         problems.append(f"{where}: cameras: expected a non-empty list of camera names, got {cams!r}")
-        return rig
+        return rig, all_names
     names = []
     for c in cams:
         if c not in rig.names:
@@ -144,69 +151,7 @@ def _rig(cfg: dict, folder: Path, where: str, problems: list[str]) -> CameraRig 
             problems.append(f"{where}: cameras: {c!r} appears twice")
         else:
             names.append(c)
-    return rig.select(names) if names else rig
-
-
-def _frames(cfg: dict, sources: dict[str, CameraSource], where: str, problems: list[str]) -> range | None:
-    given = cfg.get("frames")
-    if given is not None:
-        if (not isinstance(given, list) or len(given) != 2
-                or not all(isinstance(v, int) and not isinstance(v, bool) for v in given)
-                or given[0] < 0 or given[0] > given[1]):
-            problems.append(f"{where}: frames: expected [first, last] (inclusive, 0 <= first <= last), "
-                            f"got {given!r}")
-            given = None
-    if not sources:
-        return range(given[0], given[1] + 1) if given else None
-    if given is not None:
-        frames = range(given[0], given[1] + 1)
-        for src in sources.values():
-            missing = set(frames) - set(src.frames)
-            if missing:
-                problems.append(f"{src.path}: camera {src.camera}: frames {frame_ranges(missing)} of "
-                                f"frames = {given} in {where} are missing (present: {frame_ranges(src.frames)})")
-        return frames
-    common = set.intersection(*(set(s.frames) for s in sources.values()))
-    if not common:
-        problems.append(f"{where}: no frame is present in every camera ("
-                        + "; ".join(f"{s.camera}: {frame_ranges(s.frames)}" for s in sources.values()) + ")")
-        return None
-    frames = range(min(common), max(common) + 1)
-    gaps = set(frames) - common
-    if gaps:
-        for src in sources.values():
-            lack = gaps - set(src.frames)
-            if lack:
-                problems.append(
-                    f"{src.path}: camera {src.camera} lacks frames {frame_ranges(lack)}, so the frames "
-                    f"present in every camera ({frame_ranges(common)}) are not contiguous (gaps "
-                    f"{frame_ranges(gaps)}); add them or set frames = [first, last] in {where}")
-        return None
-    return frames
-
-
-def _check_masks(folder: Path, rig: CameraRig, frames: range, policy: str, problems: list[str]) -> None:
-    for cam in rig:
-        mdir = folder / "masks" / cam.name
-        if not mdir.is_dir():
-            problems.append(f"{mdir}: missing: segmentation method 'masks' needs masks for camera {cam.name}")
-            continue
-        missing = [f for f in frames if not (mdir / f"{f:06d}.png").is_file()]
-        if missing:
-            problems.append(f"{mdir}: masks of frames {frame_ranges(missing)} are missing "
-                            f"(expected <frame:06d>.png)")
-        first = mdir / f"{frames.start:06d}.png"
-        info = image_info(first) if first.is_file() else None
-        if info is None:
-            if first.is_file():
-                problems.append(f"{first}: not a PNG mask")
-            continue
-        if info.channels != 1 or info.depth != 8:
-            problems.append(f"{first}: a mask must be an 8-bit single-channel PNG, got {info.channels} "
-                            f"channel(s) of {info.depth} bits")
-        p = size_problem(info.size, cam.size, policy, str(first))
-        if p:
-            problems.append(p)
+    return (rig.select(names) if names else rig), all_names
 
 
 def _top_level(cfg: dict, folder: Path, where: str, problems: list[str]) -> dict[str, Any]:
@@ -235,43 +180,9 @@ def _top_level(cfg: dict, folder: Path, where: str, problems: list[str]) -> dict
         problems.append(f"{where}: size_policy: expected \"error\" or \"pad\", got {policy!r}")
         policy = "error"
     out["size_policy"] = policy
-    files = cfg.get("files", {})
-    if not isinstance(files, dict) or not all(isinstance(v, str) for v in files.values()):
-        problems.append(f"{where}: files: expected a table camera name -> path, got {files!r}")
-        files = {}
-    out["files"] = files
+    out["files"] = file_table(cfg, "files", where, problems)
+    out["masks"] = file_table(cfg, "masks", where, problems)
     return out
-
-
-def _sources(cfg: dict, folder: Path, rig: CameraRig | None, top: dict[str, Any], where: str,
-             problems: list[str]) -> tuple[dict[str, CameraSource], list[str]]:
-    """The frame source of every camera (rig order) and the cameras to pad; checks first-frame sizes."""
-    sources: dict[str, CameraSource] = {}
-    padded: list[str] = []
-    if rig is None:
-        # no usable calibration: still look for the frames of the cameras the scene names
-        names = cfg.get("cameras") if isinstance(cfg.get("cameras"), list) else []
-        for name in names:
-            if isinstance(name, str):
-                problems.extend(discover_source(folder, name, top["files"].get(name), where)[1])
-        return sources, padded
-    for name in top["files"]:
-        if name not in rig.names:
-            problems.append(f"{where}: files.{name}: {name!r} is not a camera of the scene "
-                            f"({', '.join(rig.names)})")
-    for cam in rig:
-        src, found = discover_source(folder, cam.name, top["files"].get(cam.name), where)
-        problems.extend(found)
-        if src is None:
-            continue
-        sources[cam.name] = src
-        if src.size is not None:
-            p = size_problem(src.size, cam.size, top["size_policy"], src.describe(src.frames[0]))
-            if p:
-                problems.append(p)
-            elif src.size != cam.size:
-                padded.append(cam.name)
-    return sources, padded
 
 
 def load_scene(folder: str | Path, truth: bool = True) -> Scene:
@@ -303,17 +214,35 @@ def load_scene(folder: str | Path, truth: bool = True) -> Scene:
         raise SceneError([f"{toml_path}: invalid TOML: {exc}"]) from None
     problems: list[str] = []
     top = _top_level(cfg, folder, where, problems)
-    rig = _rig(cfg, folder, where, problems)
+    rig, all_names = _rig(cfg, folder, where, problems)
     people = _people(cfg, folder, where, problems)
-    default_method = "masks" if (folder / "masks").is_dir() else "chroma"
+    masks_given = top["masks"] is not None
+    default_method = "masks" if masks_given or (folder / "masks").is_dir() else "chroma"
     seg, found = parse_segmentation(cfg.get("segmentation"), f"{where}: segmentation", default_method)
     problems += found
 
-    sources, padded = _sources(cfg, folder, rig, top, where, problems)
+    sources: dict = {}
+    padded: list[str] = []
+    masks: dict = {}
+    if rig is None:
+        # no usable calibration: still look for the frames of the cameras the scene names
+        names = cfg.get("cameras") if isinstance(cfg.get("cameras"), list) else []
+        for name in names:
+            if isinstance(name, str) and name not in (top["files"] or {}):
+                problems.extend(discover_source(folder, name, None, where)[1])
+    else:
+        sync = parse_sync(cfg, all_names, where, problems)
+        sources, padded = camera_sources(folder, rig, all_names, top["files"], sync, top["size_policy"],
+                                         where, problems)
+        if masks_given:
+            masks = mask_sources(folder, rig, all_names, top["masks"], sync, where, problems)
     complete = rig is not None and len(sources) == len(rig)
-    frames = _frames(cfg, sources if complete else {}, where, problems)
+    frames = scene_frames(cfg, sources if complete else {}, where, problems)
     if rig is not None and frames is not None and seg.method == "masks":
-        _check_masks(folder, rig, frames, top["size_policy"], problems)
+        if masks_given:
+            check_masks(rig, masks, frames, top["size_policy"], where, top["masks"], problems)
+        else:
+            check_default_masks(folder, rig, frames, top["size_policy"], problems)
     if rig is not None and seg.method == "background":
         for cam in rig:
             plate = folder / "backgrounds" / f"{cam.name}.png"
@@ -327,18 +256,15 @@ def load_scene(folder: str | Path, truth: bool = True) -> Scene:
     entries = cfg.get("people") if isinstance(cfg.get("people"), list) else []
     ids = [e.get("id") if isinstance(e, dict) else None for e in entries]
     ids = ids if ids and all(isinstance(i, str) and PERSON_ID.match(i) for i in ids) else None
-    if not init_path.is_file():
-        problems.append(f"{init_path}: missing: tracking starts from init.json (all 15 joints of "
-                        f"every person at the first tracked frame)")
-    else:
+    if init_path.is_file():
         init = _read_json(init_path, problems)
         if init is not None:
             found = check_frame_object(init, str(init_path), ids, complete=True)
             problems += found
             f = init.get("frame") if isinstance(init, dict) else None
             if not found and frames is not None and f not in frames:
-                problems.append(f"{init_path}: frame: {f} is outside the scene's frames "
-                                f"{frames.start}-{frames.stop - 1}")
+                problems.append(f"{init_path}: frame: {f} is not one of the scene's frames "
+                                f"{frame_ranges(frames)}")
     gt_path = folder / "groundtruth.jsonl"
     has_truth = truth and gt_path.is_file()
     if has_truth:
@@ -353,5 +279,5 @@ def load_scene(folder: str | Path, truth: bool = True) -> Scene:
         folder=folder, config=cfg, name=top["name"], fps=top["fps"], up=top["up"], rig=rig,
         people=tuple(people), frames=frames, sources=sources, segmentation=seg,
         size_policy=top["size_policy"], init=init, groundtruth_path=gt_path if has_truth else None,
-        padded_cameras=tuple(padded),
+        padded_cameras=tuple(padded), mask_sources=masks,
     )

@@ -106,10 +106,11 @@ class FrameReader:
         """BGR uint8 image (h, w, 3) of one camera at ``frame`` (at the calibration size)."""
         frame = self._check_frame(frame)
         src = self.scene.sources[camera]
+        native = src.native(frame)
         if src.kind == "images":
-            path = src.files.get(frame)
+            path = src.files.get(native)
             if path is None:
-                raise InputError(f"{src.path}: frame {frame} of camera {camera} is missing")
+                raise InputError(f"{src.path}: frame {native} of camera {camera} is missing")
             # pixels as stored: an EXIF orientation tag must not rotate a calibrated view
             img = cv2.imread(str(path), cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION)
             if img is None:
@@ -118,8 +119,8 @@ class FrameReader:
             stream = self._videos.get(camera)
             if stream is None:
                 stream = self._videos[camera] = _VideoStream(src.path)
-            img = stream.read(frame)
-        where = src.describe(frame)
+            img = stream.read(native)
+        where = src.describe(native)
         return fit_image(img, self.scene.rig[camera].size, self.scene.size_policy, where, replicate=True)
 
     def read(self, frame: int) -> list[np.ndarray]:
@@ -127,12 +128,17 @@ class FrameReader:
         return [self.read_camera(name, frame) for name in self.scene.rig.names]
 
     def mask_path(self, camera: str, frame: int) -> Path:
-        """``masks/<camera>/<frame:06d>.png``."""
-        return self.scene.folder / "masks" / camera / f"{int(frame):06d}.png"
+        """The mask file of ``camera`` at scene frame ``frame``: from ``[masks]``, else
+        ``masks/<camera>/<frame:06d>.png``."""
+        src = getattr(self.scene, "mask_sources", {}).get(camera)
+        if src is None:
+            return self.scene.folder / "masks" / camera / f"{int(frame):06d}.png"
+        return src.files.get(src.native(frame), src.path)
 
     def read_masks(self, frame: int) -> list[np.ndarray]:
         """Label masks, one (h, w) uint8 per camera in rig order: 0 background,
-        1..P people in ``[[people]]`` order, 255 a person unlabelled."""
+        1..P people in ``[[people]]`` order, 255 a person unlabelled (any other
+        non-zero value of the file)."""
         frame = self._check_frame(frame)
         people = len(self.scene.people)
         out = []
@@ -141,13 +147,15 @@ class FrameReader:
             m = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
             if m is None:
                 raise InputError(f"{path}: cannot read mask (missing or corrupt)")
-            if m.dtype != np.uint8 or m.ndim != 2:
-                raise InputError(f"{path}: a mask must be 8-bit single channel, got "
-                                 f"{m.dtype} with shape {m.shape}")
-            bad = (m > people) & (m != 255)
-            if bad.any():
-                raise InputError(f"{path}: label {int(m[bad].max())} found; expected 0, 1..{people} "
-                                 f"(one per person) or 255")
+            if m.dtype != np.uint8 or m.ndim not in (2, 3) or (m.ndim == 3 and m.shape[2] not in (3, 4)):
+                raise InputError(f"{path}: a mask must be an 8-bit image (one channel, or colour read "
+                                 f"as grey), got {m.dtype} with shape {m.shape}")
+            if m.ndim == 3:
+                m = cv2.cvtColor(m, cv2.COLOR_BGRA2GRAY if m.shape[2] == 4 else cv2.COLOR_BGR2GRAY)
+            unlabelled = (m > people) & (m != 255)
+            if unlabelled.any():
+                m = m.copy()
+                m[unlabelled] = 255
             out.append(fit_image(m, self.scene.rig[name].size, self.scene.size_policy, str(path),
                                  replicate=False))
         return out

@@ -1,10 +1,11 @@
 """Frame sources per camera (image folders, videos), image sizes and the size policy.
 
-A scene's frames live in ``images/<camera>/<frame:06d>.png|jpg`` or in
-``videos/<camera>.<mp4|avi|mov|mkv>`` (``[files]`` in ``scene.toml`` may name
-another source for a camera). :func:`discover_source` finds a camera's source
-and its frame numbers; :func:`size_problem` judges an image size under a size
-policy. Decoding is in :mod:`stratapose.scene.reader`.
+A scene's frames live in ``images/<camera>/<frame:06d>.<suffix>`` (suffixes
+:data:`IMAGE_SUFFIXES`, any case) or in ``videos/<camera>.<mp4|avi|mov|mkv>``;
+``[files]`` in ``scene.toml`` may name another source or a file-name pattern
+(:mod:`stratapose.scene.patterns`). :func:`discover_source` finds a camera's
+source and its frame numbers; :func:`size_problem` judges an image size under a
+size policy. Decoding is in :mod:`stratapose.scene.reader`.
 
 Size policy ``pad``: an image smaller than the calibration's size gets the
 missing columns / rows at the right / bottom; an image larger than the
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import cv2
 
-IMAGE_NAME = re.compile(r"^(\d{6,})\.(png|jpg)$", re.IGNORECASE)
+IMAGE_NAME = re.compile(r"^(\d{6,})\.(png|jpg|jpeg|bmp|tif|tiff)$", re.IGNORECASE)
 IMAGE_SUFFIXES = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff")
 VIDEO_SUFFIXES = (".mp4", ".avi", ".mov", ".mkv")
 SIZE_POLICIES = ("error", "pad")
@@ -78,6 +79,18 @@ def image_info(path: Path) -> ImageInfo | None:
         return None
 
 
+def read_image_info(path: Path) -> ImageInfo | None:
+    """:func:`image_info` from the header, else by decoding the image (BMP, TIFF); None if unreadable."""
+    info = image_info(path)
+    if info is not None:
+        return info
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        return None
+    return ImageInfo(int(img.shape[1]), int(img.shape[0]), 1 if img.ndim == 2 else int(img.shape[2]),
+                     int(img.dtype.itemsize * 8))
+
+
 def frame_ranges(frames: Iterable[int]) -> str:
     """Compact text of frame numbers: ``[0, 1, 2, 5, 7, 8] -> "0-2, 5, 7-8"``."""
     values = sorted(set(int(v) for v in frames))
@@ -99,10 +112,12 @@ def frame_ranges(frames: Iterable[int]) -> str:
 class CameraSource:
     """Where one camera's frames come from.
 
-    ``kind`` is ``"images"`` (``path`` a folder, ``files`` frame -> file) or
-    ``"video"`` (``path`` the file, frames are 0-based decode indices).
-    ``frames`` are the frame numbers present, sorted; ``size`` (w, h) of the
-    first frame, None when it could not be read.
+    ``kind`` is ``"images"`` (``path`` a folder, a single image or a file-name
+    pattern, ``files`` frame -> file) or ``"video"`` (``path`` the file, frames
+    are 0-based decode indices). ``frames`` are the source's own frame numbers
+    present (file numbers or decode indices), sorted; ``size`` (w, h) of the
+    first frame, None when it could not be read. ``offset`` is the ``[sync]``
+    offset: scene frame ``k`` is the source's frame ``k + offset``.
     """
 
     camera: str
@@ -111,6 +126,16 @@ class CameraSource:
     frames: tuple[int, ...]
     files: Mapping[int, Path] = field(default_factory=dict)
     size: tuple[int, int] | None = None
+    offset: int = 0
+
+    @property
+    def scene_frames(self) -> tuple[int, ...]:
+        """The scene frames this source covers (its frames minus ``offset``, those >= 0)."""
+        return tuple(f - self.offset for f in self.frames if f - self.offset >= 0)
+
+    def native(self, frame: int) -> int:
+        """The source's own frame number of scene frame ``frame``."""
+        return int(frame) + self.offset
 
     def file(self, frame: int) -> Path:
         """The image file of ``frame`` (image sources only)."""
@@ -125,7 +150,7 @@ class CameraSource:
         return str(self.path)
 
 
-def _list_images(camera: str, folder: Path) -> tuple[CameraSource | None, list[str]]:
+def list_images(camera: str, folder: Path) -> tuple[CameraSource | None, list[str]]:
     problems: list[str] = []
     files: dict[int, Path] = {}
     for entry in sorted(folder.iterdir()):
@@ -133,7 +158,8 @@ def _list_images(camera: str, folder: Path) -> tuple[CameraSource | None, list[s
             continue
         m = IMAGE_NAME.match(entry.name)
         if not m:
-            problems.append(f"{entry}: image name is not a frame number <frame:06d>.png|jpg")
+            problems.append(f"{entry}: image name is not a frame number <frame:06d>.<suffix> "
+                            f"({'|'.join(x[1:] for x in IMAGE_SUFFIXES)})")
             continue
         frame = int(m.group(1))
         if frame in files:
@@ -141,21 +167,24 @@ def _list_images(camera: str, folder: Path) -> tuple[CameraSource | None, list[s
             continue
         files[frame] = entry
     if not files:
-        problems.append(f"{folder}: no frames for camera {camera} (expected 000000.png or .jpg files)")
+        problems.append(f"{folder}: no frames for camera {camera} (expected files named "
+                        f"<frame:06d>.<{'|'.join(x[1:] for x in IMAGE_SUFFIXES)}>, e.g. 000000.png)")
         return None, problems
+    return image_source(camera, folder, files, problems), problems
+
+
+def image_source(camera: str, path: Path, files: Mapping[int, Path], problems: list[str]) -> CameraSource:
+    """A ``"images"`` source of ``files`` (frame -> file); the first image's size is read
+    (a problem naming it when it cannot be)."""
     frames = tuple(sorted(files))
-    info = image_info(files[frames[0]])
+    info = read_image_info(files[frames[0]])
     if info is None:
-        img = cv2.imread(str(files[frames[0]]), cv2.IMREAD_UNCHANGED)
-        if img is None:
-            problems.append(f"{files[frames[0]]}: cannot read image")
-        else:
-            info = ImageInfo(img.shape[1], img.shape[0], 1 if img.ndim == 2 else img.shape[2], 8)
+        problems.append(f"{files[frames[0]]}: cannot read image")
     size = info.size if info else None
-    return CameraSource(camera, "images", folder, frames, files, size), problems
+    return CameraSource(camera, "images", path, frames, dict(files), size)
 
 
-def _probe_video(camera: str, path: Path) -> tuple[CameraSource | None, list[str]]:
+def probe_video(camera: str, path: Path) -> tuple[CameraSource | None, list[str]]:
     cap = cv2.VideoCapture(str(path))
     try:
         if not cap.isOpened():
@@ -191,10 +220,10 @@ def discover_source(
     if override is not None:
         path = folder / override
         if path.is_dir():
-            return _list_images(camera, path)
+            return list_images(camera, path)
         if path.is_file():
             if path.suffix.lower() in VIDEO_SUFFIXES:
-                return _probe_video(camera, path)
+                return probe_video(camera, path)
             return None, [f"{where}: files.{camera}: {path} is neither an image folder nor a "
                           f"video ({'|'.join(s[1:] for s in VIDEO_SUFFIXES)})"]
         return None, [f"{where}: files.{camera}: {path} does not exist"]
@@ -208,9 +237,9 @@ def discover_source(
         return None, [f"{folder / 'videos'}: camera {camera} has several videos: "
                       + ", ".join(v.name for v in videos)]
     if images.is_dir():
-        return _list_images(camera, images)
+        return list_images(camera, images)
     if videos:
-        return _probe_video(camera, videos[0])
+        return probe_video(camera, videos[0])
     return None, [f"{images}: missing: no frames for camera {camera} (expected the folder "
                   f"images/{camera}/ or videos/{camera}.<{'|'.join(s[1:] for s in VIDEO_SUFFIXES)}>)"]
 

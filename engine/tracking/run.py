@@ -25,7 +25,7 @@ from stratapose.versions import package_versions
 
 log = logging.getLogger("stratapose.track")
 
-__all__ = ["track_to_folder", "RunSummary", "parse_frames", "RESUME_KEYS", "RUN_FORMAT"]
+__all__ = ["track_to_folder", "RunSummary", "parse_frames", "check_trackable", "RESUME_KEYS", "RUN_FORMAT"]
 
 #: run.json keys that must match for --resume.
 RESUME_KEYS = ("scene", "config", "seed", "version", "backend", "frames")
@@ -56,10 +56,36 @@ def _check_plugins(old: dict, plugins: dict, run_path: Path) -> None:
                          "again")
 
 
+def check_trackable(scene: Any, frames: range | None = None) -> None:
+    """Tracking needs a start pose (``init.json``) and contiguous frames (all of ``frames``,
+    default the scene's whole span); raises :class:`InputError` otherwise."""
+    folder = getattr(scene, "folder", None)
+    if getattr(scene, "init", None) is None:
+        where = folder / "init.json" if folder is not None else "init"
+        raise InputError(f"{where}: missing: tracking starts from init.json (all 15 joints of every person at "
+                         f"the first tracked frame); make one with `stratapose init {folder}` or write it by "
+                         f"hand (a frame object, see the README's Scene folder)")
+    have = scene.frames
+    if isinstance(have, range):
+        return
+    wanted = frames if frames is not None else range(have[0], have[-1] + 1)
+    present = set(have)
+    for f in wanted:
+        if f not in present:
+            lacking = [name for name, src in getattr(scene, "sources", {}).items()
+                       if src.native(f) not in (src.files if src.kind == "images" else src.frames)]
+            by = f" (absent from camera{'s' if len(lacking) > 1 else ''} {', '.join(lacking)})" if lacking else ""
+            raise InputError(f"{folder}: frame {f} is missing{by}: tracking needs contiguous frames; set "
+                             f"frames = [first, last] in {folder / 'scene.toml'} to a stretch present in every "
+                             f"camera, or add the frame")
+
+
 def parse_frames(text: str | None, scene) -> range:
     """``A:B`` (inclusive scene frame numbers, A the init frame) as a range; None: every frame
-    from the init frame on."""
+    from the init frame on. Checks :func:`check_trackable`."""
+    check_trackable(scene)
     frames = scene.frames
+    frames = frames if isinstance(frames, range) else range(frames[0], frames[-1] + 1)
     first = scene.init_frame
     if text is None:
         return range(first, frames.stop)
@@ -111,6 +137,7 @@ def track_to_folder(scene: Any, out: str | Path, config: dict[str, Any], *, seed
 
     cfg = config
     frames = parse_frames(None, scene) if frames is None else frames
+    check_trackable(scene, frames)
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
