@@ -25,6 +25,7 @@ single-frame scene). Masks are images only.
 from __future__ import annotations
 
 import glob
+import os
 import re
 import string
 from pathlib import Path
@@ -80,7 +81,7 @@ def fill_pattern(value: str, camera: str, index: int) -> tuple[list[str | tuple[
 
 
 def _join(folder: Path, text: str) -> Path:
-    return folder / text  # an absolute text stays absolute
+    return Path(os.path.normpath(folder / text))  # an absolute text stays absolute
 
 
 def _match_frames(folder: Path, pieces: list[str | tuple[str, int]], camera: str, label: str,
