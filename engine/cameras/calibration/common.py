@@ -5,7 +5,7 @@ where there is one."""
 from __future__ import annotations
 
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -111,3 +111,35 @@ def _rig(path: Path, cameras: list[Camera]) -> CameraRig:
         return CameraRig(cameras)
     except CalibrationError as exc:
         raise CalibrationError(f"{path}: {exc}") from None
+
+
+#: An image size for readers of formats that do not store one: ``(w, h)`` for every camera,
+#: a mapping camera name -> ``(w, h)``, or a callable camera name -> ``(w, h)`` or None.
+SizeSource = tuple[int, int] | Mapping[str, tuple[int, int]] | Callable[[str], "tuple[int, int] | None"] | None
+
+#: Length units of translations in formats that let the user say (``units`` option), in metres.
+UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001}
+
+
+def _given_size(size: SizeSource, camera: str, where: str, how: str) -> tuple[int, int]:
+    """The image size (w, h) of ``camera`` from ``size``; a :class:`CalibrationError` at ``where``
+    saying that the file has no size and how to give one (``how``) when ``size`` has none."""
+    if callable(size):
+        got = size(camera)
+    elif isinstance(size, Mapping):
+        got = size.get(camera)
+    else:
+        got = size
+    if got is None:
+        raise CalibrationError(
+            f"{where}: the image size is unknown: {how}; give it (a scene's images, or --size WxH)"
+        )
+    return _size(list(got), where, "size")
+
+
+def _unit_scale(units: str | None, where: str, default: str = "m") -> float:
+    """Metres per unit of ``units`` (None: ``default``)."""
+    units = default if units is None else units
+    if units not in UNITS:
+        raise CalibrationError(f"{where}: units must be one of {', '.join(UNITS)}, got {units!r}")
+    return UNITS[units]

@@ -13,7 +13,9 @@ import numpy as np
 from stratapose.cameras.camera import Camera
 from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError
-from stratapose.cameras.calibration.common import _where, _rotation_matrix, _camera, _rig, PathLike, MATRIX_ROTATION_TOL
+from stratapose.cameras.calibration.common import (
+    _where, _rotation_matrix, _camera, _given_size, _rig, PathLike, SizeSource, MATRIX_ROTATION_TOL,
+)
 
 
 def _cv_message(exc: BaseException) -> str:
@@ -97,12 +99,13 @@ def _storage_names(fs: cv2.FileStorage, path: Path) -> list[str]:
     return names
 
 
-def read_easymocap(intri: PathLike, extri: PathLike) -> CameraRig:
+def read_easymocap(intri: PathLike, extri: PathLike, size: SizeSource = None) -> CameraRig:
     """Read an EasyMocap ``intri.yml`` + ``extri.yml`` pair (OpenCV FileStorage).
 
     Per camera ``n`` of ``names`` (intri.yml): ``K_<n>`` (3x3), ``dist_<n>``
     (or ``D_<n>``; 4 or 5 values), ``H_<n>`` and ``W_<n>`` (image height and
-    width: required, a rig needs image sizes); in extri.yml ``R_<n>``
+    width; when the file has neither, ``size`` gives them: (w, h), a mapping or a
+    callable camera name -> (w, h), as from a scene's images); in extri.yml ``R_<n>``
     (Rodrigues) or ``Rot_<n>`` (matrix) and ``T_<n>`` (metres). When both
     ``R_`` and ``Rot_`` exist, ``R_`` is used (as EasyMocap does) and they must
     agree to :data:`MATRIX_ROTATION_TOL`.
@@ -120,14 +123,21 @@ def read_easymocap(intri: PathLike, extri: PathLike) -> CameraRig:
         for key in (f"W_{name}", f"H_{name}"):
             v = _storage_array(fi, key, wi)
             if v is None:
+                if size is not None and _storage_array(fi, f"W_{name}", wi) is None \
+                        and _storage_array(fi, f"H_{name}", wi) is None:
+                    break  # neither is in the file: the size given is used
                 raise CalibrationError(
-                    f"{wi}: missing key {key!r}: the image size is needed (add H_{name} and W_{name}, in pixels)"
+                    f"{wi}: missing key {key!r}: the image size is needed (add H_{name} and W_{name}, in pixels, "
+                    "or give the size: a scene's images, or --size WxH)"
                 )
             v = _vector(v, (1,), wi, key)
             if v[0] != round(v[0]) or v[0] <= 0:
                 raise CalibrationError(f"{wi}: {key} must be a positive integer, got {v[0]!r}")
             hw.append(int(v[0]))
-        size = (hw[0], hw[1])
+        if len(hw) == 2:
+            wh = (hw[0], hw[1])
+        else:
+            wh = _given_size(size, name, wi, f"{ipath.name} has no W_{name} / H_{name}")
         T = _vector(_storage_required(fe, [f"T_{name}"], epath, we), (3,), we, f"T_{name}")
         rvec = _storage_array(fe, f"R_{name}", we)
         Rot = _storage_array(fe, f"Rot_{name}", we)
@@ -139,14 +149,14 @@ def read_easymocap(intri: PathLike, extri: PathLike) -> CameraRig:
             Rot = _rotation_matrix(Rot, we, f"Rot_{name}")
         if rvec is not None:
             rvec = _vector(rvec, (3,), we, f"R_{name}")
-            cam = _camera(epath, Camera.from_rvec, name, size, K, dist, rvec, T)
+            cam = _camera(epath, Camera.from_rvec, name, wh, K, dist, rvec, T)
             if Rot is not None and np.abs(cam.R - Rot).max() > MATRIX_ROTATION_TOL:
                 raise CalibrationError(
                     f"{we}: R_{name} (Rodrigues) and Rot_{name} (matrix) disagree by "
                     f"{np.abs(cam.R - Rot).max():.3g}"
                 )
         elif Rot is not None:
-            cam = _camera(epath, Camera, name, size, K, dist, Rot, T)
+            cam = _camera(epath, Camera, name, wh, K, dist, Rot, T)
         else:
             raise CalibrationError(f"{we}: missing key 'R_{name}' (or 'Rot_{name}') in {epath.name}")
         cameras.append(cam)
