@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Any
 
 from stratapose.body.person import Person, load_person
+from stratapose.cameras.calibration.common import UNITS as CALIBRATION_UNITS
 from stratapose.cameras.calibration.load import FORMATS as CALIBRATION_FORMATS, load_calibration
 from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError, PersonFileError, SceneError
@@ -49,7 +50,7 @@ __all__ = ["load_scene", "UP_AXES", "SCENE_KEYS", "FORMAT_VERSION"]
 
 FORMAT_VERSION = 1
 UP_AXES = ("+x", "-x", "+y", "-y", "+z", "-z")
-SCENE_KEYS = ("format_version", "name", "fps", "up", "calibration", "calibration_format", "cameras",
+SCENE_KEYS = ("format_version", "name", "fps", "up", "calibration", "calibration_format", "calibration_units", "cameras",
               "frames", "size_policy", "files", "segmentation", "people")
 PERSON_ID = re.compile(r"^[A-Za-z0-9_-]+$")
 
@@ -119,13 +120,25 @@ def _rig(cfg: dict, folder: Path, where: str, problems: list[str]) -> CameraRig 
         problems.append(f"{where}: calibration_format: expected one of {' | '.join(CALIBRATION_FORMATS)}, "
                         f"got {fmt!r}")
         fmt = None
+    units = cfg.get("calibration_units")
+    if units is not None and units not in CALIBRATION_UNITS:
+        problems.append(f"{where}: calibration_units: expected one of {' | '.join(CALIBRATION_UNITS)}, got {units!r}")
+        units = None
     missing = [p for p in paths if not p.is_file()]
     for p in missing:
         problems.append(f"{p}: missing: calibration file named in {where}")
     if missing:
         return None
+
+    def image_size(camera: str) -> tuple[int, int] | None:
+        """The size of the camera's first image, for calibrations that do not state it."""
+        files = cfg.get("files") if isinstance(cfg.get("files"), dict) else {}
+        override = files.get(camera) if isinstance(files.get(camera), str) else None
+        src, _ = discover_source(folder, camera, override, where)
+        return src.size if src is not None else None
+
     try:
-        rig = load_calibration(paths if len(paths) > 1 else paths[0], fmt)
+        rig = load_calibration(paths if len(paths) > 1 else paths[0], fmt, size=image_size, units=units)
     except CalibrationError as exc:
         problems.append(str(exc))
         return None
