@@ -1,3 +1,3 @@
 """One module per subcommand; each defines ``register(subparsers)`` and ``run(args) -> int``."""
 
-COMMANDS = ["info", "synth", "show", "validate", "demo", "bench", "evaluate", "track", "plugins"]
+COMMANDS = ["info", "synth", "show", "validate", "demo", "bench", "evaluate", "track", "plugins", "calib"]
