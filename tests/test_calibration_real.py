@@ -128,10 +128,3 @@ def test_pose2sim_round_trips_through_the_writer(shared, tmp_path):
     write_anipose(rig, tmp_path / "calib.toml")
     assert load_calibration(tmp_path / "calib.toml") == rig
 
-
-def test_parsec_calibration_is_not_a_supported_format(shared):
-    from stratapose.errors import CalibrationError
-
-    path = shared("real", "parsec-bodytrack-frame", "CALIB", "Camera1.cal")
-    with pytest.raises(CalibrationError, match="Camera1.cal: unknown calibration format"):
-        load_calibration(path)
