@@ -86,8 +86,8 @@ def _is_opencv_camera_file(p: Path) -> bool:
 def detect_format(paths: PathLike | Sequence[PathLike]) -> str:
     """The calibration format of ``paths``: one of :data:`FORMATS`.
 
-    ``.cal`` files (one or more) -> bouguet; two ``.yml``/``.yaml`` files -> easymocap,
-    unless each holds one OpenCV camera (``camera_matrix`` at the top level) -> opencv;
+    ``.cal`` files (one or more) -> bouguet; two files each holding one OpenCV camera
+    (``camera_matrix`` at the top level) -> opencv, else two ``.yml``/``.yaml`` -> easymocap;
     several ``.yml``/``.yaml``/``.xml`` files, or one such file with ``camera_matrix`` or a
     ``cameras`` map -> opencv; ``.qca.txt``, or XML with a ``<calibration>`` root ->
     qualisys; ``.toml`` -> anipose; ``.json`` -> panoptic; ``.txt`` whose first line is two
@@ -98,10 +98,11 @@ def detect_format(paths: PathLike | Sequence[PathLike]) -> str:
     yml = (".yml", ".yaml")
     if ps and all(p.suffix.lower() == ".cal" for p in ps):
         return "bouguet"
-    if len(ps) == 2 and all(p.suffix.lower() in yml for p in ps):
+    if len(ps) == 2 and all(p.suffix.lower() in _FILESTORAGE for p in ps):
         if all(_is_opencv_camera_file(p) for p in ps):
             return "opencv"
-        return "easymocap"
+        if all(p.suffix.lower() in yml for p in ps):
+            return "easymocap"
     if len(ps) > 2 and all(p.suffix.lower() in _FILESTORAGE for p in ps):
         return "opencv"
     if len(ps) == 2:
