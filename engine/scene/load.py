@@ -38,6 +38,7 @@ from pathlib import Path
 from typing import Any
 
 from stratapose.body.person import Person, load_person
+from stratapose.cameras.calibration.common import UNITS as CALIBRATION_UNITS
 from stratapose.cameras.calibration.load import FORMATS as CALIBRATION_FORMATS, load_calibration
 from stratapose.cameras.rig import CameraRig
 from stratapose.errors import CalibrationError, PersonFileError, SceneError
@@ -46,6 +47,7 @@ from stratapose.scene.model import Scene, ScenePerson
 from stratapose.scene.segmentation.settings import parse_segmentation
 from stratapose.scene.discovery import (camera_sources, check_default_masks, check_masks, file_table,
                                         mask_sources, parse_sync, scene_frames)
+from stratapose.scene.patterns import resolve_source
 from stratapose.scene.sources import SIZE_POLICIES, discover_source, frame_ranges
 
 log = logging.getLogger(__name__)
@@ -54,8 +56,8 @@ __all__ = ["load_scene", "UP_AXES", "SCENE_KEYS", "FORMAT_VERSION"]
 
 FORMAT_VERSION = 1
 UP_AXES = ("+x", "-x", "+y", "-y", "+z", "-z")
-SCENE_KEYS = ("format_version", "name", "fps", "up", "calibration", "calibration_format", "cameras",
-              "frames", "size_policy", "files", "masks", "sync", "segmentation", "people")
+SCENE_KEYS = ("format_version", "name", "fps", "up", "calibration", "calibration_format", "calibration_units",
+              "cameras", "frames", "size_policy", "files", "masks", "sync", "segmentation", "people")
 PERSON_ID = re.compile(r"^[A-Za-z0-9_-]+$")
 
 
@@ -125,13 +127,33 @@ def _rig(cfg: dict, folder: Path, where: str, problems: list[str]) -> tuple[Came
         problems.append(f"{where}: calibration_format: expected one of {' | '.join(CALIBRATION_FORMATS)}, "
                         f"got {fmt!r}")
         fmt = None
+    units = cfg.get("calibration_units")
+    if units is not None and units not in CALIBRATION_UNITS:
+        problems.append(f"{where}: calibration_units: expected one of {' | '.join(CALIBRATION_UNITS)}, got {units!r}")
+        units = None
     missing = [p for p in paths if not p.is_file()]
     for p in missing:
         problems.append(f"{p}: missing: calibration file named in {where}")
     if missing:
         return None, []
+
+    asked: list[str] = []
+
+    def image_size(camera: str) -> tuple[int, int] | None:
+        """The size of the camera's first image, for calibrations that do not state it (the
+        reader asks in calibration order, which gives the camera's index for patterns)."""
+        if camera not in asked:
+            asked.append(camera)
+        files = cfg.get("files") if isinstance(cfg.get("files"), dict) else {}
+        value = files.get(camera, files.get("*"))
+        if isinstance(value, str):
+            src, _ = resolve_source(folder, camera, asked.index(camera), value, where)
+        else:
+            src, _ = discover_source(folder, camera, None, where)
+        return src.size if src is not None else None
+
     try:
-        rig = load_calibration(paths if len(paths) > 1 else paths[0], fmt)
+        rig = load_calibration(paths if len(paths) > 1 else paths[0], fmt, size=image_size, units=units)
     except CalibrationError as exc:
         problems.append(str(exc))
         return None, []
