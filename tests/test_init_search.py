@@ -114,3 +114,31 @@ def test_the_search_finds_every_heading(scene_name, request):
         worst.append(max(np.linalg.norm(joints_array(result.frame_object, p.id) - joints_array(truth, p.id) @ Rz.T,
                                         axis=1).mean() for p in sc.people))
     assert max(worst) < 0.05, np.round(1000 * np.array(worst))
+
+
+def test_init_command_writes_init_json_and_a_sheet_from_a_scene_without_them(one, tmp_path):
+    import json
+    import shutil
+
+    import cv2
+
+    scene = tmp_path / "s"
+    shutil.copytree(one, scene)
+    truth = json.loads((scene / "groundtruth.jsonl").read_text().splitlines()[0])
+    (scene / "init.json").unlink()
+    (scene / "groundtruth.jsonl").unlink()
+    assert main(["init", str(scene), "--seed", "2"]) == 0
+    found = json.loads((scene / "init.json").read_text())
+    err = np.linalg.norm(joints_array(found, "alice") - joints_array(truth, "alice"), axis=1)
+    assert err.mean() < 0.05, np.round(1000 * err)
+    sheet = cv2.imread(str(scene / "init-sheet.png"))
+    assert sheet is not None and sheet.shape[0] > 100
+    assert main(["track", str(scene), "-o", str(tmp_path / "o"), "--particles", "30", "--backend", "numpy",
+                 "--no-progress"]) == 0  # the scene now tracks
+    assert main(["init", str(scene)]) == 2  # init.json exists: --force needed
+    # a person of scene.toml that is not in the silhouettes is named
+    toml = (scene / "scene.toml").read_text()
+    (scene / "people" / "zed.toml").write_text('format_version = 1\nid = "zed"\nheight = 1.9\n')
+    (scene / "scene.toml").write_text(toml + '\n[[people]]\nid = "zed"\nmodel = "people/zed.toml"\n')
+    (scene / "init.json").unlink()
+    assert main(["init", str(scene)]) == 2

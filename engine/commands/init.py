@@ -1,0 +1,83 @@
+"""`stratapose init SCENE [--frame K] [-o FILE]`: the start pose of every person, found in the
+silhouettes (:mod:`stratapose.tracking.init_search`), written as init.json with a contact
+sheet to check it."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from stratapose.errors import InputError
+
+
+def register(sub) -> argparse.ArgumentParser:
+    p = sub.add_parser(
+        "init", help="find every person's start pose in the silhouettes; writes init.json and a sheet",
+        description="Find each person of scene.toml in the silhouettes of one frame (the visual hull's floor "
+                    "plan; blobs matched to the people by the heights of their person files) and search each "
+                    "pose with the tracker's own cues (wide priors over position, heading and limbs, annealed "
+                    "on that frame). Writes the frame object (all 15 joints of every person) as init.json and "
+                    "a contact sheet with the skeletons found. Never reads init.json or groundtruth.jsonl.")
+    p.add_argument("scene", metavar="SCENE", help="scene folder")
+    p.add_argument("--frame", type=int, default=None, metavar="K", help="scene frame (default: the first)")
+    p.add_argument("-o", "--output", default=None, metavar="FILE", help="where to write (default SCENE/init.json)")
+    p.add_argument("--force", action="store_true", help="overwrite an existing output file")
+    p.add_argument("--sheet", default=None, metavar="PNG",
+                   help="contact sheet to check the result (default: beside the output, <name>-sheet.png)")
+    p.add_argument("--config", default=None, metavar="FILE", help="tracker.toml (its body model and cues are used)")
+    p.add_argument("--particles", type=int, default=None, metavar="N", help="search particles per person (600)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
+    p.add_argument("--backend", default="auto", choices=("auto", "opencl", "numpy"))
+    p.add_argument("--device", default=None, metavar="NAME", help="OpenCL device (substring of its name)")
+    p.add_argument("--threads", type=int, default=None, metavar="N", help="PoCL worker threads")
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    import cv2
+
+    from stratapose.evaluation.sheet import contact_sheet
+    from stratapose.scene.load import load_scene
+    from stratapose.scene.reader import FrameReader
+    from stratapose.tracking.config import load_config
+    from stratapose.tracking.init_search import InitSettings, search_start_pose
+
+    if args.seed < 0:
+        raise InputError(f"--seed must be a non-negative integer, got {args.seed}")
+    if args.particles is not None and args.particles < 20:
+        raise InputError(f"--particles must be at least 20, got {args.particles}")
+    scene = load_scene(args.scene, truth=False)  # the truth is never opened
+    out = Path(args.output) if args.output else scene.folder / "init.json"
+    if out.exists() and not args.force:
+        raise InputError(f"{out} exists: use --force to overwrite it")
+    sheet = Path(args.sheet) if args.sheet else out.with_name(out.stem + "-sheet.png")
+    if sheet.suffix.lower() not in (".png", ".jpg", ".jpeg"):
+        raise InputError(f"--sheet {sheet}: the sheet is written as .png or .jpg")
+    cfg = load_config(args.config)
+    settings = InitSettings() if args.particles is None else InitSettings(particles=args.particles)
+    t0 = time.perf_counter()
+    result = search_start_pose(scene, cfg, frame=args.frame, seed=args.seed, settings=settings, backend=args.backend,
+                               device=args.device, threads=args.threads)
+    elapsed = time.perf_counter() - t0
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(out.name + ".tmp")
+    tmp.write_text(json.dumps(result.frame_object, indent=1) + "\n", encoding="utf-8")
+    tmp.replace(out)
+    frame = result.frame_object["frame"]
+    with FrameReader(scene) as reader:
+        images = reader.read(frame)
+    image = contact_sheet(images, list(scene.rig), truth=result.frame_object,
+                          title=f"{scene.name} frame {frame}: init (check every person)")
+    sheet.parent.mkdir(parents=True, exist_ok=True)
+    if not cv2.imwrite(str(sheet), image):
+        raise InputError(f"--sheet {sheet}: could not write the image")
+    print(f"found {len(result.matched)} people at frame {frame} in {elapsed:.1f} s "
+          f"({len(result.blobs)} in the visual hull):")
+    for pid, blob in result.matched.items():
+        conf = ", ".join(f"{k} {v:.2f}" for k, v in result.confidence[pid].items())
+        print(f"  {pid}: on the floor at {[round(float(x), 2) for x in blob.centre]}, hull {blob.height:.2f} m tall; "
+              f"confidence {conf}")
+    print(f"wrote {out} and {sheet}")
+    return 0
