@@ -291,13 +291,13 @@ def test_scene_with_cal_files_takes_sizes_from_its_images(tmp_path):
         cv2.imwrite(str(tmp_path / "images" / name / "000000.png"), np.zeros((size[1], size[0]), np.uint8))
     problems: list[str] = []
     cfg = {"calibration": [f"{n}.cal" for n in names], "calibration_format": "bouguet"}
-    rig = _rig(cfg, tmp_path, "scene.toml", problems)
-    assert problems == [] and [c.size for c in rig] == [(640, 480), (320, 240)]
+    rig, names_found = _rig(cfg, tmp_path, "scene.toml", problems)
+    assert problems == [] and [c.size for c in rig] == [(640, 480), (320, 240)] and names_found == names
     problems = []
-    assert _rig({**cfg, "calibration_units": "ft"}, tmp_path, "scene.toml", problems) is not None
+    assert _rig({**cfg, "calibration_units": "ft"}, tmp_path, "scene.toml", problems)[0] is not None
     assert problems == ["scene.toml: calibration_units: expected one of m | cm | mm, got 'ft'"]
     for f in (tmp_path / "images" / "Camera2").iterdir():
         f.unlink()
     problems = []
-    assert _rig(cfg, tmp_path, "scene.toml", problems) is None
+    assert _rig(cfg, tmp_path, "scene.toml", problems)[0] is None
     assert len(problems) == 1 and "Camera2.cal: camera 'Camera2': the image size is unknown" in problems[0]
