@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from stratapose.errors import InputError
-from stratapose.synth.names import MOTIONS
+from stratapose.synth.names import MAX_PEOPLE, MOTIONS
 
 
 def register(sub) -> argparse.ArgumentParser:
@@ -16,19 +16,31 @@ def register(sub) -> argparse.ArgumentParser:
         "synth",
         help="render a synthetic multi-camera studio take with exact ground truth",
         description=(
-            "Render one or two moving people seen by a ring of calibrated cameras in front of a "
-            "blue screen, and write a scene folder (JPEG frames, PNG masks, calibration, person "
-            "files, init.json, groundtruth.jsonl)."
+            "Render one to four moving people (alice, bob, carol, dave) seen by a ring of calibrated "
+            "cameras in front of a blue screen, and write a scene folder (JPEG frames, PNG masks, "
+            "calibration, person files, init.json, groundtruth.jsonl)."
         ),
     )
     p.add_argument("out", metavar="OUT", help="scene folder to write (new or empty, unless --force)")
-    p.add_argument("--people", type=int, default=1, choices=(1, 2), help="number of people (default 1)")
+    p.add_argument("--people", type=int, default=1, choices=tuple(range(1, MAX_PEOPLE + 1)),
+                   help="number of people, 1 to 4 (default 1)")
     p.add_argument("--cameras", type=int, default=5, metavar="N", help="number of cameras on the ring (default 5)")
     p.add_argument("--num-frames", type=int, default=50, metavar="F", help="number of frames (default 50)")
     p.add_argument("--fps", type=float, default=25.0, metavar="R", help="frame rate (default 25)")
     p.add_argument(
-        "--motion", default="walk", metavar="|".join(MOTIONS) + "|FILE.bvh",
-        help="walk (a circle), wave (arms), bump (two people pass close; needs --people 2), or a BVH file",
+        "--motion", default="walk", metavar="|".join(MOTIONS) + "|FILE.bvh[,FILE.bvh...]",
+        help="walk (a circle; several people spread round it), wave (arms; several people on a circle "
+             "facing its centre), bump (two people pass close; needs --people 2), a BVH file (for everybody), "
+             "or one BVH file per person separated by commas (A.bvh,B.bvh,...; as many as --people)",
+    )
+    p.add_argument(
+        "--placement", default=None, metavar="ring[:R]|X:Y[:DEG],...",
+        help="where a BVH take's people stand (each take's pelvis path centred on its slot): ring:R puts "
+             "person p of P at angle 360 p / P degrees on a circle of R metres (default 1) about the "
+             "studio centre, a walking take heading counter-clockwise along it, a take in place facing "
+             "the centre; X:Y:DEG,... gives each person's centre (m) and the heading (degrees from +x) "
+             "of its travel, or its facing if it stays in place. Default: one person centred, one file "
+             "for two people side by side 1.5 m apart, otherwise ring:1",
     )
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument(
@@ -37,6 +49,13 @@ def register(sub) -> argparse.ArgumentParser:
              "radius times 1+R, init.json joints with Gaussian noise of J metres per coordinate (the "
              "images and groundtruth.jsonl stay true), e.g. 0.03,0.10,0.02",
     )
+    p.add_argument("--no-init", action="store_true",
+                   help="do not write init.json (as a user starts a scene; the scene then does not validate "
+                        "until one is made); with --model-error give J = 0")
+    p.add_argument("--height-only", action="store_true",
+                   help="person files hold only the height (every length and radius then comes from it by "
+                        "the person file's defaults, as a user starts); the images stay true. Not with "
+                        "--model-error")
     p.add_argument("--size", default="640x480", metavar="WxH", help="image size (default 640x480)")
     p.add_argument("--force", action="store_true", help="overwrite a scene already in OUT")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -67,16 +86,10 @@ def check_args(args: argparse.Namespace) -> tuple[int, int]:
         raise InputError(f"--fps must be a positive number of frames per second (at most 1000), got {args.fps}")
     if args.seed < 0:
         raise InputError(f"--seed must be a non-negative integer, got {args.seed}")
-    if args.motion not in MOTIONS:
-        path = Path(args.motion)
-        if path.suffix.lower() != ".bvh":
-            raise InputError(f"--motion must be one of {', '.join(MOTIONS)} or a .bvh file, got {args.motion!r}")
-        if not path.is_file():
-            raise InputError(f"--motion {args.motion}: BVH file not found")
-    if args.motion == "bump" and args.people != 2:
-        raise InputError(f"--motion bump needs two people (--people 2), got --people {args.people}")
-    if args.model_error is not None:
-        parse_model_error(args.model_error)
+    from stratapose.synth.take import check_take
+
+    error = parse_model_error(args.model_error) if args.model_error is not None else None
+    check_take(args.people, args.motion, error, args.placement, not args.no_init, args.height_only)
     return parse_size(args.size)
 
 
@@ -97,11 +110,13 @@ def parse_model_error(text: str) -> tuple[float, float, float]:
 def run(args: argparse.Namespace) -> int:
     from stratapose.synth.take import synthesise
 
+
     size = check_args(args)
     error = parse_model_error(args.model_error) if args.model_error is not None else None
     take = synthesise(args.out, people=args.people, cameras=args.cameras, num_frames=args.num_frames, fps=args.fps,
                       motion=args.motion, seed=args.seed, size=size, model_error=error, force=args.force,
-                      progress=not args.no_progress)
+                      progress=not args.no_progress, placement=args.placement, write_init=not args.no_init,
+                      height_only=args.height_only)
     summary = take.summary
     print(
         f"wrote scene {summary.folder} ({summary.num_frames} frames, {len(summary.cameras)} cameras "

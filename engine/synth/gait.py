@@ -18,10 +18,11 @@ from stratapose.errors import InputError
 from stratapose.geometry.rotation import matrix_to_rotvec
 from stratapose.synth.retarget import ankle_height
 
-__all__ = ["HEIGHTS", "IDS", "walk", "wave", "bump"]
+__all__ = ["HEIGHTS", "IDS", "WAVE_SPACING", "walk", "wave", "bump"]
 
-HEIGHTS = (1.72, 1.65)  # statures of the first and second person (m)
-IDS = ("alice", "bob")
+HEIGHTS = (1.72, 1.65, 1.80, 1.58)  # statures of the first to fourth person (m)
+IDS = ("alice", "bob", "carol", "dave")
+WAVE_SPACING = (0.8, 0.8, 1.1, 1.1)  # wavers' distance from the origin by number of people - 1 (m)
 G = 9.81
 
 # Gait, as fractions of a gait cycle (heel strike of that foot at 0).
@@ -315,7 +316,9 @@ def _times(num_frames: int, fps: float) -> np.ndarray:
 
 def walk(people: int, num_frames: int, fps: float, rng: np.random.Generator) -> tuple[np.ndarray, list[Person]]:
     """A walk counter-clockwise round a circle about the origin (radius 1.25-1.45 m,
-    1.25-1.35 m/s); a second person walks on the opposite side. Returns params (F, P, 22)."""
+    1.25-1.35 m/s). With P people, person ``p`` starts ``2 pi p / P`` further round the same
+    circle (a rotated copy of the first person's path, at the same speed and cadence; own
+    stature and gait phase): two walk on opposite sides. Returns params (F, P, 22)."""
     radius = rng.uniform(1.25, 1.45)
     speed = rng.uniform(1.25, 1.35)
     cadence = _cadence(speed, rng)
@@ -324,7 +327,7 @@ def walk(people: int, num_frames: int, fps: float, rng: np.random.Generator) -> 
     t = _times(num_frames, fps)
     persons, params = [], []
     for p in range(people):
-        a = start + p * np.pi
+        a = start + p * (2 * np.pi / people)
         path = _Path(radius * np.array([np.cos(a), np.sin(a)]), a + np.pi / 2, 1.0 / radius)
         person = Person.from_height(IDS[p], HEIGHTS[p])
         persons.append(person)
@@ -334,7 +337,10 @@ def walk(people: int, num_frames: int, fps: float, rng: np.random.Generator) -> 
 
 def wave(people: int, num_frames: int, fps: float, rng: np.random.Generator) -> tuple[np.ndarray, list[Person]]:
     """Standing and waving both arms sideways at 0.9-1.1 Hz (hands over the head at
-    the top of each wave), with torso sway; two people stand 1.6 m apart facing each other."""
+    the top of each wave), with torso sway. With P people, person ``p`` stands at angle
+    ``facing + 2 pi p / P + pi`` on a circle about the origin (``WAVE_SPACING``: 0.8 m for two,
+    1.1 m for three or four) facing its centre (a rotated copy, own stature, wave rate and
+    phases): two stand 1.6 m apart facing each other."""
     t = _times(num_frames, fps)
     persons, params = [], []
     facing = rng.uniform(0, 2 * np.pi)
@@ -343,8 +349,9 @@ def wave(people: int, num_frames: int, fps: float, rng: np.random.Generator) -> 
         persons.append(person)
         freq = rng.uniform(0.9, 1.1)
         ph = rng.uniform(0, 2 * np.pi, size=4)
-        heading = facing + p * np.pi
-        where = np.zeros(3) if people == 1 else -0.8 * np.array([np.cos(heading), np.sin(heading), 0.0])
+        heading = facing + p * (2 * np.pi / people)
+        spacing = WAVE_SPACING[people - 1]
+        where = np.zeros(3) if people == 1 else -spacing * np.array([np.cos(heading), np.sin(heading), 0.0])
         tilt = np.radians(2.5) * np.sin(2 * np.pi * 0.5 * t + ph[1])
         yaw = np.radians(8.0) * np.sin(2 * np.pi * 0.2 * t + ph[2])
         R = _torso_rotation(np.full(t.shape, heading), yaw, np.radians(2.0), tilt)

@@ -5,10 +5,11 @@ Layout written under ``OUT``::
     scene.toml                      format_version 1, name, fps, up "+z", anipose calibration,
                                     [segmentation] method "chroma", [[people]]
     calibration.toml                write_anipose(rig)
-    people/<id>.toml                Person.to_toml()
+    people/<id>.toml                Person.to_toml() (height_only: format_version, id, height)
     images/<camera>/<frame:06d>.jpg JPEG quality 95, BGR
     masks/<camera>/<frame:06d>.png  8-bit labels: 0 background, 1..P people in order
-    init.json                       the first frame object (all 15 joints of every person)
+    init.json                       the first frame object (all 15 joints of every person);
+                                    not written with write_init=False
     groundtruth.jsonl               one frame object per line
 
 Frames are rendered and written one at a time; only the joints of the take
@@ -31,7 +32,7 @@ from stratapose.cameras.rig import CameraRig
 from stratapose.errors import InputError
 from stratapose.body.layout import JOINTS
 from stratapose.body.models.neck25 import Neck25
-from stratapose.body.person import Person
+from stratapose.body.person import FORMAT_VERSION, Person
 from stratapose.synth.render import Body, Renderer, clothing_for
 
 #: Person ids handed out in order.
@@ -94,6 +95,12 @@ def scene_toml(name: str, fps: float, ids: Sequence[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def height_only_toml(person: Person) -> str:
+    """A person file with only ``format_version``, ``id`` and ``height`` (the stature of
+    ``person``): it loads as ``Person.from_height(person.id, person.height)``."""
+    return f"format_version = {FORMAT_VERSION}\nid = {json.dumps(person.id)}\nheight = {float(person.height)!r}\n"
+
+
 def prepare_folder(out: Path, force: bool) -> None:
     """Create ``out``; refuse a non-empty folder unless ``force``.
 
@@ -130,6 +137,8 @@ def write_scene(
     name: str = "synth",
     force: bool = False,
     progress: Callable[[range], Iterable[int]] | None = None,
+    write_init: bool = True,
+    height_only: bool = False,
 ) -> SceneSummary:
     """Render a take with every camera of ``rig`` and write it as a scene folder.
 
@@ -156,6 +165,12 @@ def write_scene(
         Overwrite a non-empty ``out`` (see :func:`prepare_folder`).
     progress : callable, optional
         Wraps the frame loop ``range(F)``, e.g. ``tqdm.tqdm`` for a bar.
+    write_init : bool
+        Write ``init.json`` (the first frame's true joints); False leaves it to the user.
+    height_only : bool
+        Person files hold only the height (:func:`height_only_toml`): every length and radius
+        then comes from it by the person file's defaults, as a user starts. The images still
+        show the true ``persons``.
 
     Returns
     -------
@@ -181,7 +196,8 @@ def write_scene(
     write_anipose(rig, out / "calibration.toml")
     (out / "people").mkdir()
     for person in persons:
-        (out / "people" / f"{person.id}.toml").write_text(person.to_toml(), encoding="utf-8")
+        text = height_only_toml(person) if height_only else person.to_toml()
+        (out / "people" / f"{person.id}.toml").write_text(text, encoding="utf-8")
     for cam in rig:
         (out / "images" / cam.name).mkdir(parents=True)
         (out / "masks" / cam.name).mkdir(parents=True)
@@ -208,6 +224,6 @@ def write_scene(
                 _write_image(out / "masks" / cam / f"{f:06d}.png", view.labels, png)
             obj = frame_object(f, ids, joints[f])
             truth.write(json.dumps(obj) + "\n")
-            if f == 0:
+            if f == 0 and write_init:
                 (out / "init.json").write_text(json.dumps(obj, indent=1) + "\n", encoding="utf-8")
     return SceneSummary(folder=out, cameras=tuple(rig.names), people=ids, num_frames=num_frames)
