@@ -22,8 +22,8 @@ def register(sub) -> argparse.ArgumentParser:
         ),
     )
     p.add_argument("out", metavar="OUT", help="scene folder to write (new or empty, unless --force)")
-    p.add_argument("--people", type=int, default=1, choices=tuple(range(1, MAX_PEOPLE + 1)),
-                   help="number of people, 1 to 4 (default 1)")
+    p.add_argument("--people", type=int, default=1, metavar="P",
+                   help=f"number of people, 1 to {MAX_PEOPLE}: alice, bob, carol, dave (default 1)")
     p.add_argument("--cameras", type=int, default=5, metavar="N", help="number of cameras on the ring (default 5)")
     p.add_argument("--num-frames", type=int, default=50, metavar="F", help="number of frames (default 50)")
     p.add_argument("--fps", type=float, default=25.0, metavar="R", help="frame rate (default 25)")

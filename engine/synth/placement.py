@@ -4,10 +4,10 @@ A BVH take is placed by one rigid motion per person, a turn about the vertical t
 the centre of its pelvis path and a horizontal shift (z up, floor at 0, after
 ``retarget.place`` has put the lowest ankle at the ankle height):
 
-``joints' = Rz(phi) (joints - c) + (x, y, 0)``
+``joints' = Rz(phi) joints + t``
 
-with ``c`` the centre of the bounding box of the pelvis path (floor level) and ``(x, y)``
-the person's slot. ``phi`` turns the take's *reference direction* onto the slot's heading:
+with ``t`` horizontal, chosen so that the bounding box of the turned pelvis path (in the
+floor plane) is centred on the person's slot ``(x, y)``. ``phi`` turns the take's *reference direction* onto the slot's heading:
 the direction of travel (first to last pelvis position) when the pelvis travels at least
 ``MIN_TRAVEL`` m, else the median facing direction ``(l_hip - r_hip) x up``.
 
@@ -156,12 +156,12 @@ def placement_transform(joints: np.ndarray, slot: Slot) -> tuple[np.ndarray, np.
     ``joints (F, 15, 3)`` (z up, on the floor); see the module docstring for the rule.
     """
     joints = np.asarray(joints, float)
-    lo, hi = joints[:, 0, :2].min(0), joints[:, 0, :2].max(0)
-    c = np.array([*(0.5 * (lo + hi)), 0.0])
     phi = 0.0 if slot.heading is None else slot.heading - reference_direction(joints)[0]
     cs, sn = np.cos(phi), np.sin(phi)
     R = np.array([[cs, -sn, 0.0], [sn, cs, 0.0], [0.0, 0.0, 1.0]])
-    t = np.array([slot.centre[0], slot.centre[1], 0.0]) - R @ c
+    path = joints[:, 0, :2] @ R[:2, :2].T
+    lo, hi = path.min(0), path.max(0)
+    t = np.array([*(np.asarray(slot.centre, float) - 0.5 * (lo + hi)), 0.0])
     return R, t
 
 
