@@ -344,7 +344,7 @@ def test_bad_names_and_counts():
     with pytest.raises(InputError, match="walk, wave, bump"):
         motion("jog")
     with pytest.raises(InputError, match="people"):
-        motion("walk", people=3)
+        motion("walk", people=5)  # 1 to 4 (MAX_PEOPLE)
     with pytest.raises(InputError, match="num_frames"):
         motion("walk", frames=0)
 
