@@ -274,10 +274,11 @@ def test_no_init_and_height_only(tmp_path, capsys):
         true = Person.load(full / "people" / f"{pid}.toml")
         assert data["height"] == true.height
         assert Person.load(user / "people" / f"{pid}.toml") == Person.from_height(pid, true.height)
-    # the scene says what is missing
-    assert main(["validate", str(user)]) != 0
+    # the scene is valid without init.json (stratapose init writes one) and says it has none
+    capsys.readouterr()
+    assert main(["validate", str(user)]) == 0
     said = capsys.readouterr()
-    assert "init.json" in said.out + said.err
+    assert "no init.json" in said.out + said.err
     # --no-init with --model-error L,R,0: the scaled people, still no init.json
     off = tmp_path / "off"
     assert main(["synth", str(off), *args, "--no-init", "--model-error", "0.05,0.1,0"]) == 0
