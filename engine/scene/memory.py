@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
@@ -67,7 +68,7 @@ class MemorySource:
     ----------
     rig : CameraRig
         The cameras (images must have their calibration sizes).
-    people : sequence of (id, Person or body model)
+    people : sequence of (id, Person, person-file path or body model)
         In the order of the init pose's people and of mask labels.
     init : dict
         A frame object with all 15 joints of every person; its ``frame`` is the first
@@ -106,6 +107,8 @@ class MemorySource:
                 raise InputError(f"MemorySource: people[{i}] must be (id, Person or body model), got {item!r}") from None
             if not isinstance(pid, str) or not pid:
                 raise InputError(f"MemorySource: people[{i}]: the id must be a non-empty string, got {pid!r}")
+            if isinstance(person, (str, Path)):  # a person file
+                person = Person.load(person)
             if not isinstance(person, Person) and not hasattr(person, "layout"):
                 raise InputError(f"MemorySource: person {pid!r}: expected a Person or a body model, got "
                                  f"{type(person).__name__}")
