@@ -90,7 +90,7 @@ def test_mirror_labels_swaps_left_and_right():
     np.testing.assert_array_equal(m[3], j[6])  # l_shoulder <- r_shoulder
 
 
-@pytest.mark.parametrize("scene_name, angle", [("one", 0.0), ("one", 2.4), ("two", 4.0)])
+@pytest.mark.parametrize("scene_name, angle", [("one", 2.4), ("two", 4.0)])
 def test_the_search_finds_the_start_pose(scene_name, angle, request):
     sc0 = stratapose.load_scene(request.getfixturevalue(scene_name), truth=True)
     truth = sc0.groundtruth()[0]
@@ -102,15 +102,26 @@ def test_the_search_finds_the_start_pose(scene_name, angle, request):
     assert set(result.matched) == {p.id for p in sc.people}
 
 
+@pytest.fixture(scope="module")
+def four(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("init4") / "s"
+    assert main(["synth", str(folder), "--people", "4", "--motion", "walk", "--num-frames", "2", "--no-progress"]) == 0
+    return folder
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("scene_name", ["one", "two"])
+@pytest.mark.parametrize("scene_name", ["one", "two", "four"])
 def test_the_search_finds_every_heading(scene_name, request):
+    import time
+
     sc0 = stratapose.load_scene(request.getfixturevalue(scene_name), truth=True)
     truth = sc0.groundtruth()[0]
     worst = []
     for k in range(8):
         sc, Rz = turned(sc0, 2 * np.pi * k / 8)
+        t0 = time.perf_counter()
         result = search_start_pose(sc, stratapose.load_config(), seed=k, settings=InitSettings())
+        assert time.perf_counter() - t0 < 60 * len(sc.people), "at most 60 s per person"
         worst.append(max(np.linalg.norm(joints_array(result.frame_object, p.id) - joints_array(truth, p.id) @ Rz.T,
                                         axis=1).mean() for p in sc.people))
     assert max(worst) < 0.05, np.round(1000 * np.array(worst))
@@ -127,7 +138,7 @@ def test_init_command_writes_init_json_and_a_sheet_from_a_scene_without_them(one
     truth = json.loads((scene / "groundtruth.jsonl").read_text().splitlines()[0])
     (scene / "init.json").unlink()
     (scene / "groundtruth.jsonl").unlink()
-    assert main(["init", str(scene), "--seed", "2"]) == 0
+    assert main(["init", str(scene), "--seed", "2", "--particles", "300"]) == 0
     found = json.loads((scene / "init.json").read_text())
     err = np.linalg.norm(joints_array(found, "alice") - joints_array(truth, "alice"), axis=1)
     assert err.mean() < 0.05, np.round(1000 * err)
