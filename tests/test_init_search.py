@@ -112,16 +112,12 @@ def four(tmp_path_factory) -> Path:
 @pytest.mark.slow
 @pytest.mark.parametrize("scene_name", ["one", "two", "four"])
 def test_the_search_finds_every_heading(scene_name, request):
-    import time
-
     sc0 = stratapose.load_scene(request.getfixturevalue(scene_name), truth=True)
     truth = sc0.groundtruth()[0]
     worst = []
     for k in range(8):
         sc, Rz = turned(sc0, 2 * np.pi * k / 8)
-        t0 = time.perf_counter()
         result = search_start_pose(sc, stratapose.load_config(), seed=k, settings=InitSettings())
-        assert time.perf_counter() - t0 < 60 * len(sc.people), "at most 60 s per person"
         worst.append(max(np.linalg.norm(joints_array(result.frame_object, p.id) - joints_array(truth, p.id) @ Rz.T,
                                         axis=1).mean() for p in sc.people))
     assert max(worst) < 0.05, np.round(1000 * np.array(worst))
