@@ -51,6 +51,7 @@ class InitSettings:
     limb_sd : metres, the prior of hands and feet around hanging.
     cell : metres, the hull's cell size.
     anatomy_weight : the weight of the search's prior cue (knees forward, elbows back).
+    wide_fraction : the share of particles whose hands and feet start anywhere within reach.
     refine, refine_scale : steps re-annealing the pose found and its front-back twin, from
         ``refine_scale`` down to ``end_scale``.
     limb_restarts : searches of the limbs from their prior with the torso held (each kept
@@ -65,6 +66,7 @@ class InitSettings:
     limb_sd: float = 0.15
     cell: float = 0.05
     anatomy_weight: float = 0.5
+    wide_fraction: float = 0.5
     refine: int = 15
     refine_scale: float = 2.0
     limb_restarts: int = 2
@@ -143,16 +145,31 @@ def standing_joints(person, centre: np.ndarray, heading: np.ndarray, floor) -> n
 
 
 def _prior_joints(person, blob: Blob, floor, n: int, rng: np.random.Generator, s: InitSettings) -> np.ndarray:
-    """(n, 15, 3) joints drawn from the wide prior around ``blob``."""
+    """(n, 15, 3) joints drawn from the wide prior around ``blob``: any heading, the blob's
+    position, a standing height; per limb, half the particles near hanging (``limb_sd``) and
+    half with the hand or foot anywhere within the limb's reach (uniform directions, the
+    distance from 40 % to full reach), so that raised or spread arms can be found."""
     heading = rng.uniform(0.0, 2 * np.pi, n)
     centre = blob.centre + rng.normal(0.0, s.position_sd, (n, 1)) * floor.e1 \
         + rng.normal(0.0, s.position_sd, (n, 1)) * floor.e2
     joints = standing_joints(person, centre, heading, floor)
     joints += rng.normal(0.0, 0.03, (n, 1, 1)) * floor.up  # standing height
-    for name in ("l_wrist", "r_wrist", "l_ankle", "r_ankle"):
-        k = JOINT_INDEX[name]
-        sd = s.limb_sd if "wrist" in name else 0.5 * s.limb_sd
-        joints[:, k] += rng.normal(0.0, sd, (n, 3))
+    L = person.lengths
+    for side in ("l", "r"):
+        for root, mid, end, reach, sd in ((f"{side}_shoulder", f"{side}_elbow", f"{side}_wrist",
+                                           L["upper_arm"] + L["forearm"], s.limb_sd),
+                                          (f"{side}_hip", f"{side}_knee", f"{side}_ankle",
+                                           L["thigh"] + L["shin"], 0.5 * s.limb_sd)):
+            k, m, r = JOINT_INDEX[end], JOINT_INDEX[mid], JOINT_INDEX[root]
+            near = joints[:, k] + rng.normal(0.0, sd, (n, 3))
+            d = rng.normal(size=(n, 3))
+            d /= np.linalg.norm(d, axis=1, keepdims=True)
+            if "hip" in root:  # feet stay below the hips
+                d = np.where((d @ floor.up)[:, None] > 0, d - 2 * (d @ floor.up)[:, None] * floor.up, d)
+            far = joints[:, r] + d * (reach * rng.uniform(0.4, 0.98, (n, 1)))
+            wide = rng.random(n) < s.wide_fraction
+            joints[:, k] = np.where(wide[:, None], far, near)
+            joints[:, m] = 0.5 * (joints[:, r] + joints[:, k])  # the swivel comes from the model's IK
     return joints
 
 
