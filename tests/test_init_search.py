@@ -21,8 +21,7 @@ from stratapose.tracking.hull import Blob, blobs, carve, floor_frame
 from stratapose.tracking.init_search import InitSettings, match_blobs, mirror_labels, search_start_pose
 
 
-def _synth(folder: Path, people: int, frames: int = 2) -> Path:
-    motion = "bump" if people == 2 else "walk"
+def _synth(folder: Path, people: int, frames: int = 2, motion: str = "walk") -> Path:
     assert main(["synth", str(folder), "--people", str(people), "--motion", motion, "--num-frames", str(frames),
                  "--no-progress"]) == 0
     return folder
@@ -35,7 +34,14 @@ def one(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def two(tmp_path_factory) -> Path:
+    """Two people walking on opposite sides of a circle (apart, as a take starts)."""
     return _synth(tmp_path_factory.mktemp("init2") / "s", 2)
+
+
+@pytest.fixture(scope="module")
+def bump(tmp_path_factory) -> Path:
+    """The bump take's first frame: two people 0.7 m apart, one reaching towards the other."""
+    return _synth(tmp_path_factory.mktemp("initb") / "s", 2, motion="bump")
 
 
 def turned(scene, angle: float):
@@ -53,11 +59,11 @@ def test_floor_frames_are_right_handed():
         np.testing.assert_allclose(f.to_world(*f.to_floor(X)), X, atol=1e-12)
 
 
-def test_hull_blobs_are_the_people(two):
+def test_hull_blobs_are_the_people(bump):
     from stratapose.scene.reader import FrameReader
     from stratapose.scene.segmentation.silhouettes import Silhouettes
 
-    sc = stratapose.load_scene(two, truth=True)
+    sc = stratapose.load_scene(bump, truth=True)
     with FrameReader(sc) as reader:
         sils = Silhouettes(sc, reader).masks(0)
     found = blobs(carve(sc.rig, sils, sc.up))

@@ -337,19 +337,19 @@ def search_start_pose(scene, cfg: dict[str, Any], *, frame: int | None = None, s
                     x = body.constrain(np.asarray(body.params_from_joints(mirror_labels(est[pid]["joints"][:15])[None]),
                                                   float), None)[0]
                     tracker.sets[p] = ParticleSet.at(x, s.particles, tracker.layout.n_parts, tracker.state_shapes)
-            score, last = np.zeros(len(tracker.ids)), None
+            parts_score, last = np.zeros((len(tracker.ids), tracker.layout.n_parts)), None
             schedule = np.geomspace(s.refine_scale, s.end_scale, s.refine)
             for k, scale in enumerate(schedule):  # both re-annealed alike from mid noise
                 tracker.noise_scale = float(scale)
                 last = tracker.track_frame(frame, images, sils, packed)
                 if k >= s.refine - 3:
-                    score += [np.log(np.maximum(last[pid]["confidence"], 1e-9)).sum() for pid in tracker.ids]
-            runs.append((score, last, [ps.copy() for ps in tracker.sets]))
+                    parts_score += np.log(np.maximum(np.stack([last[pid]["confidence"] for pid in tracker.ids]), 1e-9))
+            runs.append((parts_score.sum(axis=1), last, [ps.copy() for ps in tracker.sets], parts_score))
         pick = [int(runs[1][0][p] > runs[0][0][p]) for p in range(len(tracker.ids))]
         log.info("init: %s", ", ".join(f"{pid} {'twin' if k else 'as found'} (log fit {runs[0][0][p]:.1f} / "
                                         f"{runs[1][0][p]:.1f})" for p, (pid, k) in enumerate(zip(tracker.ids, pick))))
         tracker.sets = [runs[pick[p]][2][p].copy() for p in range(len(tracker.ids))]
-        best_score = np.array([runs[pick[p]][0][p] for p in range(len(tracker.ids))])
+        best_score = np.stack([runs[pick[p]][3][p] for p in range(len(tracker.ids))])  # (people, parts)
         est = {pid: runs[pick[p]][1][pid] for p, pid in enumerate(tracker.ids)}
         # the limbs again from their wide prior with the torso held: an arm or leg caught in a
         # wrong place (behind the body, crossed, reaching into another person) gets more
@@ -386,12 +386,18 @@ def heading_of(joints: np.ndarray, up: str) -> float:
     return float(np.arctan2(fwd @ floor.e2, fwd @ floor.e1))
 
 def _restart_limbs(tracker, scene, matched, floor, rng, s: InitSettings, frame, images, sils, packed,
-                   best_score: np.ndarray, est: dict) -> np.ndarray:
-    """One limb restart (see :func:`search_start_pose`); updates ``est`` and the tracker's sets
-    where it fits better and returns the new best scores."""
+                   best: np.ndarray, est: dict) -> np.ndarray:
+    """One limb restart (see :func:`search_start_pose`): the limbs drawn again from their
+    prior with the torso held, annealed; each limb part is kept from the restart only where
+    its own fitness improved (the limbs are independent given the torso). Updates ``est`` and
+    the tracker's sets; returns the new best per-part scores (people, parts)."""
+    from stratapose.tracking.estimate import mean_pose
+
+    layout = tracker.layout
     kept = [ps.copy() for ps in tracker.sets]
-    root = list(tracker.layout.layers[0])
-    cols = [c for part in range(tracker.layout.n_parts) if part not in root for c in tracker.layout.part_params(part)]
+    root = list(layout.layers[0])
+    limbs = [part for part in range(layout.n_parts) if part not in root]
+    cols = [c for part in limbs for c in layout.part_params(part)]
     for p, sp in enumerate(scene.people):
         body = tracker.bodies[p]
         draw = np.asarray(body.params_from_joints(_prior_joints(sp.person, matched[sp.id], floor, s.particles, rng, s)),
@@ -399,22 +405,33 @@ def _restart_limbs(tracker, scene, matched, floor, rng, s: InitSettings, frame, 
         x = tracker.sets[p].params.copy()
         x[:, cols] = draw[:, cols]
         tracker.sets[p].params[:] = body.constrain(x, None)
-    is_root = np.isin(np.arange(tracker.layout.n_parts), root)
-    score, last = np.zeros(len(tracker.ids)), None
+    is_root = np.isin(np.arange(layout.n_parts), root)
+    score = np.zeros_like(best)
     schedule = np.geomspace(s.start_scale, s.end_scale, s.iterations)
     for k, scale in enumerate(schedule):
         tracker.noise_scale = np.where(is_root, s.end_scale, scale)
         last = tracker.track_frame(frame, images, sils, packed)
         if k >= len(schedule) - 3:
-            score += [np.log(np.maximum(last[pid]["confidence"], 1e-9)).sum() for pid in tracker.ids]
-    out = best_score.copy()
+            score += np.log(np.maximum(np.stack([last[pid]["confidence"] for pid in tracker.ids]), 1e-9))
+    out = best.copy()
     for p, pid in enumerate(tracker.ids):
-        if score[p] > best_score[p]:
-            est[pid] = last[pid]
-            out[p] = score[p]
-        else:
-            tracker.sets[p] = kept[p]
-    log.info("init: limbs re-searched: %s", ", ".join(
-        f"{pid} {'kept' if score[p] > best_score[p] else 'dropped'} ({best_score[p]:.1f} -> {score[p]:.1f})"
-        for p, pid in enumerate(tracker.ids)))
+        new, old = tracker.sets[p], kept[p]
+        better = [part for part in limbs if score[p, part] > best[p, part]]
+        for part in limbs:
+            if part in better:
+                out[p, part] = score[p, part]
+                continue
+            pc = list(layout.part_params(part))
+            new.params[:, pc] = old.params[:, pc]
+            new.fitness[:, part] = old.fitness[:, part]
+            for key, owner in tracker.state_parts.items():
+                if owner == part:
+                    new.state[key] = old.state[key]
+        body = tracker.bodies[p]
+        x = body.constrain(mean_pose(layout, new)[None], None)[0]
+        conf = np.where(np.isin(np.arange(layout.n_parts), better), last[pid]["confidence"], est[pid]["confidence"])
+        est[pid] = {**est[pid], "params": x, "joints": np.asarray(body.joints(x), float), "confidence": conf}
+        tracker.estimates[p] = x
+        log.info("init: limbs re-searched for %s: kept %s", pid,
+                 ", ".join(layout.parts[q] for q in better) or "none")
     return out
