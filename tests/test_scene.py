@@ -132,7 +132,7 @@ def test_bad_top_level_key(tmp_path, old, new, key):
 
 @pytest.mark.parametrize("table,key", [
     ('[segmentation]\nmethod = "magic"\n', "segmentation.method"),
-    ('[segmentation]\nmethod = "chroma"\nthreshold = 3\n', "segmentation.threshold"),
+    ('[segmentation]\nmethod = "chroma"\nthresh = 3\n', "segmentation.thresh"),
     ('[segmentation]\nscreen = "red"\n', "segmentation.screen"),
     ('[segmentation]\nhue = [200]\n', "segmentation.hue"),
     ('[segmentation]\ns_min = 1.5\n', "segmentation.s_min"),

@@ -199,7 +199,7 @@ def test_segment_rejects_wrong_input():
         segment([img[:-1]], OneCamRig(["c"]), SegmentationSettings("chroma"))
     with pytest.raises(InputError, match="2 images"):
         segment([img, img], OneCamRig(["c"]), SegmentationSettings("chroma"))
-    with pytest.raises(InputError, match="not implemented"):
+    with pytest.raises(InputError, match="needs the scene"):
         segment([img], OneCamRig(["c"]), SegmentationSettings("background"))
 
 
@@ -264,7 +264,7 @@ def test_silhouettes_masks_scene_keeps_labels(tmp_path):
             np.testing.assert_array_equal(m, (labels[cam, f] != 0).astype(np.uint8))
 
 
-def test_silhouettes_background_not_implemented(tmp_path):
+def test_silhouettes_background_scene_blank_frame(tmp_path):
     root = small_scene(tmp_path / "s", "background")
     (root / "backgrounds").mkdir()
     for cam in ("c0", "c1"):
@@ -272,8 +272,8 @@ def test_silhouettes_background_not_implemented(tmp_path):
         cv2.imwrite(str(root / "images" / cam / "000000.png"), np.zeros((H, W, 3), np.uint8))
         cv2.imwrite(str(root / "backgrounds" / f"{cam}.png"), np.zeros((H, W, 3), np.uint8))
     scene = load_scene(root)
-    with pytest.raises(InputError, match="'background'.*not implemented"):
-        Silhouettes(scene)
+    masks = Silhouettes(scene).masks(0)
+    assert [m.shape for m in masks] == [(H, W)] * 2 and not any(m.any() for m in masks)
 
 
 def test_keying_a_synth_scene_matches_its_rendered_masks(tmp_path):

@@ -21,8 +21,9 @@ use NumPy. See ``docs/plugins.md``.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -37,9 +38,10 @@ if TYPE_CHECKING:  # pragma: no cover
     from stratapose.cameras.rig import CameraRig
     from stratapose.plugin.opencl import DeviceFrame
     from stratapose.plugin.protocols import BodyModel
+    from stratapose.scene.segmentation.settings import SegmentationSettings
 
 
-__all__ = ["CueContext", "DynamicsContext", "FrameData", "ParticleBatch", "CueOutput", "check_cue_output"]
+__all__ = ["CueContext", "DynamicsContext", "SegmenterContext", "FrameData", "ParticleBatch", "CueOutput", "check_cue_output"]
 
 @dataclass(frozen=True)
 class CueContext:
@@ -118,6 +120,34 @@ class DynamicsContext:
     fps: float
     layout: BodyLayout
     person_ids: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class SegmenterContext:
+    """Given to segmenter factories once per run (plugin API 2).
+
+    Attributes
+    ----------
+    rig : CameraRig
+        The cameras, in the order of ``images`` and of the returned masks.
+    folder : Path or None
+        The scene folder (None for an in-memory source).
+    frames : sequence of int
+        The scene's frames (e.g. to sample the take for a plate).
+    segmentation : SegmentationSettings
+        The parsed ``[segmentation]`` table (``method``, ``chroma``, ``background``, ...).
+    read : callable
+        ``read(frame) -> list of BGR uint8 (h, w, 3)``, one per camera in rig order.
+    people : int
+        How many people the scene has (labels 1..people).
+    """
+
+    rig: CameraRig
+    folder: Path | None
+    frames: Sequence[int]
+    segmentation: SegmentationSettings
+    read: Callable[[int], list[np.ndarray]]
+    people: int = 1
 
 
 @dataclass(frozen=True)

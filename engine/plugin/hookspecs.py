@@ -28,7 +28,7 @@ import pluggy
 
 if TYPE_CHECKING:  # pragma: no cover
     from stratapose.plugin.context import FrameData
-    from stratapose.plugin.records import BodyModelRecord, CueRecord, DynamicsRecord
+    from stratapose.plugin.records import BodyModelRecord, CueRecord, DynamicsRecord, SegmenterRecord
 
 __all__ = ["PROJECT", "hookspec", "hookimpl", "StrataposeSpecs"]
 
@@ -75,6 +75,18 @@ class StrataposeSpecs:
             @hookimpl
             def stratapose_register_body_models():
                 return [BodyModelRecord(name="thin-22", factory=ThinBodyModel)]
+        """
+
+    @hookspec
+    def stratapose_register_segmenters(self) -> list[SegmenterRecord]:
+        """Return the segmenters this plugin provides (called once; plugin API 2).
+
+        Example::
+
+            @hookimpl
+            def stratapose_register_segmenters():
+                return [SegmenterRecord(name="depth-key", factory=DepthKeyer,
+                                        description="foreground nearer than 4 m")]
         """
 
     @hookspec

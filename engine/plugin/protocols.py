@@ -1,4 +1,4 @@
-"""What a plugin implements: typed protocols for body models, dynamics models and cues.
+"""What a plugin implements: typed protocols for body models, dynamics models, cues and segmenters.
 
 A record's factory returns an object that follows one of these protocols (checked with
 ``isinstance`` against the runtime-checkable protocol when the object is made, then by the
@@ -20,7 +20,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from stratapose.body.surface import PartSurface
     from stratapose.plugin.context import FrameData, ParticleBatch
 
-__all__ = ["BodyModel", "Dynamics", "Cue", "StateSpec", "ABSTAIN"]
+__all__ = ["BodyModel", "Dynamics", "Cue", "Segmenter", "StateSpec", "ABSTAIN"]
 
 #: The count a cue returns for a (person, particle, part) -- or, for a per-camera cue, a
 #: camera of it -- on which it has no evidence: the part's fitness then comes from the other
@@ -170,4 +170,23 @@ class Cue(Protocol):
         """``(sums, counts)`` float32 (people, N, L) -- or (people, N, L, cameras) for a
         per-camera record -- once per layer; cost = total sum / total count per part; a
         count of :data:`ABSTAIN` means no evidence."""
+        ...
+
+
+@runtime_checkable
+class Segmenter(Protocol):
+    """A segmenter (made once per run by ``SegmenterRecord.factory(context, settings)``, with
+    :class:`stratapose.plugin.context.SegmenterContext` and the ``[segmentation.<name>]``
+    table as a dict; plugin API 2).
+
+    Optionally a segmenter also has ``labels(frame, images) -> list of (h, w) uint8``: 0
+    background, 1..P the people in ``[[people]]`` order, 255 a person without a label; without
+    it the labels are the silhouettes x 255. The garbage mattes are applied to what either
+    returns.
+    """
+
+    def segment(self, frame: int, images: Sequence[np.ndarray]) -> list[np.ndarray]:
+        """Silhouettes, one (h, w) uint8 0/1 per camera in rig order, of ``images`` (BGR uint8
+        (h, w, 3) per camera in rig order) at scene frame ``frame``; called once per frame, in
+        frame order within a run."""
         ...

@@ -9,7 +9,7 @@ from typing import Any, Callable
 from stratapose.errors import PluginError
 from stratapose.plugin.api import PLUGIN_API
 
-__all__ = ["CueRecord", "DynamicsRecord", "BodyModelRecord", "RECORD_TYPES"]
+__all__ = ["CueRecord", "DynamicsRecord", "BodyModelRecord", "SegmenterRecord", "RECORD_TYPES"]
 
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
 
@@ -126,4 +126,35 @@ class BodyModelRecord(_Checked):
     KIND = "body model"
 
 
-RECORD_TYPES = {"cues": CueRecord, "dynamics": DynamicsRecord, "body_models": BodyModelRecord}
+@dataclass(frozen=True)
+class SegmenterRecord(_Checked):
+    """A segmenter (plugin API 2).
+
+    Attributes
+    ----------
+    name : str
+        How a scene names it (``[segmentation] method = "<name>"``); the built-ins are
+        ``chroma``, ``background`` and ``median`` (``masks`` is reserved).
+    factory : callable
+        ``factory(context: SegmenterContext, settings: dict) -> Segmenter`` once per run
+        (:class:`stratapose.plugin.protocols.Segmenter`); ``settings`` is
+        ``[segmentation.<name>]`` of ``scene.toml``.
+    description : str
+    api : int
+        The plugin API the record was written for (at least 2: segmenters are new in 2).
+    """
+
+    name: str
+    factory: Callable[..., Any]
+    description: str = ""
+    api: int = PLUGIN_API
+    KIND = "segmenter"
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        if self.name == "masks":
+            raise PluginError("segmenter record 'masks': the name is reserved (masks read from files)")
+
+
+RECORD_TYPES = {"cues": CueRecord, "dynamics": DynamicsRecord, "body_models": BodyModelRecord,
+                "segmenters": SegmenterRecord}

@@ -34,6 +34,7 @@ BUILTIN_PLUGINS: list[str] = [
     "stratapose.plugins.cues",
     "stratapose.plugins.dynamics",
     "stratapose.plugins.body_models",
+    "stratapose.plugins.segmenters",
 ]
 
 #: Distribution name reported for built-in plugins.
@@ -43,6 +44,7 @@ _HOOKS = {
     "cues": "stratapose_register_cues",
     "dynamics": "stratapose_register_dynamics",
     "body_models": "stratapose_register_body_models",
+    "segmenters": "stratapose_register_segmenters",
 }
 
 
@@ -57,14 +59,14 @@ class Registered:
 
 @dataclass
 class Registry:
-    """Every cue, dynamics model and body model known to this run.
+    """Every cue, dynamics model, body model and segmenter known to this run.
 
     Attributes
     ----------
     manager : pluggy.PluginManager
         For the observer hooks (``registry.hook.stratapose_frame_start(...)``).
     kinds : dict
-        ``{"cues": {name: Registered}, "dynamics": {...}, "body_models": {...}}``.
+        ``{"cues": {name: Registered}, "dynamics": {...}, "body_models": {...}, "segmenters": {...}}``.
     broken : list of str
         One message per plugin that failed to load and was skipped.
     """
@@ -97,6 +99,9 @@ class Registry:
 
     def body_model(self, name: str):
         return self.get("body_models", name)
+
+    def segmenter(self, name: str):
+        return self.get("segmenters", name)
 
     def origin_of(self, kind: str, name: str) -> str:
         """``"distribution stratapose 0.1.0"`` for the record ``name`` of ``kind``."""

@@ -23,7 +23,10 @@ Choices where the conventions are silent:
 - A video's frame count is the container's (``CAP_PROP_FRAME_COUNT``).
 - Method ``masks`` needs a mask of every camera and scene frame: from
   ``[masks]`` when given, else ``masks/<camera>/<frame:06d>.png``;
-  ``background`` needs ``backgrounds/<camera>.png`` for every camera.
+  ``background`` needs one ``backgrounds/<camera>.<suffix>`` per camera (png, jpg, jpeg,
+  bmp, tif, tiff) at its size; ``median`` at least 3 frames; another method must be a
+  registered segmenter plugin; ``[segmentation.mattes]`` must name cameras of the scene and
+  ``mattes/<camera>.png`` be readable at the camera's size.
 - Where frames and masks are (``[files]``, ``[masks]``, ``[sync]``, patterns):
   :mod:`stratapose.scene.discovery` and :mod:`stratapose.scene.patterns`.
 """
@@ -41,7 +44,7 @@ from stratapose.body.person import Person, load_person
 from stratapose.cameras.calibration.common import UNITS as CALIBRATION_UNITS
 from stratapose.cameras.calibration.load import FORMATS as CALIBRATION_FORMATS, load_calibration
 from stratapose.cameras.rig import CameraRig
-from stratapose.errors import CalibrationError, PersonFileError, SceneError
+from stratapose.errors import CalibrationError, InputError, PersonFileError, PluginError, SceneError
 from stratapose.scene.frame_objects import _frame_objects, _is_number, _read_json, check_frame_object
 from stratapose.scene.model import Scene, ScenePerson
 from stratapose.scene.segmentation.settings import parse_segmentation
@@ -207,6 +210,37 @@ def _top_level(cfg: dict, folder: Path, where: str, problems: list[str]) -> dict
     return out
 
 
+def _segmentation_checks(folder: Path, rig: CameraRig, seg, frames, where: str) -> list[str]:
+    """Problems of the ``[segmentation]`` method's inputs and of the garbage mattes."""
+    from stratapose.scene.segmentation.background import plate_files, read_plate
+    from stratapose.scene.segmentation.mattes import check_mattes
+    from stratapose.scene.segmentation.settings import METHODS
+
+    problems = check_mattes(folder, rig, seg.mattes, where)
+    if seg.method == "background":
+        for cam in rig:
+            if not plate_files(folder, cam.name):
+                problems.append(f"{folder / 'backgrounds' / (cam.name + '.png')}: missing: segmentation method "
+                                f"'background' needs a clean plate per camera (backgrounds/<camera>.<png|jpg|"
+                                f"jpeg|bmp|tif|tiff>)")
+                continue
+            try:
+                read_plate(folder, cam.name, (cam.size[1], cam.size[0]))
+            except InputError as exc:
+                problems.append(str(exc))
+    elif seg.method == "median" and frames is not None and len(frames) < 3:
+        problems.append(f"{where}.method: 'median' builds the plate from the take's frames and needs at least 3, "
+                        f"the scene has {len(frames)}")
+    elif seg.method not in METHODS:
+        from stratapose.plugin.registry import load_registry
+
+        try:
+            load_registry().segmenter(seg.method)
+        except PluginError as exc:
+            problems.append(f"{where}.method: {exc}")
+    return problems
+
+
 def load_scene(folder: str | Path, truth: bool = True) -> Scene:
     """Read and validate a scene folder.
 
@@ -265,12 +299,8 @@ def load_scene(folder: str | Path, truth: bool = True) -> Scene:
             check_masks(rig, masks, frames, top["size_policy"], where, top["masks"], problems)
         else:
             check_default_masks(folder, rig, frames, top["size_policy"], problems)
-    if rig is not None and seg.method == "background":
-        for cam in rig:
-            plate = folder / "backgrounds" / f"{cam.name}.png"
-            if not plate.is_file():
-                problems.append(f"{plate}: missing: segmentation method 'background' needs a clean "
-                                f"plate per camera")
+    if rig is not None:
+        problems += _segmentation_checks(folder, rig, seg, frames, f"{where}: segmentation")
 
     init = None
     init_path = folder / "init.json"
