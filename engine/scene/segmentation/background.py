@@ -12,12 +12,13 @@ Per pixel, with I the frame and B the plate (BGR, 0-255):
 
 1. Gain (``gain = true``, default): B is first multiplied, per channel, by the median of
    I/B over the pixels farther than ``gain_margin_px`` (default 2 % of the shorter image
-   side) from a first foreground estimate (made with gain 1) whose plate value is at least
-   16; the gain is clipped to 0.5-2. This absorbs small global lighting drift and
+   side) from a first foreground estimate whose plate value is at least 16; the first
+   estimate uses the median of I/B over the whole view (performers cover less than half
+   of it); the gain is clipped to 0.5-2. This absorbs small global lighting drift and
    auto-exposure; it is estimated per camera and frame.
-2. Match: max over channels of |I - B| <= ``threshold`` (default 30) -> background.
+2. Match: max over channels of |I - B| <= ``threshold`` (default 25) -> background.
 3. Shadow: a shadow darkens the plate without changing its chromaticity much. With
-   brightness S = B+G+R: when S(I) / S(B) lies in [``shadow_min``, 1] (default 0.35) and
+   brightness S = B+G+R: when S(I) / S(B) lies in [``shadow_min``, 1] (default 0.6) and
    the chromaticities (each channel divided by S) differ by at most ``shadow_chroma``
    (default 0.04, max over channels), and S(I) >= 30 (darker pixels have no reliable
    chromaticity), the pixel is a shadow -> background.
@@ -27,7 +28,9 @@ Per pixel, with I the frame and B the plate (BGR, 0-255):
    through, stay open.
 
 A performer wearing the plate's colour, only darker (dark grey in front of a light grey
-wall) reads as a shadow: raise ``shadow_min`` for such takes.
+wall) reads as a shadow: raise ``shadow_min`` for such takes. The defaults (threshold 25,
+shadow_min 0.6) were chosen on the CMU Panoptic snapshots (grey dome, people in dark and
+light clothes, JPEG): darker shadows are then foreground.
 """
 
 from __future__ import annotations
@@ -128,7 +131,8 @@ def foreground(image: np.ndarray, plate: np.ndarray, settings: BackgroundSetting
     pl = plate.astype(np.float32)
     gain = np.ones(3, np.float32)
     if settings.gain:
-        fg0 = _raw_foreground(img, pl, settings)
+        gain = estimate_gain(img, pl, np.zeros(image.shape[:2], bool), 0)
+        fg0 = _raw_foreground(img, pl * gain, settings)
         margin = settings.gain_margin_px
         if margin is None:
             margin = max(2, int(round(0.02 * min(image.shape[:2]))))

@@ -47,8 +47,8 @@ class BackgroundSettings:
     """Settings of the ``background`` and ``median`` methods (see
     :mod:`stratapose.scene.segmentation.background`); None: the documented default."""
 
-    threshold: float = 30.0
-    shadow_min: float = 0.35
+    threshold: float = 25.0
+    shadow_min: float = 0.6
     shadow_chroma: float = 0.04
     gain: bool = True
     gain_margin_px: int | None = None
