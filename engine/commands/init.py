@@ -27,7 +27,10 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("--sheet", default=None, metavar="PNG",
                    help="contact sheet to check the result (default: beside the output, <name>-sheet.png)")
     p.add_argument("--config", default=None, metavar="FILE", help="tracker.toml (its body model and cues are used)")
-    p.add_argument("--particles", type=int, default=None, metavar="N", help="search particles per person (600)")
+    p.add_argument("--method", default="hull-search", metavar="NAME",
+                   help="the initialiser (a plugin kind; built-in: hull-search)")
+    p.add_argument("--particles", type=int, default=None, metavar="N",
+                   help="hull-search: search particles per person (600)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument("--from", dest="source", default=None, metavar="FILE",
                    help="import the start pose instead of searching: a TRC file (Pose2Sim, OpenSim) or a file of "
@@ -98,7 +101,6 @@ def _imported(args: argparse.Namespace, scene, out: Path, sheet: Path) -> int:
 def run(args: argparse.Namespace) -> int:
     from stratapose.scene.load import load_scene
     from stratapose.tracking.config import load_config
-    from stratapose.tracking.init_search import InitSettings, search_start_pose
 
     if args.seed < 0:
         raise InputError(f"--seed must be a non-negative integer, got {args.seed}")
@@ -114,10 +116,19 @@ def run(args: argparse.Namespace) -> int:
     if args.source is not None:
         return _imported(args, scene, out, sheet)
     cfg = load_config(args.config)
-    settings = InitSettings() if args.particles is None else InitSettings(particles=args.particles)
+    from stratapose.plugin.registry import load_registry
+    from stratapose.tracking.plugin_calls import PluginCalls
+
+    registry = load_registry()
+    calls = PluginCalls(registry)
+    record = registry.initialiser(args.method)
+    settings = {} if args.particles is None else {"particles": args.particles}
+    if args.particles is not None and args.method != "hull-search":
+        raise InputError(f"--particles belongs to the hull-search initialiser, not {args.method!r}")
+    initialiser = calls.call("initialisers", args.method, "its factory", record.factory, settings)
     t0 = time.perf_counter()
-    result = search_start_pose(scene, cfg, frame=args.frame, seed=args.seed, settings=settings, backend=args.backend,
-                               device=args.device, threads=args.threads)
+    result = calls.call("initialisers", args.method, "find", initialiser.find, scene, cfg, frame=args.frame,
+                        seed=args.seed, backend=args.backend, device=args.device, threads=args.threads)
     elapsed = time.perf_counter() - t0
     _write(scene, result.frame_object, out, sheet)
     frame = result.frame_object["frame"]

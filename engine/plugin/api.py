@@ -13,7 +13,8 @@ __all__ = ["PLUGIN_API"]
 #: 1: the first versioned API (stratapose 0.2): typed records with ``api``, the BodyModel,
 #: Dynamics and Cue protocols of :mod:`stratapose.plugin.protocols`, the contexts of
 #: :mod:`stratapose.plugin.context`.
-#: 2: a new plugin kind, segmenters (``stratapose_register_segmenters``, ``SegmenterRecord``,
-#: the ``Segmenter`` protocol, ``SegmenterContext``); the kinds of API 1 are unchanged, so
-#: records written for API 1 still load.
+#: 2: two new plugin kinds, segmenters (``stratapose_register_segmenters``, ``SegmenterRecord``,
+#: the ``Segmenter`` protocol, ``SegmenterContext``) and start-pose initialisers
+#: (``stratapose_register_initialisers``, ``InitialiserRecord``, the ``Initialiser`` protocol);
+#: the kinds of API 1 are unchanged, so records written for API 1 still load.
 PLUGIN_API = 2

@@ -28,7 +28,8 @@ import pluggy
 
 if TYPE_CHECKING:  # pragma: no cover
     from stratapose.plugin.context import FrameData
-    from stratapose.plugin.records import BodyModelRecord, CueRecord, DynamicsRecord, SegmenterRecord
+    from stratapose.plugin.records import (BodyModelRecord, CueRecord, DynamicsRecord, InitialiserRecord,
+                                           SegmenterRecord)
 
 __all__ = ["PROJECT", "hookspec", "hookimpl", "StrataposeSpecs"]
 
@@ -87,6 +88,18 @@ class StrataposeSpecs:
             def stratapose_register_segmenters():
                 return [SegmenterRecord(name="depth-key", factory=DepthKeyer,
                                         description="foreground nearer than 4 m")]
+        """
+
+    @hookspec
+    def stratapose_register_initialisers(self) -> list[InitialiserRecord]:
+        """Return the start-pose initialisers this plugin provides (called once; plugin API 2).
+
+        Example::
+
+            @hookimpl
+            def stratapose_register_initialisers():
+                return [InitialiserRecord(name="keypoints", factory=KeypointInitialiser,
+                                          description="triangulated 2D keypoints of a detector")]
         """
 
     @hookspec

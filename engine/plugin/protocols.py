@@ -20,7 +20,7 @@ if TYPE_CHECKING:  # pragma: no cover
     from stratapose.body.surface import PartSurface
     from stratapose.plugin.context import FrameData, ParticleBatch
 
-__all__ = ["BodyModel", "Dynamics", "Cue", "Segmenter", "StateSpec", "ABSTAIN"]
+__all__ = ["BodyModel", "Dynamics", "Cue", "Segmenter", "Initialiser", "StateSpec", "ABSTAIN"]
 
 #: The count a cue returns for a (person, particle, part) -- or, for a per-camera cue, a
 #: camera of it -- on which it has no evidence: the part's fitness then comes from the other
@@ -189,4 +189,18 @@ class Segmenter(Protocol):
         """Silhouettes, one (h, w) uint8 0/1 per camera in rig order, of ``images`` (BGR uint8
         (h, w, 3) per camera in rig order) at scene frame ``frame``; called once per frame, in
         frame order within a run."""
+        ...
+
+
+@runtime_checkable
+class Initialiser(Protocol):
+    """A start-pose initialiser (made by ``InitialiserRecord.factory(settings)``)."""
+
+    def find(self, scene, config: dict, *, frame: int | None = None, seed: int = 0, backend: str = "auto",
+             device: str | None = None, threads: int | None = None):
+        """The start pose of every person of ``scene`` at ``frame`` (default its first): an
+        object with ``frame_object`` (all 15 joints of every person), ``matched`` (person id
+        -> where it was found, or anything with ``centre`` and ``height``), ``blobs`` (what
+        was found) and ``confidence`` (person id -> part -> float). It must not read the
+        scene's init.json or groundtruth.jsonl."""
         ...

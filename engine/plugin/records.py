@@ -9,7 +9,7 @@ from typing import Any, Callable
 from stratapose.errors import PluginError
 from stratapose.plugin.api import PLUGIN_API
 
-__all__ = ["CueRecord", "DynamicsRecord", "BodyModelRecord", "SegmenterRecord", "RECORD_TYPES"]
+__all__ = ["CueRecord", "DynamicsRecord", "BodyModelRecord", "SegmenterRecord", "InitialiserRecord", "RECORD_TYPES"]
 
 _NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
 
@@ -156,5 +156,27 @@ class SegmenterRecord(_Checked):
             raise PluginError("segmenter record 'masks': the name is reserved (masks read from files)")
 
 
+@dataclass(frozen=True)
+class InitialiserRecord(_Checked):
+    """A start-pose initialiser (plugin API 2).
+
+    Attributes
+    ----------
+    name : str
+        How ``stratapose init --method <name>`` chooses it (built-in: ``hull-search``).
+    factory : callable
+        ``factory(settings: dict) -> Initialiser`` (:class:`stratapose.plugin.protocols.Initialiser`).
+    description : str
+    api : int
+        The plugin API the record was written for (at least 2: initialisers are new in 2).
+    """
+
+    name: str
+    factory: Callable[..., Any]
+    description: str = ""
+    api: int = PLUGIN_API
+    KIND = "initialiser"
+
+
 RECORD_TYPES = {"cues": CueRecord, "dynamics": DynamicsRecord, "body_models": BodyModelRecord,
-                "segmenters": SegmenterRecord}
+                "segmenters": SegmenterRecord, "initialisers": InitialiserRecord}

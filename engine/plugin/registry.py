@@ -35,6 +35,7 @@ BUILTIN_PLUGINS: list[str] = [
     "stratapose.plugins.dynamics",
     "stratapose.plugins.body_models",
     "stratapose.plugins.segmenters",
+    "stratapose.plugins.initialisers",
 ]
 
 #: Distribution name reported for built-in plugins.
@@ -45,6 +46,7 @@ _HOOKS = {
     "dynamics": "stratapose_register_dynamics",
     "body_models": "stratapose_register_body_models",
     "segmenters": "stratapose_register_segmenters",
+    "initialisers": "stratapose_register_initialisers",
 }
 
 
@@ -102,6 +104,9 @@ class Registry:
 
     def segmenter(self, name: str):
         return self.get("segmenters", name)
+
+    def initialiser(self, name: str):
+        return self.get("initialisers", name)
 
     def origin_of(self, kind: str, name: str) -> str:
         """``"distribution stratapose 0.1.0"`` for the record ``name`` of ``kind``."""

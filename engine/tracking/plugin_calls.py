@@ -35,7 +35,8 @@ class PluginCalls:
 
     def origin(self, kind: str, name: str) -> str:
         """``"cue 'edge' (distribution stratapose 0.2.0)"``."""
-        label = {"cues": "cue", "dynamics": "dynamics model", "body_models": "body model"}.get(kind, kind)
+        label = {"cues": "cue", "dynamics": "dynamics model", "body_models": "body model", "segmenters": "segmenter",
+                 "initialisers": "initialiser"}.get(kind, kind)
         return f"{label} {name!r} ({self.registry.origin_of(kind, name)})"
 
     def call(self, kind: str, name: str, what: str, fn: Callable[..., Any], *args: Any, **kwargs: Any) -> Any:
