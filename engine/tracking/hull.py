@@ -1,8 +1,8 @@
 """People in the floor plan: a visual hull carved from the silhouettes, and its blobs.
 
 The volume the cameras surround is cut into cubic cells; a cell is kept when every camera
-that sees it (in front of it, inside its image) has it inside the silhouette, and at least
-``min_views`` cameras see it. Columns of kept cells give a floor-plan occupancy image whose
+that sees it (in front of it, inside its image) has it inside the silhouette (but
+``misses``, one with six cameras or more), and at least ``min_views`` cameras see it inside. Columns of kept cells give a floor-plan occupancy image whose
 connected components are the people (their position on the floor, the hull's height).
 Used by ``stratapose init`` (and re-acquisition): no learned model, only the silhouettes.
 """
@@ -92,7 +92,8 @@ def _extent(rig, floor: FloorFrame, margin: float) -> tuple[np.ndarray, np.ndarr
 
 
 def carve(rig, silhouettes: Sequence[np.ndarray], up: str, *, cell: float = 0.05, top: float = 2.4,
-          min_views: int | None = None, margin: float = 0.3, chunk: int = 200_000) -> Hull:
+          min_views: int | None = None, misses: int | None = None, margin: float = 0.3,
+          chunk: int = 200_000) -> Hull:
     """Carve the visual hull of one frame's silhouettes.
 
     Parameters
@@ -104,6 +105,9 @@ def carve(rig, silhouettes: Sequence[np.ndarray], up: str, *, cell: float = 0.05
     top : the highest point considered above the floor (metres).
     min_views : cameras that must see a kept cell (default: 2, or 1 with one camera, and at
         least half the cameras).
+    misses : cameras that may see a kept cell outside their silhouette (default 1 with six
+        cameras or more, else 0): real masks and calibrations are not exact, and with many
+        views the strict intersection carves the person away.
     margin : the volume is the floor box of the camera centres shrunk by this.
     """
     if len(silhouettes) != len(rig):
@@ -118,7 +122,8 @@ def carve(rig, silhouettes: Sequence[np.ndarray], up: str, *, cell: float = 0.05
     need = min_views if min_views is not None else max(min(2, len(rig)), (len(rig) + 1) // 2)
     A, B, H = np.meshgrid(a, b, h, indexing="ij")
     X = floor.to_world(A.ravel(), B.ravel(), H.ravel())
-    keep = np.ones(len(X), bool)
+    allowed = misses if misses is not None else (1 if len(rig) >= 6 else 0)
+    missed = np.zeros(len(X), np.int32)
     seen = np.zeros(len(X), np.int32)
     for cam, sil in zip(rig, silhouettes):
         sil = np.asarray(sil) != 0
@@ -131,9 +136,9 @@ def carve(rig, silhouettes: Sequence[np.ndarray], up: str, *, cell: float = 0.05
             iu = np.clip(pu, 0, w - 1).astype(np.int64)
             iv = np.clip(pv, 0, hgt - 1).astype(np.int64)
             inside = sil[iv, iu]
-            keep[s:s + chunk] &= ~ok | inside
+            missed[s:s + chunk] += ok & ~inside
             seen[s:s + chunk] += ok
-    occ = (keep & (seen >= need)).reshape(na, nb, nh)
+    occ = ((missed <= allowed) & (seen - missed >= need)).reshape(na, nb, nh)
     return Hull(occ, np.array([a[0], b[0], h[0]]), float(cell), floor)
 
 
