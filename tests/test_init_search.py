@@ -96,7 +96,7 @@ def test_mirror_labels_swaps_left_and_right():
     np.testing.assert_array_equal(m[3], j[6])  # l_shoulder <- r_shoulder
 
 
-@pytest.mark.parametrize("scene_name, angle", [("one", 2.4), ("two", 4.0)])
+@pytest.mark.parametrize("scene_name, angle", [("two", 4.0)])  # one person: the command's test below
 def test_the_search_finds_the_start_pose(scene_name, angle, request):
     sc0 = stratapose.load_scene(request.getfixturevalue(scene_name), truth=True)
     truth = sc0.groundtruth()[0]
