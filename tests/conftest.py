@@ -8,11 +8,14 @@ folder is absent, and fail when it is present but an expected file is missing.
 from __future__ import annotations
 
 import os
+import sys
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+# test helper modules (scene_helpers.py) are imported by name from the test modules
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 SHARED_DATA = Path(os.environ.get("STRATAPOSE_SHARED_DATA", REPO.parent / "shared" / "data"))
 
 
