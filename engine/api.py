@@ -137,7 +137,7 @@ def _as_source(scene: Any, init: Any):
     problems = check_frame_object(init, "init", [p.id for p in scene.people], complete=True)
     if problems:
         raise InputError("\n".join(problems))
-    if isinstance(scene, Scene):
+    if dataclasses.is_dataclass(scene):  # a Scene or a MemorySource: a copy, the caller's is unchanged
         return dataclasses.replace(scene, init=init)
     scene.init = init
     return scene

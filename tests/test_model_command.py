@@ -98,12 +98,8 @@ def _error(scene: Path, out: Path) -> float:
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("take", [
-    ("motion", "bandai", "dataset-1_walk_normal_001.bvh"),
-    pytest.param(("motion", "cmu", "131_01.bvh"), marks=pytest.mark.xfail(
-        strict=True, reason="known gap: the fit trades leg for torso length on this take (E_model 42.2 mm "
-                            "against a target of 33.4)")),
-])
+@pytest.mark.parametrize("take", [("motion", "bandai", "dataset-1_walk_normal_001.bvh"),
+                                  ("motion", "cmu", "131_01.bvh")])  # CMU: fails today (E_model 42.2 mm, target 33.4)
 def test_model_tracks_like_the_true_file(take, shared, tmp_path, capsys):
     bvh = shared(*take)
     true, height = tmp_path / "true", tmp_path / "height"

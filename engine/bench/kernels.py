@@ -263,18 +263,11 @@ def run_bench(cases: Sequence[Case], backend: CueBackend, reference: CueBackend 
         prep = prepare(case, rng, seed, log)
         log(f"{case.name}: timing {backend.name} ({repeats} repeats)")
         mine = bench_backend(backend, prep, repeats)
+        ref = None
         if reference is not None and reference is not backend:
             log(f"{case.name}: timing the NumPy reference ({reference_repeats} repeats)")
             ref = bench_backend(reference, prep, reference_repeats)
-            for a, b in zip(mine, ref):
-                a["speedup_vs_numpy"] = b["median_ms"] / a["median_ms"]
-                b["speedup_vs_numpy"] = 1.0
-            records += mine + ref
-        else:
-            if reference is backend:
-                for a in mine:
-                    a["speedup_vs_numpy"] = 1.0
-            records += mine
+        records += with_speedups(mine, ref, reference is backend)
         if heaviest is None or case.people * case.particles * case.cameras >= (
                 heaviest.case.people * heaviest.case.particles * heaviest.case.cameras):
             heaviest = prep
@@ -386,19 +379,26 @@ def run_cue_bench(cases: Sequence[Case], names: Sequence[str], registry: Any, ba
         prep = prepare(case, rng, seed, log)
         log(f"{case.name}: timing {', '.join(names)} on {backend.name} ({repeats} repeats)")
         mine = [bench_cue(r, backend, prep, repeats, dists[r.name]) for r in records]
+        ref = None
         if reference is not None and reference is not backend:
             log(f"{case.name}: timing {', '.join(names)} on the NumPy reference ({reference_repeats} repeats)")
             ref = [bench_cue(r, reference, prep, reference_repeats, dists[r.name]) for r in records]
-            for a, b in zip(mine, ref):
-                a["speedup_vs_numpy"] = b["median_ms"] / a["median_ms"]
-                b["speedup_vs_numpy"] = 1.0
-            out += mine + ref
-        else:
-            if reference is backend:
-                for a in mine:
-                    a["speedup_vs_numpy"] = 1.0
-            out += mine
+        out += with_speedups(mine, ref, reference is backend)
     return out
+
+
+def with_speedups(mine: list[dict], ref: list[dict] | None, mine_is_reference: bool) -> list[dict]:
+    """``mine`` (then ``ref``, record for record) with ``speedup_vs_numpy`` set: the reference's
+    median over each of ``mine``'s; 1 for the reference itself; left as it is without one."""
+    if ref is not None:
+        for a, b in zip(mine, ref):
+            a["speedup_vs_numpy"] = b["median_ms"] / a["median_ms"]
+            b["speedup_vs_numpy"] = 1.0
+        return mine + ref
+    if mine_is_reference:
+        for a in mine:
+            a["speedup_vs_numpy"] = 1.0
+    return mine
 
 
 def format_table(records: Sequence[dict]) -> str:

@@ -102,7 +102,7 @@ class MemorySource:
         people = []
         for i, item in enumerate(self.people):
             try:
-                pid, person = item
+                pid, person = (item.id, item.person) if isinstance(item, SourcePerson) else item
             except (TypeError, ValueError):
                 raise InputError(f"MemorySource: people[{i}] must be (id, Person or body model), got {item!r}") from None
             if not isinstance(pid, str) or not pid:

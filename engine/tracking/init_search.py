@@ -318,15 +318,11 @@ def search_start_pose(scene, cfg: dict[str, Any], *, frame: int | None = None, s
     with tracker:
         tracker.setup()
         for p, sp in enumerate(scene.people):  # the wide priors
-            joints = _prior_joints(sp.person, matched[sp.id], floor, s.particles, rng, s)
-            body = tracker.bodies[p]
-            params = body.constrain(np.asarray(body.params_from_joints(joints), float), None)
-            tracker.sets[p].params[:] = params
+            draw = _prior_params(tracker, p, sp.person, matched[sp.id], floor, rng, s)
+            tracker.sets[p].params[:] = tracker.bodies[p].constrain(draw, None)
         _, images, sils, packed, _ = tracker._load(frame)
-        est = None
-        for scale in np.geomspace(s.start_scale, s.end_scale, s.iterations):
-            tracker.noise_scale = float(scale)
-            est = tracker.track_frame(frame, images, sils, packed)
+        est, _ = _anneal(tracker, (float(x) for x in np.geomspace(s.start_scale, s.end_scale, s.iterations)),
+                         frame, images, sils, packed)
         # front and back: refine the pose found and its twin (left and right swapped, the
         # heading turned), keep for each person the one that fits better
         runs = []
@@ -337,13 +333,9 @@ def search_start_pose(scene, cfg: dict[str, Any], *, frame: int | None = None, s
                     x = body.constrain(np.asarray(body.params_from_joints(mirror_labels(est[pid]["joints"][:15])[None]),
                                                   float), None)[0]
                     tracker.sets[p] = ParticleSet.at(x, s.particles, tracker.layout.n_parts, tracker.state_shapes)
-            parts_score, last = np.zeros((len(tracker.ids), tracker.layout.n_parts)), None
-            schedule = np.geomspace(s.refine_scale, s.end_scale, s.refine)
-            for k, scale in enumerate(schedule):  # both re-annealed alike from mid noise
-                tracker.noise_scale = float(scale)
-                last = tracker.track_frame(frame, images, sils, packed)
-                if k >= s.refine - 3:
-                    parts_score += np.log(np.maximum(np.stack([last[pid]["confidence"] for pid in tracker.ids]), 1e-9))
+            last, parts_score = _anneal(  # both re-annealed alike from mid noise
+                tracker, (float(x) for x in np.geomspace(s.refine_scale, s.end_scale, s.refine)), frame, images,
+                sils, packed, scored=3)
             runs.append((parts_score.sum(axis=1), last, [ps.copy() for ps in tracker.sets], parts_score))
         pick = [int(runs[1][0][p] > runs[0][0][p]) for p in range(len(tracker.ids))]
         log.info("init: %s", ", ".join(f"{pid} {'twin' if k else 'as found'} (log fit {runs[0][0][p]:.1f} / "
@@ -362,6 +354,27 @@ def search_start_pose(scene, cfg: dict[str, Any], *, frame: int | None = None, s
     return InitResult(obj, found, matched, conf)
 
 
+def _prior_params(tracker, p: int, person, blob: Blob, floor, rng: np.random.Generator,
+                  s: InitSettings) -> np.ndarray:
+    """Person ``p``'s parameters (particles, P) drawn from the wide prior (not constrained)."""
+    joints = _prior_joints(person, blob, floor, s.particles, rng, s)
+    return np.asarray(tracker.bodies[p].params_from_joints(joints), float)
+
+
+def _anneal(tracker, scales, frame: int, images, sils, packed, scored: int = 0) -> tuple[dict, np.ndarray]:
+    """Track ``frame`` once per noise scale (a float or (parts,) per part); returns the last
+    estimates and the summed log confidence (people, parts) of the last ``scored`` steps."""
+    scales = list(scales)
+    score = np.zeros((len(tracker.ids), tracker.layout.n_parts))
+    last = None
+    for k, scale in enumerate(scales):
+        tracker.noise_scale = scale
+        last = tracker.track_frame(frame, images, sils, packed)
+        if k >= len(scales) - scored:
+            score += np.log(np.maximum(np.stack([last[pid]["confidence"] for pid in tracker.ids]), 1e-9))
+    return last, score
+
+
 def mirror_labels(joints: np.ndarray) -> np.ndarray:
     """The 15 joints (15, 3) with every left and right label swapped (the same points: the
     pose's front-back twin, turned half round with its limbs relabelled)."""
@@ -377,14 +390,6 @@ def _frame_object(frame: int, joints: dict[str, np.ndarray]) -> dict:
                                                              enumerate(JOINTS)}} for pid, j in joints.items()}}
 
 
-def heading_of(joints: np.ndarray, up: str) -> float:
-    """The facing direction (radians in the floor plan) of 15 joints: the torso's +z."""
-    floor = floor_frame(up)
-    left = joints[JOINT_INDEX["l_hip"]] - joints[JOINT_INDEX["r_hip"]]
-    left = left + joints[JOINT_INDEX["l_shoulder"]] - joints[JOINT_INDEX["r_shoulder"]]
-    fwd = np.cross(left, floor.up)
-    return float(np.arctan2(fwd @ floor.e2, fwd @ floor.e1))
-
 def _restart_limbs(tracker, scene, matched, floor, rng, s: InitSettings, frame, images, sils, packed,
                    best: np.ndarray, est: dict) -> np.ndarray:
     """One limb restart (see :func:`search_start_pose`): the limbs drawn again from their
@@ -399,20 +404,14 @@ def _restart_limbs(tracker, scene, matched, floor, rng, s: InitSettings, frame, 
     limbs = [part for part in range(layout.n_parts) if part not in root]
     cols = [c for part in limbs for c in layout.part_params(part)]
     for p, sp in enumerate(scene.people):
-        body = tracker.bodies[p]
-        draw = np.asarray(body.params_from_joints(_prior_joints(sp.person, matched[sp.id], floor, s.particles, rng, s)),
-                          float)
+        draw = _prior_params(tracker, p, sp.person, matched[sp.id], floor, rng, s)
         x = tracker.sets[p].params.copy()
         x[:, cols] = draw[:, cols]
-        tracker.sets[p].params[:] = body.constrain(x, None)
+        tracker.sets[p].params[:] = tracker.bodies[p].constrain(x, None)
     is_root = np.isin(np.arange(layout.n_parts), root)
-    score = np.zeros_like(best)
-    schedule = np.geomspace(s.start_scale, s.end_scale, s.iterations)
-    for k, scale in enumerate(schedule):
-        tracker.noise_scale = np.where(is_root, s.end_scale, scale)
-        last = tracker.track_frame(frame, images, sils, packed)
-        if k >= len(schedule) - 3:
-            score += np.log(np.maximum(np.stack([last[pid]["confidence"] for pid in tracker.ids]), 1e-9))
+    last, score = _anneal(tracker, (np.where(is_root, s.end_scale, x) for x in
+                                    np.geomspace(s.start_scale, s.end_scale, s.iterations)),
+                          frame, images, sils, packed, scored=3)
     out = best.copy()
     for p, pid in enumerate(tracker.ids):
         new, old = tracker.sets[p], kept[p]

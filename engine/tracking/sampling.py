@@ -234,7 +234,7 @@ def sample_frame(
         w = log_f[p, 0] if len(root) == 1 else log_f[p].sum(axis=0)
         idx = resample(w, resampler, rng)
         params = s.params.copy()  # 3. slot i keeps its own B, with the root now in slot i
-        params[:, cols0] = props[p][idx][:, cols0]
+        params[:, cols0] = props[p][np.ix_(idx, cols0)]
         logfit = np.zeros_like(s.fitness)  # every part is set by its own layer
         logfit[:, root] = log_f[p][:, idx].T
         state = dict(s.state)

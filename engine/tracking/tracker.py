@@ -101,7 +101,7 @@ class Tracker:
                                         dict(cfg["dynamics"].get(self.dynamics_name, {})), dctx)
         self.state_parts, self.state_shapes = state_layout(self.calls, self.dynamics_name, self.dynamics, self.layout)
         P = self.layout.n_params
-        self._other_columns = [[i for i in range(P) if i not in set(self.layout.layer_params(j))]
+        self._other_columns = [sorted(set(range(P)) - set(self.layout.layer_params(j)))
                                for j in range(len(self.layout.layers))]
         self.compute = make_compute(backend, device=device, threads=threads)
         self.occlusion = bool(t["occlusion"]) and len(self.persons) > 1

@@ -128,14 +128,7 @@ def _chroma(table: dict, where: str, problems: list[str]) -> dict[str, Any]:
             kw[key] = float(v)
         else:
             problems.append(f"{where}.{key}: expected a number in 0-1, got {v!r}")
-    for key, lowest in (("min_blob_px", 0), ("border_px", 1), ("max_hole_px", 0)):
-        v = table.get(key)
-        if v is None:
-            continue
-        if _integer(v, lowest):
-            kw[key] = int(v)
-        else:
-            problems.append(f"{where}.{key}: expected an integer >= {lowest}, got {v!r}")
+    _integers(table, (("min_blob_px", 0), ("border_px", 1), ("max_hole_px", 0)), where, problems, kw)
     return kw
 
 
@@ -157,7 +150,13 @@ def _background(table: dict, chroma: dict[str, Any], where: str, problems: list[
             kw["gain"] = v
         else:
             problems.append(f"{where}.gain: expected true or false, got {v!r}")
-    for key, lowest in (("gain_margin_px", 0), ("median_frames", 3)):
+    _integers(table, (("gain_margin_px", 0), ("median_frames", 3)), where, problems, kw)
+    return BackgroundSettings(**kw)
+
+
+def _integers(table: dict, keys, where: str, problems: list[str], kw: dict[str, Any]) -> None:
+    """Each ``(key, lowest)`` present in ``table`` into ``kw`` as an int >= lowest, or a problem."""
+    for key, lowest in keys:
         v = table.get(key)
         if v is None:
             continue
@@ -165,7 +164,6 @@ def _background(table: dict, chroma: dict[str, Any], where: str, problems: list[
             kw[key] = int(v)
         else:
             problems.append(f"{where}.{key}: expected an integer >= {lowest}, got {v!r}")
-    return BackgroundSettings(**kw)
 
 
 def parse_segmentation(table: Any, where: str, default_method: str) -> tuple[SegmentationSettings, list[str]]:
