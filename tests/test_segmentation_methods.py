@@ -103,17 +103,35 @@ def point_in_polygon(x: np.ndarray, y: np.ndarray, poly: np.ndarray) -> np.ndarr
     return inside
 
 
+def _check_against_ray_casting(m: np.ndarray, polys: list[np.ndarray]) -> None:
+    """``m`` is the union of ``polys`` by ray casting, up to a one-pixel band on the edges."""
+    y, x = np.mgrid[0:H, 0:W].astype(float)
+    ray = np.zeros((H, W), bool)
+    for poly in polys:
+        ray |= point_in_polygon(x, y, poly)
+    boundary = np.zeros((H, W), np.uint8)
+    for poly in polys:
+        cv2.polylines(boundary, [poly.astype(np.int32).reshape(-1, 1, 2)], True, 1, thickness=3)
+    assert not ((m != ray) & ~boundary.astype(bool)).any(), "matte and ray casting differ away from the edges"
+    assert ray.sum() > 100 and (m & ray).sum() >= 0.9 * ray.sum()
+
+
 def test_polygon_matte_matches_fillpoly_and_ray_casting():
     polys = [np.array([[10, 5], [80, 12], [60, 70], [15, 50]], float), np.array([[100, 60], [150, 60], [125, 110]], float)]
     m = polygon_mask((H, W), polys)
     ref = np.zeros((H, W), np.uint8)
     cv2.fillPoly(ref, [p.astype(np.int32) for p in polys], 1)
     np.testing.assert_array_equal(m, ref.astype(bool))
-    y, x = np.mgrid[0:H, 0:W].astype(float)
-    ray = point_in_polygon(x, y, polys[0]) | point_in_polygon(x, y, polys[1])
-    # they may differ on the edges only (fillPoly includes them)
-    edge = cv2.dilate((m != ray).astype(np.uint8), np.ones((3, 3), np.uint8))
-    assert (m != ray).sum() < 0.1 * m.sum() and ray[~m].sum() == 0 or not (ray & ~m & ~edge.astype(bool)).any()
+    _check_against_ray_casting(m, polys)
+
+
+def test_overlapping_polygons_make_a_union_not_a_hole():
+    # a top band and a left strip overlap in the corner; the corner stays matted out
+    polys = [np.array([[0, 0], [W - 1, 0], [W - 1, 20], [0, 20]], float),
+             np.array([[0, 0], [30, 0], [30, H - 1], [0, H - 1]], float)]
+    m = polygon_mask((H, W), polys)
+    assert m[5, 5] and m[10, 15], "the overlap of two matte polygons must stay covered"
+    _check_against_ray_casting(m, polys)
 
 
 def write_scene(root: Path, method: str, frames: dict[str, list[np.ndarray]], extra: str = "") -> Path:

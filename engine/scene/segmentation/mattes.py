@@ -33,8 +33,8 @@ def polygon_mask(shape: tuple[int, int], polygons: Sequence[np.ndarray]) -> np.n
     """(h, w) bool, True inside (and on the edges of) any of ``polygons`` ((n, 2) x, y each)."""
     out = np.zeros(shape, np.uint8)
     pts = [np.round(np.asarray(p, np.float64)).astype(np.int32).reshape(-1, 1, 2) for p in polygons]
-    if pts:
-        cv2.fillPoly(out, pts, 1)
+    for poly in pts:  # one call per polygon: a single fillPoly call would cut overlaps out as holes
+        cv2.fillPoly(out, [poly], 1)
     return out.astype(bool)
 
 
