@@ -77,6 +77,38 @@ def test_hull_blobs_are_the_people(bump):
         assert 1.4 < b.height < 2.0
 
 
+def test_the_hull_seen_by_a_camera_is_the_object_it_was_carved_from(bump):
+    """A ball carved from its exact silhouettes and seen again by each camera covers the
+    ball's silhouette (computed here by ray-ball distance, pixel by pixel, with OpenCV's
+    undistortion, not the renderer): the reference IoU ``stratapose model`` prints."""
+    import cv2
+
+    from stratapose.body.silhouette import iou
+    from stratapose.tracking.model_fit import hull_iou
+
+    sc = stratapose.load_scene(bump, truth=False)
+    centre = floor_frame(sc.up).to_world(0.3, -0.2, 1.0)
+    radius = 0.25
+    discs = []
+    for cam in sc.rig:
+        w, h = cam.size
+        v, u = np.mgrid[0:h, 0:w].astype(np.float64)
+        uv = np.stack([u.ravel(), v.ravel()], axis=1)
+        xy = cv2.undistortPoints(uv.reshape(-1, 1, 2), np.asarray(cam.K), np.asarray(cam.dist)).reshape(-1, 2)
+        d = np.column_stack([xy, np.ones(len(xy))]) @ np.asarray(cam.R)  # world ray directions
+        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        c = centre - cam.centre
+        dist = np.linalg.norm(c - (d @ c)[:, None] * d, axis=1)
+        discs.append((dist < radius).reshape(h, w).astype(np.uint8))
+    hull = carve(sc.rig, discs, sc.up, cell=0.02)
+    for cam, disc in zip(sc.rig, discs):
+        assert iou(hull.silhouette(cam), disc) > 0.85, cam.name
+    ref = hull_iou(sc.rig, sc.up, {0: discs}, {}, {0: centre})
+    assert len(ref) == len(sc.rig) and min(ref) > 0.85
+    far = hull_iou(sc.rig, sc.up, {0: discs}, {}, {0: centre + 3.0 * floor_frame(sc.up).e1})
+    assert max(far) == 0.0  # nothing of the hull within a metre of a point 3 m away
+
+
 def test_blobs_are_matched_by_height_and_a_missing_person_is_named():
     def blob(h):
         return Blob(np.zeros(3), np.zeros(2), h, 0.1)

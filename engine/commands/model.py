@@ -136,11 +136,13 @@ def run(args: argparse.Namespace) -> int:
     model, parts = colour_model(scene, cfg, result, pid)
     elapsed = time.perf_counter() - t0
     print(f"fitted {pid} on frames {', '.join(map(str, result.frames))} in {elapsed:.0f} s")
-    print("silhouette IoU per view (mean over the fit frames), before -> after:")
-    for cam, a, b in zip(scene.rig.names, result.iou_before, result.iou_after):
-        print(f"  {cam}: {a:.3f} -> {b:.3f}")
+    print("silhouette IoU per view (mean over the fit frames), before -> after (the visual hull's, about the "
+          "best a body model can reach):")
+    hull = result.iou_hull or [float("nan")] * len(result.iou_before)
+    for cam, a, b, h in zip(scene.rig.names, result.iou_before, result.iou_after, hull):
+        print(f"  {cam}: {a:.3f} -> {b:.3f} (hull {h:.3f})")
     n = len(result.iou_before)
-    print(f"  mean: {sum(result.iou_before) / n:.3f} -> {sum(result.iou_after) / n:.3f}")
+    print(f"  mean: {sum(result.iou_before) / n:.3f} -> {sum(result.iou_after) / n:.3f} (hull {sum(hull) / n:.3f})")
     print("factors of the starting dimensions: " + ", ".join(f"{k} {v:.3f}" for k, v in result.factors.items()))
     backups = [b for b in ((_backup(out), _backup(colour_out)) if args.force else ()) if b is not None]
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -80,6 +80,21 @@ class Hull:
         top = np.where(self.occupied.any(axis=2), nh - 1 - np.argmax(self.occupied[..., ::-1], axis=2), -1)
         return np.where(top >= 0, self.origin[2] + (top + 0.5) * self.cell, 0.0)
 
+    def points(self) -> np.ndarray:
+        """(M, 3) world centres of the kept cells."""
+        ia, ib, ih = np.nonzero(self.occupied)
+        return self.floor.to_world(self.origin[0] + ia * self.cell, self.origin[1] + ib * self.cell,
+                                   self.origin[2] + ih * self.cell)
+
+    def silhouette(self, camera) -> np.ndarray:
+        """(h, w) uint8 0/1: the kept cells as ``camera`` sees them (each cell closed to its
+        size). Its IoU with the masks is about as well as any body model can do there."""
+        from stratapose.body.silhouette import render_mask
+
+        X = self.points()
+        w, h = camera.size
+        return render_mask(camera, X, spacing=self.cell) if len(X) else np.zeros((h, w), np.uint8)
+
 
 def _extent(rig, floor: FloorFrame, margin: float) -> tuple[np.ndarray, np.ndarray]:
     """Floor box (a, b) of the camera centres, shrunk by ``margin`` (the cameras look inwards)."""
@@ -89,6 +104,21 @@ def _extent(rig, floor: FloorFrame, margin: float) -> tuple[np.ndarray, np.ndarr
         mid = c.mean(axis=0)
         lo, hi = mid - 3.0, mid + 3.0
     return lo, hi
+
+
+def _grow(occ: np.ndarray) -> np.ndarray:
+    """(na, nb, nh) bool: ``occ`` and the 26 neighbours of every True cell."""
+    out = occ.copy()
+    for axis in range(3):
+        grown = out.copy()
+        n = out.shape[axis]
+        lo = [slice(None)] * 3
+        hi = [slice(None)] * 3
+        lo[axis], hi[axis] = slice(0, n - 1), slice(1, n)
+        grown[tuple(lo)] |= out[tuple(hi)]
+        grown[tuple(hi)] |= out[tuple(lo)]
+        out = grown
+    return out
 
 
 def carve(rig, silhouettes: Sequence[np.ndarray], up: str, *, cell: float = 0.05, top: float = 2.4,
@@ -109,6 +139,10 @@ def carve(rig, silhouettes: Sequence[np.ndarray], up: str, *, cell: float = 0.05
         cameras or more, else 0): real masks and calibrations are not exact, and with many
         views the strict intersection carves the person away.
     margin : the volume is the floor box of the camera centres shrunk by this.
+
+    Below 4 cm cells the hull is first carved at four times the cell size, and only the fine
+    cells in or next to a kept coarse cell are tested (a hull thinner than a coarse cell
+    everywhere may be missed).
     """
     if len(silhouettes) != len(rig):
         raise InputError(f"carve: {len(silhouettes)} silhouettes for {len(rig)} cameras")
@@ -120,13 +154,24 @@ def carve(rig, silhouettes: Sequence[np.ndarray], up: str, *, cell: float = 0.05
     b = lo[1] + (np.arange(nb) + 0.5) * cell
     h = (np.arange(nh) + 0.5) * cell
     need = min_views if min_views is not None else max(min(2, len(rig)), (len(rig) + 1) // 2)
-    A, B, H = np.meshgrid(a, b, h, indexing="ij")
-    X = floor.to_world(A.ravel(), B.ravel(), H.ravel())
     allowed = misses if misses is not None else (1 if len(rig) >= 6 else 0)
+    sils = [np.asarray(sil) != 0 for sil in silhouettes]
+    if cell < 0.04:  # coarse to fine: only the fine cells near a coarse cell kept are tried
+        coarse = carve(rig, silhouettes, up, cell=4 * cell, top=top, min_views=min_views, misses=misses,
+                       margin=margin, chunk=chunk)
+        near = _grow(coarse.occupied)
+        ia = np.clip(((a - coarse.origin[0]) / coarse.cell + 0.5).astype(int), 0, near.shape[0] - 1)
+        ib = np.clip(((b - coarse.origin[1]) / coarse.cell + 0.5).astype(int), 0, near.shape[1] - 1)
+        ih = np.clip(((h - coarse.origin[2]) / coarse.cell + 0.5).astype(int), 0, near.shape[2] - 1)
+        todo = near[np.ix_(ia, ib, ih)].ravel()
+    else:
+        todo = np.ones(na * nb * nh, bool)
+    A, B, H = np.meshgrid(a, b, h, indexing="ij")
+    idx = np.flatnonzero(todo)
+    X = floor.to_world(A.ravel()[idx], B.ravel()[idx], H.ravel()[idx])
     missed = np.zeros(len(X), np.int32)
     seen = np.zeros(len(X), np.int32)
-    for cam, sil in zip(rig, silhouettes):
-        sil = np.asarray(sil) != 0
+    for cam, sil in zip(rig, sils):
         w, hgt = cam.size
         for s in range(0, len(X), chunk):
             x = X[s:s + chunk]
@@ -138,7 +183,9 @@ def carve(rig, silhouettes: Sequence[np.ndarray], up: str, *, cell: float = 0.05
             inside = sil[iv, iu]
             missed[s:s + chunk] += ok & ~inside
             seen[s:s + chunk] += ok
-    occ = ((missed <= allowed) & (seen - missed >= need)).reshape(na, nb, nh)
+    occ = np.zeros(na * nb * nh, bool)
+    occ[idx] = (missed <= allowed) & (seen - missed >= need)
+    occ = occ.reshape(na, nb, nh)
     return Hull(occ, np.array([a[0], b[0], h[0]]), float(cell), floor)
 
 

@@ -36,6 +36,7 @@ from stratapose.body import silhouette as sil
 from stratapose.body.layout import JOINT_INDEX, JOINTS
 from stratapose.body.person import Person
 from stratapose.errors import InputError
+from stratapose.tracking.hull import floor_frame
 
 log = logging.getLogger(__name__)
 
@@ -56,6 +57,13 @@ FACTORS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "limb_radii": ((), ("upper_arm", "forearm", "thigh", "shin")),
     "torso_radii": ((), ("torso",)),
 }
+#: Pairs of factors also moved together, the second against the first so that their summed
+#: lengths stay (legs longer, torso shorter: the hips move up, the head and feet stay): one
+#: factor at a time cannot make that move without leaving the silhouette on the way.
+TRADES: tuple[tuple[str, str], ...] = (("leg", "torso"), ("leg", "neck_head"), ("torso", "neck_head"))
+#: Metres the held poses move along the up axis per unit of a step (the ``lift`` direction:
+#: a start pose tracked with wrong lengths stands too high or too low).
+LIFT_STEP = 0.25
 LIMB_CHAINS = (("l_shoulder", "l_elbow", "l_wrist"), ("r_shoulder", "r_elbow", "r_wrist"),
                ("l_hip", "l_knee", "l_ankle"), ("r_hip", "r_knee", "r_ankle"))
 TORSO_JOINTS = ("pelvis", "thorax", "head", "l_shoulder", "r_shoulder", "l_hip", "r_hip")
@@ -90,7 +98,9 @@ class FitSettings:
 @dataclass
 class FitResult:
     """The fitted person, the factors found, the IoU per view before and after (mean over the
-    fit frames), the fit frames and the fitted poses (frame -> person id -> (15, 3))."""
+    fit frames), the fit frames and the fitted poses (frame -> person id -> (15, 3)), and the
+    IoU per view of the person's visual hull (:func:`hull_iou`: about the best any body model
+    can reach there)."""
 
     person: Person
     factors: dict[str, float]
@@ -98,6 +108,7 @@ class FitResult:
     iou_after: list[float]
     frames: list[int]
     joints: dict[int, dict[str, np.ndarray]] = field(default_factory=dict)
+    iou_hull: list[float] | None = None
 
 
 def apply_factors(base: Person, factors: dict[str, float]) -> Person:
@@ -106,6 +117,8 @@ def apply_factors(base: Person, factors: dict[str, float]) -> Person:
     lengths = dict(base.lengths)
     radii = {k: tuple(v) for k, v in base.radii.items()}
     for name, value in factors.items():
+        if name not in FACTORS:  # the search's ``lift`` moves poses, not dimensions
+            continue
         lkeys, rkeys = FACTORS[name]
         for k in lkeys:
             lengths[k] *= value
@@ -127,9 +140,11 @@ def torso_rotation(joints: np.ndarray) -> np.ndarray:
     return np.stack([left, up, np.cross(left, up)], axis=-1)
 
 
-def rebuild_joints(joints: np.ndarray, person: Person) -> np.ndarray:
+def rebuild_joints(joints: np.ndarray, person: Person, up: np.ndarray | None = None,
+                   lift: float = 0.0) -> np.ndarray:
     """The same pose with ``person``'s dimensions: the pelvis and the torso's rotation kept,
-    the torso joints from ``person``, every limb bone along its old direction."""
+    the torso joints from ``person``, every limb bone along its old direction; with ``up``
+    (the world's unit up vector) the whole pose then moved ``lift`` metres along it."""
     joints = np.asarray(joints, float)[:15]
     out = joints.copy()
     R = torso_rotation(joints)
@@ -144,6 +159,8 @@ def rebuild_joints(joints: np.ndarray, person: Person) -> np.ndarray:
         d2 = joints[ic] - joints[ib]
         out[ib] = out[ia] + person.lengths[k1] * d1 / max(np.linalg.norm(d1), 1e-12)
         out[ic] = out[ib] + person.lengths[k2] * d2 / max(np.linalg.norm(d2), 1e-12)
+    if up is not None and lift:
+        out += float(lift) * np.asarray(up, float)
     return out
 
 
@@ -186,25 +203,60 @@ class SilhouetteScore:
         return float(self.per_view(person, joints).mean())
 
 
+def _lengths_of(base: Person, name: str) -> float:
+    return sum(base.lengths[k] for k in FACTORS[name][0])
+
+
+def _directions(base: Person):
+    """The search's directions: every factor alone, then every :data:`TRADES` pair. Each is a
+    function (factors, signed step, bounds) -> the moved factors, or None when a bound stops
+    it (a pair moves its second factor against the first, keeping their summed lengths)."""
+    def single(name):
+        def move(f, step, bounds):
+            g = dict(f)
+            g[name] = float(np.clip(f[name] * (1.0 + step), *bounds))
+            return g if g[name] != f[name] else None
+        return move
+
+    def trade(a, b):
+        la, lb = _lengths_of(base, a), _lengths_of(base, b)
+
+        def move(f, step, bounds):
+            g = dict(f)
+            g[a] = float(np.clip(f[a] * (1.0 + step), *bounds))
+            g[b] = float(np.clip(f[b] - (g[a] - f[a]) * la / lb, *bounds))
+            kept = abs((g[a] - f[a]) * la + (g[b] - f[b]) * lb) < 1e-9
+            return g if g[a] != f[a] and kept else None
+        return move
+
+    def lift(f, step, bounds):
+        g = dict(f)
+        g["lift"] = f.get("lift", 0.0) + LIFT_STEP * step
+        return g
+
+    return [single(n) for n in FACTORS] + [trade(a, b) for a, b in TRADES] + [lift]
+
+
 def search_dimensions(score: SilhouetteScore, base: Person, factors: dict[str, float],
                       joints: dict[int, np.ndarray], steps: tuple[float, ...],
-                      bounds: tuple[float, float]) -> tuple[dict[str, float], float]:
-    """Coordinate descent over ``factors`` at each of ``steps``; poses held by
-    :func:`rebuild_joints`. Returns the factors and their score."""
+                      bounds: tuple[float, float], up: np.ndarray | None = None) -> tuple[dict[str, float], float]:
+    """Coordinate descent over ``factors`` (and the :data:`TRADES` pairs) at each of ``steps``;
+    poses held by :func:`rebuild_joints` (with ``up``: feet kept on the floor). Returns the
+    factors and their score."""
     def value(f: dict[str, float]) -> float:
         p = apply_factors(base, f)
-        return score(p, {k: rebuild_joints(j, p) for k, j in joints.items()})
+        return score(p, {k: rebuild_joints(j, p, up, f.get("lift", 0.0)) for k, j in joints.items()})
 
     best = value(factors)
     f = dict(factors)
+    directions = _directions(base)
     for step in steps:
         for _ in range(2):  # passes at this step while something improves
             improved = False
-            for name in FACTORS:
+            for move in directions:
                 for sign in (1.0, -1.0):
-                    g = dict(f)
-                    g[name] = float(np.clip(f[name] * (1.0 + sign * step), *bounds))
-                    if g[name] == f[name]:
+                    g = move(f, sign * step, bounds)
+                    if g is None:
                         continue
                     s = value(g)
                     if s > best + 1e-5:
@@ -292,6 +344,28 @@ def _ignore_masks(scene, pid: str, make_body, poses: dict[int, dict[str, np.ndar
     return out
 
 
+def hull_iou(rig, up: str, silhouettes: dict[int, list[np.ndarray]], ignore: dict[int, list | None],
+             centres: dict[int, np.ndarray], *, cell: float = 0.02, radius: float = 1.0) -> list[float]:
+    """Per view, the mean over frames of the IoU between the silhouette and the projection of
+    the person's part of the visual hull: the kept cells (:func:`stratapose.tracking.hull.carve`
+    at ``cell`` metres) within ``radius`` metres of the floor point under ``centres[frame]``
+    (the person's pelvis), the other people's pixels (``ignore``) left out as the fit does."""
+    from stratapose.tracking.hull import Hull, carve
+
+    out = []
+    for f, sils in silhouettes.items():
+        h = carve(rig, [(np.asarray(m) != 0).astype(np.uint8) for m in sils], up, cell=cell)
+        ia, ib, ih = np.nonzero(h.occupied)
+        c = h.floor.to_floor(np.asarray(centres[f], float))
+        near = np.hypot(h.origin[0] + ia * h.cell - c[0], h.origin[1] + ib * h.cell - c[1]) <= radius
+        occ = np.zeros_like(h.occupied)
+        occ[ia[near], ib[near], ih[near]] = True
+        mine = Hull(occ, h.origin, h.cell, h.floor)
+        ign = ignore.get(f) or [None] * len(rig)
+        out.append([sil.iou(mine.silhouette(cam), m, g) for cam, m, g in zip(rig, sils, ign)])
+    return [float(x) for x in np.mean(np.asarray(out, float), axis=0)]
+
+
 def fit_person(scene, cfg: dict[str, Any], pid: str, *, frame: int | None = None, seed: int = 0,
                settings: FitSettings | None = None, **backend: Any) -> FitResult:
     """Fit person ``pid``'s dimensions to the silhouettes (see the module's method).
@@ -344,6 +418,7 @@ def fit_person(scene, cfg: dict[str, Any], pid: str, *, frame: int | None = None
     ignore = _ignore_masks(scene, pid, make_body, poses, spacing)
     score = SilhouetteScore(scene.rig, silhouettes, ignore, make_body, spacing)
     factors = {k: 1.0 for k in FACTORS}
+    up = floor_frame(scene.up).up
     person = base
     before = None
     for r in range(s.rounds):
@@ -360,15 +435,20 @@ def fit_person(scene, cfg: dict[str, Any], pid: str, *, frame: int | None = None
             before = score.per_view(person, {f: poses[f][pid] for f in frames}).mean(axis=0)
         # a pose is held by its pelvis, torso rotation and bone directions (rebuild_joints)
         held = {f: poses[f][pid] for f in frames}
-        factors, best = search_dimensions(score, base, factors, held, s.steps[min(r, len(s.steps) - 1)], s.bounds)
+        factors, best = search_dimensions(score, base, factors, held, s.steps[min(r, len(s.steps) - 1)], s.bounds,
+                                          up=up)
         person = apply_factors(base, factors)
         for f in frames:
             poses[f] = dict(poses[f])
-            poses[f][pid] = rebuild_joints(held[f], person)
+            poses[f][pid] = rebuild_joints(held[f], person, up, factors.get("lift", 0.0))
+        factors["lift"] = 0.0  # the poses now include it
         log.info("model: round %d: IoU %.4f (%d evaluations so far)", r, best, score.evaluations)
     after = score.per_view(person, {f: poses[f][pid] for f in frames}).mean(axis=0)
+    pelvis = JOINT_INDEX["pelvis"]
+    reference = hull_iou(scene.rig, scene.up, silhouettes, ignore, {f: poses[f][pid][pelvis] for f in frames})
+    factors = {k: v for k, v in factors.items() if k in FACTORS}
     return FitResult(person=person, factors=factors, iou_before=[float(x) for x in before],
-                     iou_after=[float(x) for x in after], frames=frames, joints=poses)
+                     iou_after=[float(x) for x in after], frames=frames, joints=poses, iou_hull=reference)
 
 
 def colour_model(scene, cfg: dict[str, Any], result: FitResult, pid: str):
