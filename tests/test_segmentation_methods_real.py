@@ -13,36 +13,60 @@ from stratapose.tracking.hull import blobs, carve
 
 pytestmark = pytest.mark.realdata
 
-#: the lighting rigs along the top of the Surrey views: the top 22 % of every view is garbage
-SURREY_TOP = 240
+#: Garbage mattes of the Surrey views, drawn by looking at the frames: per camera, the band
+#: along the top that holds the lighting rigs (its height stays above the dancer's head in
+#: that view: the heads reach rows 75-244) and a strip along the dark left edge.
+#: cam3 also has a stray spot on the curtain far right and a bright right edge.
+SURREY_BAND = {"cam0": 150, "cam1": 100, "cam2": 50, "cam3": 80, "cam4": 150, "cam5": 100, "cam6": 220, "cam7": 100}
+SURREY_EXTRA = {"cam3": "[[1890, 0], [1919, 0], [1919, 1079], [1890, 1079]], [[1700, 320], [1800, 320], [1800, 380], "
+                        "[1700, 380]]"}
 
 
-def test_surrey_chroma_with_a_garbage_matte(tmp_path, shared):
+def surrey_scene(root, shared, mattes: bool = True):
+    """The Surrey instant as a scene folder around the files as they are (chroma key, a 1.6 m
+    person file, the mattes of :data:`SURREY_BAND` unless ``mattes`` is False)."""
     calib = shared("real", "surrey-bluescreen", "calibration.txt")
     folder = calib.parent
     for i in range(8):
         shared("real", "surrey-bluescreen", f"cam{i}.png")
-    root = tmp_path / "surrey"
     (root / "people").mkdir(parents=True)
     (root / "people" / "dancer.toml").write_text('format_version = 1\nid = "dancer"\nheight = 1.6\n')
-    band = f"[[[0, 0], [1919, 0], [1919, {SURREY_TOP}], [0, {SURREY_TOP}]]]"
-    mattes = "".join(f"cam{i} = {band}\n" for i in range(8))
+    text = ""
+    if mattes:
+        text = "[segmentation.mattes]\n" + "".join(
+            f"{cam} = [[[0, 0], [1919, 0], [1919, {top}], [0, {top}]], [[0, 0], [80, 0], [80, 1079], [0, 1079]]"
+            + (", " + SURREY_EXTRA[cam] if cam in SURREY_EXTRA else "") + "]\n"
+            for cam, top in SURREY_BAND.items())
     (root / "scene.toml").write_text(
         f'format_version = 1\nfps = 25\nup = "+y"\ncalibration = "{calib}"\n'
         f'[files]\n"*" = "{folder}/{{camera}}.png"\n'
-        f'[segmentation]\nmethod = "chroma"\nscreen = "blue"\n[segmentation.mattes]\n{mattes}'
+        f'[segmentation]\nmethod = "chroma"\nscreen = "blue"\n{text}'
         '[[people]]\nid = "dancer"\nmodel = "people/dancer.toml"\n')
-    scene = load_scene(root)
-    sil = Silhouettes(scene)
+    return root
+
+
+def _components(mask: np.ndarray) -> list[np.ndarray]:
+    """The connected components of ``mask`` over ``min_blob_px``, as boolean masks."""
+    n, lab, stats, _ = cv2.connectedComponentsWithStats((mask != 0).astype(np.uint8), connectivity=8)
+    return [lab == k for k in range(1, n) if stats[k, cv2.CC_STAT_AREA] >= default_min_blob_px(mask.shape)]
+
+
+def test_surrey_chroma_with_a_garbage_matte(tmp_path, shared):
+    matted = load_scene(surrey_scene(tmp_path / "matted", shared))
+    bare = load_scene(surrey_scene(tmp_path / "bare", shared, mattes=False))
+    sil = Silhouettes(matted)
     masks = sil.masks(0)
-    outside = []
-    for m, allowed in zip(masks, sil.mattes):
-        n, lab, stats, _ = cv2.connectedComponentsWithStats((m & ~allowed).astype(np.uint8), connectivity=8)
-        outside.append(int((stats[1:, cv2.CC_STAT_AREA] >= default_min_blob_px(m.shape)).sum()))
+    raw = Silhouettes(bare).masks(0)
+    for cam, m, r, allowed in zip(matted.rig.names, masks, raw, sil.mattes):
         assert m[~allowed].sum() == 0
-    print("Surrey components outside the matte over min_blob_px, per camera:", outside)
-    assert outside == [0] * 8
-    assert all(m.sum() > 5000 for m in masks)  # the dancer is still there
+        assert len(_components(r)) > 1 or cam in ("cam2", "cam3"), cam  # the rigs are keyed without a matte
+        kept = _components(m)
+        assert len(kept) == 1, (cam, len(kept))  # only the dancer is left ...
+        dancer = kept[0]
+        whole = max(_components(r), key=lambda c: (c & dancer).sum())
+        assert (whole & ~dancer).sum() < 0.01 * whole.sum(), cam  # ... and the matte does not cut her
+    found = blobs(carve(matted.rig, masks, matted.up, cell=0.02))
+    assert len(found) == 1 and 1.4 < found[0].height < 1.7, [b.height for b in found]
 
 
 def test_panoptic_median_plates_give_three_people(tmp_path, shared):

@@ -58,8 +58,9 @@ FACTORS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "torso_radii": ((), ("torso",)),
 }
 #: Pairs of factors also moved together, the second against the first so that their summed
-#: lengths stay (legs longer, torso shorter: the hips move up, the head and feet stay): one
-#: factor at a time cannot make that move without leaving the silhouette on the way.
+#: lengths stay; with the legs first the held poses rise by the legs' change (legs longer,
+#: torso shorter: the hips move up, the head and the feet stay). One factor at a time cannot
+#: make that move without leaving the silhouette on the way.
 TRADES: tuple[tuple[str, str], ...] = (("leg", "torso"), ("leg", "neck_head"), ("torso", "neck_head"))
 #: Metres the held poses move along the up axis per unit of a step (the ``lift`` direction:
 #: a start pose tracked with wrong lengths stands too high or too low).
@@ -226,6 +227,8 @@ def _directions(base: Person):
             g[a] = float(np.clip(f[a] * (1.0 + step), *bounds))
             g[b] = float(np.clip(f[b] - (g[a] - f[a]) * la / lb, *bounds))
             kept = abs((g[a] - f[a]) * la + (g[b] - f[b]) * lb) < 1e-9
+            if a == "leg":  # the pelvis rises with the legs: the feet and the head stay
+                g["lift"] = f.get("lift", 0.0) + (g[a] - f[a]) * la * f["scale"]
             return g if g[a] != f[a] and kept else None
         return move
 
