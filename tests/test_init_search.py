@@ -120,6 +120,47 @@ def test_blobs_are_matched_by_height_and_a_missing_person_is_named():
         match_blobs([("ann", 1.58), ("bo", 1.84)], [blob(1.8)])
 
 
+def test_blobs_are_matched_by_colour_when_people_have_colour_models(two, tmp_path):
+    """With colour models (written by a first tracked take), the clothes pick each person's
+    blob even when the person files' heights point the other way. Which blob is whose is
+    judged here from the truth; the matching never sees it."""
+    import shutil
+
+    from stratapose.colour.hsv import to_hsv
+    from stratapose.scene.reader import FrameReader
+    from stratapose.scene.segmentation.silhouettes import Silhouettes
+    from stratapose.tracking.blob_colour import blob_signatures, colour_costs, load_signature
+
+    scene = tmp_path / "s"
+    shutil.copytree(two, scene)
+    assert main(["track", str(scene), "-o", str(tmp_path / "o"), "--frames", "0:1", "--particles", "50",
+                 "--save-colour", "--no-progress"]) == 0
+    sc = stratapose.load_scene(scene, truth=True)
+    with FrameReader(sc) as reader:
+        images = reader.read(0)
+        sils = Silhouettes(sc, reader).masks(0, images)
+    hull = carve(sc.rig, sils, sc.up)
+    found = blobs(hull)
+    assert len(found) == 2
+    truth = sc.groundtruth()[0]
+    whose = {p.id: int(np.argmin([np.linalg.norm(b.centre[:2] - joints_array(truth, p.id)[0][:2]) for b in found]))
+             for p in sc.people}
+    assert sorted(whose.values()) == [0, 1]
+    people = [load_signature(scene / "people" / f"{p.id}.colour.npz") for p in sc.people]
+    assert all(p is not None and np.isfinite(p).all() for p in people)
+    cost = colour_costs(people, blob_signatures(sc.rig, [to_hsv(im) for im in images], sils, hull, found))
+    for i, p in enumerate(sc.people):  # each person's clothes are nearer their own blob's
+        assert cost[i, whose[p.id]] + 0.1 < cost[i, 1 - whose[p.id]], cost
+    # heights swapped between the person files: height alone picks the wrong blobs, colour the right ones
+    h = [found[whose[p.id]].height for p in sc.people]
+    swapped = [(p.id, h[1 - i]) for i, p in enumerate(sc.people)]
+    assert abs(h[0] - h[1]) > 0.03
+    by_height = match_blobs(swapped, found)
+    assert all(by_height[p.id] is not found[whose[p.id]] for p in sc.people)
+    by_colour = match_blobs(swapped, found, cost, weight=1.0)
+    assert all(by_colour[p.id] is found[whose[p.id]] for p in sc.people)
+
+
 def test_mirror_labels_swaps_left_and_right():
     j = np.arange(45.0).reshape(15, 3)
     m = mirror_labels(j)

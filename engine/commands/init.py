@@ -16,7 +16,8 @@ def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "init", help="find every person's start pose in the silhouettes; writes init.json and a sheet",
         description="Find each person of scene.toml in the silhouettes of one frame (the visual hull's floor "
-                    "plan; blobs matched to the people by the heights of their person files) and search each "
+                    "plan; blobs matched to the people by the heights of their person files and, where "
+                    "people/<id>.colour.npz exist, by colour) and search each "
                     "pose with the tracker's own cues (wide priors over position, heading and limbs, annealed "
                     "on that frame). Writes the frame object (all 15 joints of every person) as init.json and "
                     "a contact sheet with the skeletons found. Never reads init.json or groundtruth.jsonl.")

@@ -5,8 +5,10 @@ plan, each pose found by a global search with the engine's own cues on one frame
    its floor-plan blobs are the people.
 2. Blobs are matched to the scene's ``[[people]]`` by height: the assignment that minimises
    the summed absolute difference between each person file's height and its blob's hull
-   height (the hull overestimates a little, equally for everyone). A person without a blob is
-   an error naming them.
+   height (the hull overestimates a little, equally for everyone), plus, when people have
+   colour models (``people/<id>.colour.npz``), ``colour_weight`` times the distance between
+   their clothes' colours and the blob's (:mod:`stratapose.tracking.blob_colour`). A person
+   without a blob is an error naming them.
 3. Every person's particles start from wide priors: the blob's floor position (a few cm),
    any heading (uniform), a standing height (a few cm), limbs anywhere within a wide cone
    around hanging. The tracker then samples the same frame again and again with its
@@ -56,6 +58,8 @@ class InitSettings:
         ``refine_scale`` down to ``end_scale``.
     limb_restarts : searches of the limbs from their prior with the torso held (each kept
         only where it fits better).
+    colour_weight : metres of height difference one unit of colour distance is worth when
+        blobs are matched to people with colour models.
     """
 
     particles: int = 600
@@ -70,6 +74,7 @@ class InitSettings:
     refine: int = 15
     refine_scale: float = 2.0
     limb_restarts: int = 2
+    colour_weight: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -88,9 +93,11 @@ def find_people(rig, silhouettes, up: str, cell: float = 0.05) -> list[Blob]:
     return blobs(carve(rig, silhouettes, up, cell=cell))
 
 
-def match_blobs(people: list[tuple[str, float]], found: list[Blob]) -> dict[str, Blob]:
-    """Person id -> blob by height (the assignment minimising the summed |height
-    difference|; exhaustive for up to 8 people).
+def match_blobs(people: list[tuple[str, float]], found: list[Blob], colour: np.ndarray | None = None,
+                weight: float = 1.0) -> dict[str, Blob]:
+    """Person id -> blob: the assignment minimising the summed |height difference| (metres)
+    plus ``weight`` times the colour distances ``colour`` (people, blobs) when given
+    (:mod:`stratapose.tracking.blob_colour`); exhaustive for up to 8 people.
 
     Raises
     ------
@@ -110,6 +117,8 @@ def match_blobs(people: list[tuple[str, float]], found: list[Blob]) -> dict[str,
     best, best_cost = None, np.inf
     for perm in itertools.permutations(range(len(found)), len(people)):
         cost = sum(abs(found[j].height - h) for (_, h), j in zip(people, perm))
+        if colour is not None:
+            cost += weight * sum(colour[i, j] for i, j in enumerate(perm))
         if cost < best_cost - 1e-12:
             best, best_cost = perm, cost
     return {pid: found[j] for (pid, _), j in zip(people, best)}
@@ -275,6 +284,26 @@ def search_config(cfg: dict[str, Any], settings: InitSettings) -> dict[str, Any]
     return out
 
 
+def _colour_costs(scene, images, sils, hull, found: list[Blob]) -> np.ndarray | None:
+    """(people, blobs) colour distances when some person has ``people/<id>.colour.npz`` in the
+    scene folder, else None."""
+    from pathlib import Path
+
+    from stratapose.colour.hsv import to_hsv
+    from stratapose.tracking.blob_colour import blob_signatures, colour_costs, load_signature
+
+    folder = getattr(scene, "folder", None)
+    if folder is None or len(found) < 2:
+        return None
+    people = [load_signature(Path(folder) / "people" / f"{sp.id}.colour.npz") for sp in scene.people]
+    if all(p is None for p in people):
+        return None
+    sigs = blob_signatures(scene.rig, [to_hsv(im) for im in images], sils, hull, found)
+    log.info("init: blobs matched by height and by the colour models of %s",
+             ", ".join(sp.id for sp, p in zip(scene.people, people) if p is not None))
+    return colour_costs(people, sigs)
+
+
 def search_start_pose(scene, cfg: dict[str, Any], *, frame: int | None = None, seed: int = 0,
                       settings: InitSettings | None = None, backend: str = "auto", device: str | None = None,
                       threads: int | None = None, registry: Any = None) -> InitResult:
@@ -304,8 +333,10 @@ def search_start_pose(scene, cfg: dict[str, Any], *, frame: int | None = None, s
     with FrameReader(scene) as reader:
         images = reader.read(frame)
         sils = Silhouettes(scene, reader).masks(frame, images)
-    found = find_people(scene.rig, sils, scene.up, s.cell)
-    matched = match_blobs([(p.id, p.person.height) for p in scene.people], found)
+    hull = carve(scene.rig, sils, scene.up, cell=s.cell)
+    found = blobs(hull)
+    colour = _colour_costs(scene, images, sils, hull, found)
+    matched = match_blobs([(p.id, p.person.height) for p in scene.people], found, colour, s.colour_weight)
     log.info("init: %d people in the visual hull at frame %d: %s", len(found), frame,
              ", ".join(f"{pid} at {np.round(b.centre, 2).tolist()} ({b.height:.2f} m)" for pid, b in matched.items()))
     rng = np.random.default_rng(seed)
