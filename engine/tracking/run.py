@@ -31,7 +31,8 @@ __all__ = ["track_to_folder", "RunSummary", "parse_frames", "check_trackable", "
 RESUME_KEYS = ("scene", "config", "seed", "version", "backend", "frames")
 #: run.json's format: 2 adds "plugins" (distribution and version of every plugin in use),
 #: "bodies" (per person: body model, parameter names, parts, joints, dimensions tracked) and
-#: "cue_timings_s"; readers accept 1 and 2.
+#: "cue_timings_s"; readers accept 1 and 2. "scene_fps" and "scene_up" (the scene's frame rate
+#: and up axis, for exports) are optional keys of format 2: older files lack them.
 RUN_FORMAT = 2
 
 
@@ -201,6 +202,7 @@ def _track(tracker, out: Path, frames: range, ident: dict, old: dict, previous_r
         "format_version": RUN_FORMAT, **ident, "device": tracker.compute.device,
         "backend_used": tracker.compute.backend, "versions": package_versions(), "plugins": plugins,
         "people": tracker.ids, "bodies": tracker.people_record(),
+        "scene_fps": float(tracker.scene.fps), "scene_up": getattr(tracker.scene, "up", None),
         "runs": previous_runs + [{"started": time.time(), "frames_tracked": 0}],
         "timings_s": {}, "complete": False,
     }
