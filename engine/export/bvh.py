@@ -139,8 +139,10 @@ def write_person(track, frames: np.ndarray, joints_world: np.ndarray, fps: float
         "world_to_export": rotation.tolist(), "body_model": track.body_model,
         "absent_fill": "hold: the last present frame before (the first present frame for a leading gap)",
         "absent_frames": [int(f) for f, a in zip(frames, absent) if a],
-        "lost": lost, "fit_mm": {"max": float(np.max(err) * 1000.0 / scale),
-                                 "mean": float(np.mean(err) * 1000.0 / scale)},
+        "lost": lost,
+        "fit_mm": {"max": float(np.max(err) * 1000.0 / scale), "mean": float(np.mean(err) * 1000.0 / scale),
+                   "max_per_joint": {n: float(np.max(err[:, i]) * 1000.0 / scale) for i, n in enumerate(BVH_JOINTS)},
+                   "note": "distance of the BVH's joints from the exported (held, smoothed) tracks"},
         **meta,
     }
     side = folder / f"{track.id}.bvh.json"

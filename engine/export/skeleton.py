@@ -29,16 +29,20 @@ Rotations (all from the exported joints, so any body model with the 15 joints wo
   the tracked one (none for a rigid torso, as in paper-22 and neck-25);
 - neck: with ``neck-25``, its head rotation (the tracked parameters ``[22:25]``, twist
   included); otherwise the least rotation pointing the neck at the tracked head;
-- upper arm / thigh and forearm / shin: the bone along the tracked bone, twisted so that
-  the elbow's / knee's hinge axis is the normal of the tracked bend (a limb within a
-  thousandth of a radian of straight keeps the hinge of the bend its parent carries);
+- upper arm / thigh and forearm / shin: two-bone IK with the person's lengths from this
+  skeleton's shoulder / hip to the tracked wrist / ankle (clamped into reach), the elbow /
+  knee in the plane of the tracked one; each bone twisted so that the hinge axis is the
+  normal of that bend (a limb within a thousandth of a radian of straight keeps the hinge
+  of the bend its parent carries);
 - wrists: the forearm's rotation (the hand is rigid with the forearm, as in the model);
   ankles: the root's rotation (the foot level with the torso, as in the model);
 - head: the neck's.
 
 With the person's bone lengths the forward kinematics of these rotations reproduce tracked
-joints of a rigid-segment model to rounding; smoothed joints, whose bones no longer have
-exactly those lengths, are followed in the least-squares / direction sense above.
+joints of a rigid-segment model to rounding. Smoothed joints (``--smooth``) no longer keep
+those lengths: the torso follows them in the least-squares sense, hands and feet land on
+the smoothed wrists and ankles wherever the limb reaches, and the elbows and knees sit in
+the smoothed bend plane at the person's bone lengths.
 """
 
 from __future__ import annotations
@@ -142,6 +146,23 @@ def _least_rotation(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return rotvec_to_matrix(_unit(axis)[0] * angle[..., None])
 
 
+def _two_bone(start: np.ndarray, target: np.ndarray, hint: np.ndarray, l1: float, l2: float,
+              behind: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Two-bone IK (F, 3) each: the middle and end joints of bones ``l1``, ``l2`` from
+    ``start`` reaching for ``target`` (clamped into reach), the middle joint in the plane of
+    ``hint`` (the tracked elbow / knee; ``behind`` where the limb is straight)."""
+    a, d = _unit(target - start)
+    d = np.clip(d, abs(l1 - l2), l1 + l2)
+    side = hint - start
+    side = side - np.sum(side * a, -1, keepdims=True) * a
+    v, n = _unit(side)
+    other = _unit(behind - np.sum(behind * a, -1, keepdims=True) * a)[0]
+    v = np.where((n > 1e-9 * max(l1, 1e-12))[:, None], v, other)
+    cos = np.clip((l1 * l1 + d * d - l2 * l2) / (2.0 * l1 * np.maximum(d, 1e-12)), -1.0, 1.0)
+    mid = start + l1 * (cos[:, None] * a + np.sqrt(1.0 - cos * cos)[:, None] * v)
+    return mid, start + d[:, None] * a
+
+
 def solve_rotations(skeleton: Skeleton, joints: np.ndarray, head_rotation: np.ndarray | None = None
                     ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """Root positions and global joint rotations that pose ``skeleton`` on ``joints``.
@@ -177,10 +198,15 @@ def solve_rotations(skeleton: Skeleton, joints: np.ndarray, head_rotation: np.nd
     for root_j, mid_j, end_j, bend in _LIMBS:
         o = _unit(skeleton.offsets[mid_j])[0]
         h0 = _unit(np.cross(o, bend * forward))[0]  # the rest hinge: the limb bent forward (arm) / back (leg)
-        d_up, _ = _unit(J(mid_j) - J(root_j))
-        d_lo, _ = _unit(J(end_j) - J(mid_j))
-        h, s = _unit(np.cross(d_up, d_lo))
         parent = G[PARENTS[root_j]]
+        start = root + np.einsum("fij,j->fi", G_root, rest[root_j] - skeleton.offsets[root_j]) \
+            + np.einsum("fij,j->fi", parent, skeleton.offsets[root_j])  # this skeleton's shoulder / hip
+        behind = np.einsum("fij,j->fi", parent, -bend * forward)  # where the elbow / knee goes when bent
+        mid, end = _two_bone(start, J(end_j), J(mid_j), np.linalg.norm(skeleton.offsets[mid_j]),
+                             np.linalg.norm(skeleton.offsets[end_j]), behind)
+        d_up, _ = _unit(mid - start)
+        d_lo, _ = _unit(end - mid)
+        h, s = _unit(np.cross(d_up, d_lo))
         carried, cs = _unit(np.cross(d_up, np.einsum("fij,j->fi", parent, bend * forward)))
         fallback = np.where((cs > 1e-9)[:, None], carried, np.einsum("fij,j->fi", parent, h0))
         h = np.where((s > np.sin(_STRAIGHT))[:, None], h, fallback)
