@@ -16,6 +16,8 @@ def test_demo_writes_scene_track_evaluation_and_sheet(tmp_path, capsys):
     assert len(lines) == 8
     for name in ("sheet.png", "error.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    for pid in ("alice", "bob"):
+        assert (out / "bvh" / f"{pid}.bvh").read_text().startswith("HIERARCHY\nROOT pelvis")
     # a second run replaces its own previous output; a foreign folder is refused
     assert main(["demo", "-o", str(out), "--num-frames", "8", "--particles", "40", "--no-progress"]) == 0
     foreign = tmp_path / "mine"

@@ -2,9 +2,9 @@
 
 Synthesises a short two-person bump scene (five cameras, 640x480), tracks both
 people, evaluates the result against the ground truth, and writes a contact
-sheet with the tracked model. With OpenCL it finishes in about a minute here;
-when only the NumPy backend is available it shrinks the take and the particle
-count (and says so).
+sheet with the tracked model and one BVH per person (``bvh/``). With OpenCL it
+finishes in about a minute here; when only the NumPy backend is available it
+shrinks the take and the particle count (and says so).
 """
 
 from __future__ import annotations
@@ -67,6 +67,7 @@ def run(args: argparse.Namespace) -> int:
     from stratapose.api import load_config, load_scene
     from stratapose.evaluation.report import evaluate_run, write_error_plot
     from stratapose.evaluation.show import write_frame_sheet
+    from stratapose.export.run import export_run
     from stratapose.synth.take import synthesise
     from stratapose.tracking.run import track_to_folder
 
@@ -101,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
     write_error_plot(result, plot)
     mid = frames // 2
     write_frame_sheet(scene, sheet, mid, track / "poses.jsonl")
+    bvh_files = [p for p in export_run(track, "bvh", out / "bvh") if p.suffix == ".bvh"]
     t3 = time.perf_counter()
     run_info = json.loads((track / "run.json").read_text())
     fps = run_info["runs"][-1].get("fps")
@@ -116,6 +118,8 @@ def run(args: argparse.Namespace) -> int:
               f"longest lost run {per['longest_lost_run']} frames")
     print(f"  evaluation:   {out / 'evaluation.json'}, error plot {plot}")
     print(f"  contact sheet: {sheet}  (frame {mid}: truth skeletons and tracked outlines; {t3 - t2:.1f} s)")
+    print(f"  BVH:          {', '.join(str(p) for p in bvh_files)}  (Blender: File > Import > Motion Capture "
+          f"(.bvh), scale 0.01; docs/export.md)")
     if note:
         print(note)
     return 0

@@ -107,6 +107,9 @@ def export_run(out: str | Path, fmt: str, dest: str | Path | None = None, *, per
     }
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{dest.name}.", dir=dest.parent))
+    umask = os.umask(0)
+    os.umask(umask)
+    os.chmod(tmp, 0o777 & ~umask)  # mkdtemp makes it private; the export folder is an ordinary one
     try:
         files: list[Path] = []
         for t, world_j, J in zip(take.people, world, exported):
