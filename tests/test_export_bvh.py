@@ -142,3 +142,26 @@ def test_bvh_absent_frames_held_and_listed(take, tmp_path):
     got_a = bvhio_positions(dest / "alice.bvh")
     want_a = expected(out, "alice")
     assert np.linalg.norm(got_a["l_wrist"] - want_a[first, 5], axis=-1).max() / 100.0 < TOL_M
+
+
+def test_bvh_neck25_head_rotation(take, tmp_path):
+    """neck-25: the head's tracked rotation (params [22:25], twist included) is the neck
+    joint's local rotation, and the joints still match within 1 mm."""
+    scene, _ = take
+    cfg = tmp_path / "tracker.toml"
+    cfg.write_text('[tracker]\nbody_model = "neck-25"\nparticles = 40\n')
+    out = tmp_path / "track"
+    assert main(["track", str(scene), "-o", str(out), "--config", str(cfg), "--frames", "0:3", "--no-progress"]) == 0
+    dest = tmp_path / "bvh"
+    assert main(["export", str(out), "--format", "bvh", "--person", "alice", "-o", str(dest)]) == 0
+    got = bvh_package_positions(dest / "alice.bvh")
+    want = expected(out, "alice")
+    for j, name in enumerate(JOINTS15):
+        assert np.linalg.norm(got[name] - want[:, j], axis=-1).max() / 100.0 < TOL_M, name
+    mocap = bvh.Bvh((dest / "alice.bvh").read_text())
+    params = [json.loads(x)["people"]["alice"]["params"] for x in (out / "poses.jsonl").read_text().splitlines()]
+    for k, p in enumerate(params):
+        zxy = mocap.frame_joint_channels(k, "neck", ["Zrotation", "Xrotation", "Yrotation"])
+        neck = Rotation.from_euler("ZXY", zxy, degrees=True).as_matrix()
+        np.testing.assert_allclose(neck, Rotation.from_rotvec(p[22:25]).as_matrix(), atol=1e-7)
+        assert np.linalg.norm(p[22:25]) > 1e-4  # a head that does turn

@@ -68,7 +68,7 @@ def held_frames(absent: np.ndarray) -> np.ndarray:
     return np.where(last >= 0, last, present[0])
 
 
-def _hierarchy(skeleton, units: str) -> list[str]:
+def _hierarchy(skeleton) -> list[str]:
     lines = ["HIERARCHY"]
     children = {n: [c for c in BVH_JOINTS if PARENTS[c] == n] for n in BVH_JOINTS}
 
@@ -94,7 +94,7 @@ def _hierarchy(skeleton, units: str) -> list[str]:
 
 
 def write_person(track, frames: np.ndarray, joints_world: np.ndarray, fps: float, rotation: np.ndarray,
-                 units: str, up: str, folder: Path, meta: dict) -> list[Path]:
+                 units: str, up: str, folder: Path, meta: dict, params: np.ndarray | None = None) -> list[Path]:
     """Write ``<id>.bvh`` and ``<id>.bvh.json`` into ``folder``; returns their paths.
 
     Parameters
@@ -104,24 +104,28 @@ def write_person(track, frames: np.ndarray, joints_world: np.ndarray, fps: float
     joints_world : (F, 15, 3) world joints in metres (smoothed or not), NaN where absent.
     rotation : (3, 3) world -> export axes; units : export units; up : ``"y"`` or ``"z"``.
     meta : extra keys for the sidecar (source, smoothing).
+    params : (F, P) the body model's parameters (smoothed like the joints), default the
+        track's; only a head rotation is read from them (``neck-25``).
     """
     absent = track.absent
     if absent.all():
-        raise InputError(f"--person {track.id}: absent in every exported frame: nothing to write as BVH")
+        raise InputError(f"{track.id} is absent in every exported frame: no pose to write as BVH (choose other "
+                         f"--frames, or the other people with --person)")
     scale = UNITS[units]
     rest = world_to_export("+y", up)  # the model rest frame (x left, y up, z forward) in export axes
     skeleton = build_skeleton(track.person, rest, scale)
     src = held_frames(absent)
     joints = to_export(joints_world[src], rotation, units)
+    params = track.params if params is None else params
     head = None
-    if track.body_model in HEAD_ROTATION and np.all(np.isfinite(track.params[src][:, HEAD_ROTATION[track.body_model]])):
-        head = track.params[src][:, HEAD_ROTATION[track.body_model]]
+    if track.body_model in HEAD_ROTATION and np.all(np.isfinite(params[src][:, HEAD_ROTATION[track.body_model]])):
+        head = params[src][:, HEAD_ROTATION[track.body_model]]
     root, G = solve_rotations(skeleton, joints, head)
     local = local_rotations(G)
     angles = {n: np.unwrap(euler_zxy(local[n]), axis=0) for n in BVH_JOINTS}
     posed = forward_kinematics(skeleton, root, {n: matrix_zxy(angles[n]) for n in BVH_JOINTS})
     err = np.stack([np.linalg.norm(posed[n] - joints[:, JOINT_INDEX[AT_JOINT[n]]], axis=-1) for n in BVH_JOINTS], 1)
-    lines = _hierarchy(skeleton, units)
+    lines = _hierarchy(skeleton)
     lines += ["MOTION", f"Frames: {len(frames)}", f"Frame Time: {1.0 / fps:.9f}"]
     deg = {n: np.degrees(angles[n]) for n in BVH_JOINTS}
     for k in range(len(frames)):

@@ -16,7 +16,6 @@ import shutil
 import tempfile
 from pathlib import Path
 
-import numpy as np
 
 from stratapose import __version__
 from stratapose.errors import InputError
@@ -114,9 +113,10 @@ def export_run(out: str | Path, fmt: str, dest: str | Path | None = None, *, per
         files: list[Path] = []
         for t, world_j, J in zip(take.people, world, exported):
             if fmt == "bvh":
+                params = None if smooth_hz is None else smooth.smooth_tracks(t.params, ~t.absent, take.fps, smooth_hz)
                 files += bvh.write_person(t, take.frames, world_j, take.fps, W, units, up, tmp,
                                           {"source": manifest["source"], "dimensions_from": take.dims_source,
-                                           "smooth_hz": smooth_hz})
+                                           "smooth_hz": smooth_hz}, params)
             elif fmt == "trc":
                 files += trc.write_person(t, take.frames, J, take.fps, units, tmp)
             elif fmt == "c3d":

@@ -27,8 +27,8 @@ Rotations (all from the exported joints, so any body model with the 15 joints wo
   the tracked ones; its position is the fitted pelvis;
 - thorax: the root's rotation turned by the least rotation taking the rest shoulder line to
   the tracked one (none for a rigid torso, as in paper-22 and neck-25);
-- neck: with ``neck-25``, its head rotation (the tracked parameters ``[22:25]``, twist
-  included); otherwise the least rotation pointing the neck at the tracked head;
+- neck: with ``neck-25``, its head rotation (the parameters ``[22:25]``, twist included,
+  given by the caller); otherwise the least rotation pointing the neck at the tracked head;
 - upper arm / thigh and forearm / shin: two-bone IK with the person's lengths from this
   skeleton's shoulder / hip to the tracked wrist / ankle (clamped into reach), the elbow /
   knee in the plane of the tracked one; each bone twisted so that the hinge axis is the
