@@ -9,7 +9,7 @@ import shutil
 
 import pytest
 
-from export_helpers import tracked_take
+from export_helpers import tracked_take, with_absent
 from stratapose.cli import main
 
 
@@ -111,3 +111,10 @@ def test_run_json_records_scene_frame(take):
     run = json.loads((out / "run.json").read_text())
     assert run["scene_fps"] == 25.0 and run["scene_up"] == "+z"
     assert set(run["bodies"]["bob"]) >= {"body_model", "params", "height", "lengths", "radii"}
+
+
+def test_person_absent_throughout_has_no_bvh(take, tmp_path, capsys):
+    _, out = take
+    gappy = with_absent(out, tmp_path / "out", {"bob": list(range(8))})
+    fails(capsys, ["export", str(gappy), "--format", "bvh", "-o", str(tmp_path / "b")], "bob is absent in every")
+    assert main(["export", str(gappy), "--format", "bvh", "--person", "alice", "-o", str(tmp_path / "b")]) == 0
