@@ -79,8 +79,8 @@ def test_trc_by_hand(take, trc):
 
 
 def test_trc_by_pyomeca(take, trc):
-    pyomeca = pytest.importorskip("pyomeca", reason="pyomeca is not installed (not in the test extra: it pulls in "
-                                  "pandas, matplotlib and xarray); pip install pyomeca to run this reader too")
+    pyomeca = pytest.importorskip("pyomeca", reason="pyomeca is not installed (it is in the test extra: "
+                                  'pip install ".[test]")')
     out, _ = take
     for pid in ("alice", "bob"):
         m = pyomeca.Markers.from_trc(str(trc / f"{pid}.trc"), pandas_kwargs={"sep": "\t"})
