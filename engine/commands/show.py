@@ -15,9 +15,10 @@ def register(sub) -> argparse.ArgumentParser:
         "show",
         help="write a contact sheet of all views at one frame",
         description=(
-            "Write a contact sheet: every camera's view at one frame, with the ground-truth "
-            "skeleton (groundtruth.jsonl, or init.json at its frame) and, with --poses, the "
-            "tracked model's outlines (lost parts in red)."
+            "Write a contact sheet: every camera's view at one frame, cropped to the people, with the "
+            "ground-truth skeleton (groundtruth.jsonl, or init.json at its frame; white) and, with --poses, "
+            "each person's tracked skeleton and model outline in their colour (parts the tracker flagged in "
+            "red), and a legend."
         ),
     )
     p.add_argument("scene", metavar="SCENE", help="scene folder")
@@ -26,6 +27,7 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="SHEET.png", help="image file to write")
     p.add_argument("--poses", default=None, metavar="POSES.jsonl", help="tracker output to overlay")
     p.add_argument("--max-width", type=int, default=2000, metavar="PX", help="sheet width limit (default 2000)")
+    p.add_argument("--full", action="store_true", help="whole views instead of views cropped to the people")
     return p
 
 
@@ -37,7 +39,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if out.suffix.lower() not in (".png", ".jpg", ".jpeg"):
         raise InputError(f"-o {out}: the sheet is written as .png or .jpg, got {out.suffix or 'no suffix'!r}")
-    sheet = write_frame_sheet(scene, out, args.frame, args.poses, args.max_width)
+    sheet = write_frame_sheet(scene, out, args.frame, args.poses, args.max_width, crop=not args.full)
     if not sheet.truth:
         init = f"init.json at frame {scene.init_frame}" if scene.init is not None else "no init.json"
         print(f"stratapose show: no ground truth for frame {sheet.frame} (groundtruth.jsonl, or {init}): "

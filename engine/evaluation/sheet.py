@@ -1,162 +1,105 @@
-"""Contact sheets: every view of a scene at one frame, with skeletons and model outlines.
+"""Contact sheets: every view of a scene at one frame, cropped to the people, with a legend.
 
-A sheet is a grid of the camera images (downscaled so the sheet stays under
-``max_width`` pixels wide), each labelled with its camera name. Drawn on top:
+A sheet is a grid of tiles, one per camera (``ceil(sqrt(C))`` columns, tiles of the largest
+view's size scaled so the sheet stays under ``max_width`` pixels wide), each labelled with its
+camera name, and a legend strip below. With ``crop`` (the default) each tile shows the window
+of its camera's footage around the people drawn (:func:`stratapose.render.views.crop_windows`
+for a single frame), else the whole view. Drawn on top, with the drawing of
+:mod:`stratapose.render.overlay`:
 
-- the ground-truth skeleton of every person: the 15 joints projected with
-  ``Camera.project`` and joined by :data:`BONES` (one colour per person);
-- optionally the tracked model: per person and part, the posed surface points
-  of the person's body model (``BodyModel.surface`` posed by
-  ``BodyModel.segment_frames`` of its parameters; paper-22 or any other)
-  projected, the convex hull of each segment's points filled per part and the
-  part's outer contour drawn; parts listed in ``lost`` are drawn in red and
-  labelled "lost <part>".
+- the ground-truth skeleton of every person: thin white bones and hollow joint rings;
+- the tracked pose (``poses``): per person in their colour (:data:`PERSON_COLOURS`, in the
+  order of ``persons``) the model outline of the tracked parameters and the tracked skeleton
+  (solid bones, filled dots); the parts the tracker flagged (``lost``) in red, listed in the
+  first tile; a person reported ``"absent"`` is not drawn;
+- each person's id above the head, in their colour.
+
+The legend names the people by colour, the truth and tracked symbols and the flagged colour
+(only what the sheet shows).
 """
 
 from __future__ import annotations
 
-import math
-from typing import Mapping, Sequence
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
 
 from stratapose.body.layout import JOINT_INDEX, JOINTS
+from stratapose.render.overlay import (BONES, ModelOutline, bone_parts, draw_label, draw_outline, draw_skeleton,
+                                       draw_truth, project)
+from stratapose.render.style import (FLAGGED_COLOUR, PERSON_COLOURS, Style, draw_legend, legend_entries,
+                                     legend_height, person_colour, text_box)
+from stratapose.render.views import GAP, View, crop_windows, fit_view, grid, person_box, warp, window_view
 
-#: Bones of the skeleton drawing, as joint-name pairs.
-BONES: tuple[tuple[str, str], ...] = (
-    ("pelvis", "thorax"), ("thorax", "head"),
-    ("thorax", "l_shoulder"), ("l_shoulder", "l_elbow"), ("l_elbow", "l_wrist"),
-    ("thorax", "r_shoulder"), ("r_shoulder", "r_elbow"), ("r_elbow", "r_wrist"),
-    ("pelvis", "l_hip"), ("l_hip", "l_knee"), ("l_knee", "l_ankle"),
-    ("pelvis", "r_hip"), ("r_hip", "r_knee"), ("r_knee", "r_ankle"),
-)
-#: Skeleton colours per person (BGR), cycled.
-PERSON_COLOURS = ((0, 255, 0), (0, 255, 255), (255, 0, 255), (255, 255, 0))
-#: Tracked-outline colour (BGR) of a part that is tracked, and of a lost part.
-OUTLINE_COLOUR = (255, 255, 255)
-LOST_COLOUR = (0, 0, 255)
+__all__ = ["contact_sheet", "compose_sheet", "Sheet", "SheetTile", "sheet_layout", "BONES", "PERSON_COLOURS",
+           "MAX_WIDTH", "GAP"]
+
 MAX_WIDTH = 2000
-GAP = 4
+#: Sheet background (BGR).
+SHEET_BACKGROUND = (32, 32, 32)
+
+
+@dataclass(frozen=True)
+class SheetTile:
+    """Where a camera's view is in a sheet: ``camera`` name, ``origin`` (x, y) of its tile and
+    the :class:`~stratapose.render.views.View` from footage pixels into the tile."""
+
+    camera: str
+    origin: tuple[int, int]
+    view: View
+
+
+@dataclass(frozen=True)
+class Sheet:
+    """A contact sheet: ``image`` (H, W, 3) uint8 BGR, its ``tiles``, and ``legend_top``, the
+    first row of the legend strip (``image.shape[0]`` when there is no legend)."""
+
+    image: np.ndarray
+    tiles: tuple[SheetTile, ...]
+    legend_top: int
 
 
 def sheet_layout(sizes: Sequence[tuple[int, int]], max_width: int = MAX_WIDTH) -> tuple[int, float, int, int]:
-    """Grid of the sheet: ``(columns, scale, tile_w, tile_h)``.
-
-    ``columns = ceil(sqrt(C))``; every view is scaled by the same factor (at
-    most 1) so that ``columns`` tiles of the widest view and the gaps fit in
-    ``max_width``.
-    """
-    n = len(sizes)
-    cols = max(1, math.ceil(math.sqrt(n)))
-    w = max(s[0] for s in sizes)
-    h = max(s[1] for s in sizes)
-    scale = min(1.0, (max_width - GAP * (cols + 1)) / (cols * w))
-    return cols, scale, max(1, int(round(w * scale))), max(1, int(round(h * scale)))
-
-
-def _to_tile(uv: np.ndarray, scale: float) -> np.ndarray:
-    """Pixel coordinates of the full image -> of the scaled tile (pixel centres are integers)."""
-    return (uv + 0.5) * scale - 0.5
+    """Grid of the sheet: ``(columns, scale, tile_w, tile_h)`` (scale of the largest view)."""
+    g = grid(sizes, max_width=max_width)
+    return g.cols, g.tile[0] / max(s[0] for s in sizes), g.tile[0], g.tile[1]
 
 
 def _joint_array(joints: Mapping[str, object]) -> np.ndarray:
     """(15, 3) from a frame object's ``joints`` mapping; NaN where missing or null."""
     out = np.full((len(JOINTS), 3), np.nan)
-    for name, value in joints.items():
+    for name, value in (joints or {}).items():
         if name in JOINT_INDEX and value is not None:
             out[JOINT_INDEX[name]] = np.asarray(value, float)
     return out
 
 
-def draw_skeleton(tile: np.ndarray, camera, joints: np.ndarray, scale: float, colour: tuple[int, int, int]) -> None:
-    """Draw the skeleton of ``joints (15, 3)`` (NaN = missing) seen by ``camera`` into ``tile``."""
-    ok = np.isfinite(joints).all(axis=1)
-    safe = np.where(ok[:, None], joints, 0.0)
-    ok &= camera.depth(safe) > 0
-    uv = _to_tile(camera.project(safe), scale)
-    ok &= np.isfinite(uv).all(axis=1)
-    pts = np.rint(uv * 16).astype(np.int64)  # 4 fractional bits for cv2's sub-pixel drawing
-    thick = 1
-    for a, b in BONES:
-        i, j = JOINT_INDEX[a], JOINT_INDEX[b]
-        if ok[i] and ok[j]:
-            cv2.line(tile, tuple(pts[i]), tuple(pts[j]), colour, thick, cv2.LINE_AA, shift=4)
-    for i in np.nonzero(ok)[0]:
-        cv2.circle(tile, tuple(pts[i]), 24, colour, -1, cv2.LINE_AA, shift=4)
+def _tracked(poses: Mapping | None, persons: Mapping[str, object] | None, order: list[str]) -> dict:
+    """Per tracked person present: (joints (15, 3), outline points or None, flagged, outline)."""
+    out = {}
+    if poses is None:
+        return out
+    for pid, entry in poses.get("people", {}).items():
+        if not isinstance(entry, dict) or entry.get("absent") is True:
+            continue
+        body = (persons or {}).get(pid)
+        if body is not None and not hasattr(body, "layout"):
+            from stratapose.body.models.paper22 import Paper22
 
-
-def posed_surfaces(params: np.ndarray, body) -> list[tuple[np.ndarray, np.ndarray]]:
-    """World surface points of a body model at ``params (P,)``.
-
-    Parameters
-    ----------
-    params : (P,) the body model's parameters.
-    body : a body model (``stratapose.plugin.protocols.BodyModel``), or a Person
-        (paper-22's model of it).
-
-    Returns
-    -------
-    list of (points (M, 3), segment (M,) int)
-        Per part, in the layout's part order.
-    """
-    from stratapose.body.person import Person
-    from stratapose.body.surface import pose_points
-
-    if isinstance(body, Person):
-        from stratapose.body.models.paper22 import Paper22
-
-        body = Paper22(body)
-    R, t = body.segment_frames(np.asarray(params, float).reshape(1, -1))
-    out = []
-    for surf in body.surface():
-        pts = pose_points(surf.points, surf.segment, R, t)[0]
-        out.append((pts, np.asarray(surf.segment, int)))
+            body = Paper22(body)
+        outline = ModelOutline(body) if body is not None else None
+        params = entry.get("params")
+        pts = outline.posed(np.asarray(params, float)[None])[0] if outline is not None and params else None
+        parts = tuple(body.layout.parts) if body is not None else ()
+        out[pid] = (_joint_array(entry.get("joints", {})), pts, list(entry.get("lost", [])), outline, parts)
+        if pid not in order:
+            order.append(pid)
     return out
 
 
-def draw_model(
-    tile: np.ndarray, camera, surfaces: Sequence[tuple[np.ndarray, np.ndarray]], lost: Sequence[str], scale: float,
-    parts: Sequence[str] | None = None,
-) -> None:
-    """Draw the outline of each part (``surfaces`` from :func:`posed_surfaces`) into ``tile``.
-
-    Each segment's projected points (in front of the camera) are filled as a
-    convex hull into a per-part mask, whose outer contour is drawn; lost
-    parts in :data:`LOST_COLOUR` (named once per person in the sheet's first view).
-    ``parts``: the part names of ``surfaces`` (default paper-22's).
-    """
-    if parts is None:
-        from stratapose.body.layout import PARTS as parts
-    h, w = tile.shape[:2]
-    for part, (pts, seg) in zip(parts, surfaces):
-        front = camera.depth(pts) > 0
-        uv = _to_tile(camera.project(pts), scale)
-        mask = np.zeros((h, w), np.uint8)
-        for s in np.unique(seg):
-            sel = front & (seg == s) & np.isfinite(uv).all(axis=1)
-            if sel.sum() < 3:
-                continue
-            hull = cv2.convexHull(np.rint(uv[sel]).astype(np.int32).reshape(-1, 1, 2))
-            cv2.fillConvexPoly(mask, hull, 255)
-        contours, _ = cv2.findContours(mask, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_SIMPLE)
-        if not contours:
-            continue
-        is_lost = part in lost
-        colour = LOST_COLOUR if is_lost else OUTLINE_COLOUR
-        cv2.drawContours(tile, contours, -1, colour, 1, cv2.LINE_AA)
-
-
-def _text(img: np.ndarray, text: str, org: tuple[int, int], colour: tuple[int, int, int], size: float = 0.45) -> None:
-    """Text with a dark box behind it, clipped to the image."""
-    (tw, th), base = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, size, 1)
-    x = int(np.clip(org[0], 0, max(0, img.shape[1] - tw - 2)))
-    y = int(np.clip(org[1], th + 2, img.shape[0] - base - 1))
-    cv2.rectangle(img, (x - 1, y - th - 2), (x + tw + 1, y + base), (0, 0, 0), -1)
-    cv2.putText(img, text, (x, y), cv2.FONT_HERSHEY_SIMPLEX, size, colour, 1, cv2.LINE_AA)
-
-
-def contact_sheet(
+def compose_sheet(
     images: Sequence[np.ndarray],
     cameras: Sequence,
     truth: Mapping | None = None,
@@ -164,7 +107,8 @@ def contact_sheet(
     persons: Mapping[str, object] | None = None,
     title: str | None = None,
     max_width: int = MAX_WIDTH,
-) -> np.ndarray:
+    crop: bool = True,
+) -> Sheet:
     """A contact sheet of all views at one frame.
 
     Parameters
@@ -174,54 +118,90 @@ def contact_sheet(
     cameras : sequence of C Camera
         The cameras, in the same order.
     truth : frame object, optional
-        ``{"frame", "people": {id: {"joints": {name: [x, y, z] | null}}}}``;
-        its skeletons are drawn.
+        ``{"frame", "people": {id: {"joints": {name: [x, y, z] | null}}}}``; drawn as the truth.
     poses : frame object, optional
-        A ``poses.jsonl`` line: per person ``params`` and ``lost`` (part
-        names); the tracked model's outlines are drawn.
+        A ``poses.jsonl`` line: per person ``joints``, ``params``, ``lost`` (or ``"absent":
+        true``); drawn as the tracked pose.
     persons : mapping id -> body model or Person
-        Each person's body model (a Person: paper-22's of it); needed with
-        ``poses``.
+        Each person's body model (a Person: paper-22's of it), in the scene's order (which
+        fixes the colours); needed for the outlines of ``poses``.
     title : str, optional
         Text in the first tile's bottom-left corner (e.g. the frame number).
     max_width : int
         Upper bound of the sheet width in pixels.
+    crop : bool
+        Each tile shows the footage around the people drawn (when any is seen by its camera).
 
     Returns
     -------
-    (H, W, 3) uint8
-        The sheet, BGR, ``W <= max_width``.
+    Sheet
     """
     if len(images) != len(cameras) or not images:
         raise ValueError(f"contact_sheet: {len(images)} images for {len(cameras)} cameras")
-    cols, scale, tw, th = sheet_layout([c.size for c in cameras], max_width)
-    rows = math.ceil(len(images) / cols)
-    sheet = np.full((GAP + rows * (th + GAP), GAP + cols * (tw + GAP), 3), 32, np.uint8)
-    models = {}
-    if poses is not None:
-        for pid, entry in poses.get("people", {}).items():
-            body = persons[pid]
-            parts = getattr(getattr(body, "layout", None), "parts", None)
-            models[pid] = (posed_surfaces(entry["params"], body), list(entry.get("lost", [])), parts)
+    order = list(persons or {})
+    tracked = _tracked(poses, persons, order)
+    truths = {}
+    for pid, entry in (truth or {}).get("people", {}).items():
+        if isinstance(entry, dict) and isinstance(entry.get("joints"), dict):
+            truths[pid] = _joint_array(entry["joints"])
+            if pid not in order:
+                order.append(pid)
+    colours = {pid: person_colour(i) for i, pid in enumerate(order)}
+    layout = grid([c.size for c in cameras], max_width=max_width)
+    tw, th = layout.tile
+    entries = legend_entries([p for p in order if p in tracked or p in truths], bool(truths), bool(tracked),
+                             any(t[2] for t in tracked.values()))
+    grid_h = GAP + layout.rows * (th + GAP)
+    width = GAP + layout.cols * (tw + GAP)
+    leg_h = legend_height(entries, width)
+    sheet = np.full((grid_h + leg_h, width, 3), SHEET_BACKGROUND, np.uint8)
+    style = Style(th)
+    tiles = []
     for k, (img, cam) in enumerate(zip(images, cameras)):
         if img.ndim == 2:
             img = cv2.cvtColor(img, cv2.COLOR_GRAY2BGR)
-        w, h = cam.size
-        tile = cv2.resize(img, (max(1, round(w * scale)), max(1, round(h * scale))), interpolation=cv2.INTER_AREA)
-        for surfaces, lost, parts in models.values():
-            draw_model(tile, cam, surfaces, lost, scale, parts)
-        if truth is not None:
-            for i, entry in enumerate(truth.get("people", {}).values()):
-                joints = _joint_array(entry.get("joints", {}))
-                draw_skeleton(tile, cam, joints, scale, PERSON_COLOURS[i % len(PERSON_COLOURS)])
-        _text(tile, cam.name, (3, 14), (255, 255, 255))
-        if k == 0:  # the tracker's lost parts, once per person
-            for i, (pid, (_, lost, _)) in enumerate(models.items()):
+        view = fit_view(cam.size, (tw, th))
+        seen = [t[0] for t in tracked.values()] + list(truths.values())
+        if crop and seen:
+            win = crop_windows(person_box(cam, np.concatenate(seen))[None], cam.size, tw / th, 1.0, smooth=False)
+            if win is not None:
+                view = window_view((win[0, 0], win[0, 1]), win[0, 2], (tw, th))
+        tile = warp(img, view)
+        for pid, (joints, pts, lost, outline, _) in tracked.items():
+            if pts is not None:
+                uv, ok = project(cam, pts, view)
+                draw_outline(tile, outline, uv, ok, colours[pid], lost, style)
+        for pid, joints in truths.items():
+            uv, ok = project(cam, joints, view)
+            draw_truth(tile, uv, ok, style)
+        for pid, (joints, pts, lost, outline, parts) in tracked.items():
+            uv, ok = project(cam, joints, view)
+            bones = [FLAGGED_COLOUR if p in lost else None for p in bone_parts(parts)] if parts else None
+            draw_skeleton(tile, uv, ok, colours[pid], style, bones)
+        for pid in order:
+            joints = tracked[pid][0] if pid in tracked else truths.get(pid)
+            if joints is not None:
+                uv, ok = project(cam, joints, view)
+                draw_label(tile, pid, uv, ok, colours[pid], style)
+        y = 3 + text_box(tile, cam.name, (3, 3), (255, 255, 255), style.font)
+        if k == 0:  # the tracker's flagged parts, once per person
+            for pid, (_, _, lost, _, _) in tracked.items():
                 if lost:
-                    _text(tile, f"{pid} lost: {', '.join(lost)}", (3, 32 + 16 * i), LOST_COLOUR)
+                    y += text_box(tile, f"{pid} flagged: {', '.join(lost)}", (3, y), FLAGGED_COLOUR, style.font)
         if title and k == 0:
-            _text(tile, title, (3, tile.shape[0] - 4), (255, 255, 255))
-        r, c = divmod(k, cols)
+            text_box(tile, title, (3, tile.shape[0] - int(round(20 * style.unit))), (255, 255, 255), style.font)
+        r, c = divmod(k, layout.cols)
         y0, x0 = GAP + r * (th + GAP), GAP + c * (tw + GAP)
-        sheet[y0 : y0 + tile.shape[0], x0 : x0 + tile.shape[1]] = tile[:th, :tw]
-    return sheet
+        sheet[y0: y0 + th, x0: x0 + tw] = tile
+        tiles.append(SheetTile(cam.name, (x0, y0), view))
+    if entries:
+        draw_legend(sheet, entries, grid_h)
+    return Sheet(sheet, tuple(tiles), grid_h if entries else sheet.shape[0])
+
+
+def contact_sheet(images: Sequence[np.ndarray], cameras: Sequence, truth: Mapping | None = None,
+                  poses: Mapping | None = None, persons: Mapping[str, object] | None = None,
+                  title: str | None = None, max_width: int = MAX_WIDTH, crop: bool = True) -> np.ndarray:
+    """:func:`compose_sheet`'s image, (H, W, 3) uint8 BGR with ``W <= max_width``."""
+    return compose_sheet(images, cameras, truth, poses, persons, title, max_width, crop).image
+

@@ -92,6 +92,8 @@ def check_poses(obj: dict, where: str, people: dict) -> None:
     for pid, entry in entries.items():
         if pid not in people:
             raise InputError(f"{where}: person {pid!r} is not in the scene (people: {', '.join(people)})")
+        if isinstance(entry, dict) and entry.get("absent") is True:
+            continue  # reported absent: nothing to draw
         layout = getattr(people[pid], "layout", PAPER22_LAYOUT)
         n_params, parts = layout.n_params, list(layout.parts)
         params = entry.get("params") if isinstance(entry, dict) else None
@@ -110,15 +112,18 @@ def check_poses(obj: dict, where: str, people: dict) -> None:
 @dataclass(frozen=True)
 class FrameSheet:
     """A contact sheet and what it shows: ``image`` (H, W, 3) uint8 BGR, ``frame``, ``views``,
-    and ``truth`` (False when no truth exists for the frame: no skeleton drawn)."""
+    ``truth`` (False when no truth exists for the frame: no skeleton drawn) and ``sheet``
+    (the :class:`~stratapose.evaluation.sheet.Sheet`: where each view is)."""
 
     image: np.ndarray
     frame: int
     views: int
     truth: bool
+    sheet: object = None
 
 
-def frame_sheet(scene, frame: int | None = None, poses: str | Path | None = None, max_width: int = 2000) -> FrameSheet:
+def frame_sheet(scene, frame: int | None = None, poses: str | Path | None = None, max_width: int = 2000,
+                crop: bool = True) -> FrameSheet:
     """The contact sheet of one frame of a loaded scene.
 
     Parameters
@@ -127,8 +132,9 @@ def frame_sheet(scene, frame: int | None = None, poses: str | Path | None = None
     frame : scene frame number (default the init frame).
     poses : a run's ``poses.jsonl`` to overlay (its ``run.json`` names the body models).
     max_width : the sheet's width limit in pixels (>= 64).
+    crop : each view cropped to the people drawn (False: whole views).
     """
-    from stratapose.evaluation.sheet import contact_sheet
+    from stratapose.evaluation.sheet import compose_sheet
     from stratapose.scene.reader import FrameReader
     from stratapose.scene.sources import frame_ranges
 
@@ -157,18 +163,18 @@ def frame_sheet(scene, frame: int | None = None, poses: str | Path | None = None
         check_poses(tracked, f"{path}:{lineno}", persons)
     with FrameReader(scene) as reader:
         images = reader.read(frame)
-    image = contact_sheet(images, list(scene.rig), truth=truth, poses=tracked, persons=persons,
-                          title=f"{scene.name} frame {frame}", max_width=max_width)
-    return FrameSheet(image, frame, len(images), truth is not None)
+    sheet = compose_sheet(images, list(scene.rig), truth=truth, poses=tracked, persons=persons,
+                          title=f"{scene.name} frame {frame}", max_width=max_width, crop=crop)
+    return FrameSheet(sheet.image, frame, len(images), truth is not None, sheet)
 
 
 def write_frame_sheet(scene, output: str | Path, frame: int | None = None, poses: str | Path | None = None,
-                      max_width: int = 2000) -> FrameSheet:
+                      max_width: int = 2000, crop: bool = True) -> FrameSheet:
     """:func:`frame_sheet` written to ``output`` (.png or .jpg)."""
     out = Path(output)
     if out.suffix.lower() not in (".png", ".jpg", ".jpeg"):
         raise InputError(f"-o {out}: the sheet is written as .png or .jpg, got {out.suffix or 'no suffix'!r}")
-    sheet = frame_sheet(scene, frame, poses, max_width)
+    sheet = frame_sheet(scene, frame, poses, max_width, crop)
     out.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(out), sheet.image):
         raise InputError(f"-o {out}: could not write the image")
