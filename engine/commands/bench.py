@@ -12,9 +12,11 @@ from stratapose.errors import InputError
 
 
 def register(sub) -> argparse.ArgumentParser:
-    p = sub.add_parser("bench", help="benchmarks (bench kernels: the cue kernels; bench track: end to end)",
+    p = sub.add_parser("bench", help="benchmarks (bench kernels: the cue kernels; bench track: end to end; "
+                                     "bench render: video)",
                        description="Benchmarks. `stratapose bench kernels` times the cue kernels; "
-                       "`stratapose bench track` times whole-frame tracking.")
+                       "`stratapose bench track` times whole-frame tracking; `stratapose bench render` times "
+                       "rendering a take as video.")
     bsub = p.add_subparsers(dest="bench_what", metavar="WHAT")
     k = bsub.add_parser(
         "kernels", help="time the cue kernels on synth scenes",
@@ -65,7 +67,46 @@ def register(sub) -> argparse.ArgumentParser:
                     help="frames of the NumPy baseline run (3; 0 skips it)")
     tr.add_argument("--seed", type=int, default=0, metavar="S")
     tr.add_argument("--json", action="store_true", help="print one JSON array on stdout (text goes to stderr)")
+    rd = bsub.add_parser(
+        "render", help="time rendering a take as video",
+        description=("Seconds to render a take as video (stratapose render), median of repeated runs, from the "
+                     "scene folder to the finished file: the mosaic case is 2 people bumping, 5 cameras, 50 "
+                     "frames at 640x480 as one mosaic (target: at most 10 s on the 2-core development machine); "
+                     "mosaic-crop the same cropped to the people. The fixture's poses.jsonl is made from the "
+                     "scene's ground truth (tracking is not timed). Needs the video extra."))
+    rd.add_argument("--case", choices=("mosaic", "mosaic-crop", "all"), default="mosaic",
+                    help="cases to run (mosaic)")
+    rd.add_argument("--frames", type=int, default=50, metavar="N", help="frames of the take (50)")
+    rd.add_argument("--cameras", type=int, default=5, metavar="N", help="cameras (5)")
+    rd.add_argument("--size", default="640x480", metavar="WxH", help="camera image size (640x480)")
+    rd.add_argument("--repeats", type=int, default=3, metavar="N", help="timed runs per case (3)")
+    rd.add_argument("--seed", type=int, default=0, metavar="S")
+    rd.add_argument("--json", action="store_true", help="print one JSON array on stdout (text goes to stderr)")
     return p
+
+
+def _run_render(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from stratapose.bench.render import MOSAIC, MOSAIC_CROP, format_records, run_render_bench
+    from stratapose.commands.synth import parse_size
+    from stratapose.render.video import require_av
+
+    if args.frames < 2 or args.repeats < 1 or not 1 <= args.cameras <= 16:
+        raise InputError("--frames must be >= 2, --repeats >= 1, --cameras 1..16")
+    size = parse_size(args.size)
+    require_av()
+    cases = {"mosaic": [MOSAIC], "mosaic-crop": [MOSAIC_CROP], "all": [MOSAIC, MOSAIC_CROP]}[args.case]
+    custom = (args.frames, args.cameras, size) != (MOSAIC.frames, MOSAIC.cameras, MOSAIC.size)
+    cases = [replace(c, frames=args.frames, cameras=args.cameras, size=size,
+                     name=c.name + ("-custom" if custom else "")) for c in cases]
+    records = run_render_bench(cases, repeats=args.repeats, seed=args.seed,
+                               log=lambda m: print(m, file=sys.stderr, flush=True))
+    if args.json:
+        print(json.dumps(records, indent=1))
+    else:
+        print(format_records(records))
+    return 0
 
 
 def _run_track(args: argparse.Namespace) -> int:
@@ -107,9 +148,11 @@ def run(args: argparse.Namespace) -> int:
     what = getattr(args, "bench_what", None)
     if what == "track":
         return _run_track(args)
+    if what == "render":
+        return _run_render(args)
     if what != "kernels":
-        print("stratapose bench: say what to benchmark: `stratapose bench kernels` or `stratapose bench track`",
-              file=sys.stderr)
+        print("stratapose bench: say what to benchmark: `stratapose bench kernels`, `stratapose bench track` or "
+              "`stratapose bench render`", file=sys.stderr)
         return 2
     if args.repeats < 1 or args.reference_repeats < 1:
         raise InputError("--repeats and --reference-repeats must be at least 1")

@@ -2,7 +2,8 @@
 
 Synthesises a short two-person bump scene (five cameras, 640x480), tracks both
 people, evaluates the result against the ground truth, and writes a contact
-sheet with the tracked model. With OpenCL it finishes in about a minute here;
+sheet with the tracked model, the figure of the run and, with the video extra
+(``pip install "stratapose[video]"``), a short overlay video (a cropped mosaic). With OpenCL it finishes in about a minute here;
 when only the NumPy backend is available it shrinks the take and the particle
 count (and says so).
 """
@@ -61,6 +62,22 @@ def _opencl_available() -> bool:
         return False
 
 
+#: The demo's overlay video: a mosaic of the five views, cropped to the people.
+VIDEO_SIZE = (960, 484)
+
+
+def _overlay_video(scene, track: Path, path: Path, progress: bool) -> str:
+    """Render the demo's overlay video; without PyAV, say how to get it instead."""
+    from stratapose.render.take import render_take
+
+    try:
+        import av  # noqa: F401
+    except ImportError:
+        return 'skipped: writing video needs the video extra (pip install "stratapose[video]")'
+    result = render_take(track, scene, path, mosaic=True, crop=True, size=VIDEO_SIZE, progress=progress)
+    return f"{path}  (all views cropped to the people, {result.size[0]}x{result.size[1]})"
+
+
 def run(args: argparse.Namespace) -> int:
     import json
 
@@ -98,10 +115,12 @@ def run(args: argparse.Namespace) -> int:
     t2 = time.perf_counter()
     result = evaluate_run(track, scene_dir)
     (out / "evaluation.json").write_text(json.dumps(result.to_json(), indent=2) + "\n")
-    write_error_plot(result, plot)
+    write_error_plot(result, plot, scene=scene)
     mid = frames // 2
     write_frame_sheet(scene, sheet, mid, track / "poses.jsonl")
     t3 = time.perf_counter()
+    video_note = _overlay_video(scene, track, out / "overlay.mp4", progress)
+    t4 = time.perf_counter()
     run_info = json.loads((track / "run.json").read_text())
     fps = run_info["runs"][-1].get("fps")
     ev = result.to_json()
@@ -114,8 +133,9 @@ def run(args: argparse.Namespace) -> int:
     for pid, per in ev["people"].items():
         print(f"    {pid}: {per['mean_mm']:.1f} mm, PCK@50 {per['pck_50']:.2f}, PCK@100 {per['pck_100']:.2f}, "
               f"longest lost run {per['longest_lost_run']} frames")
-    print(f"  evaluation:   {out / 'evaluation.json'}, error plot {plot}")
-    print(f"  contact sheet: {sheet}  (frame {mid}: truth skeletons and tracked outlines; {t3 - t2:.1f} s)")
+    print(f"  evaluation:   {out / 'evaluation.json'}, plot {plot} (trajectories, confidence, error)")
+    print(f"  contact sheet: {sheet}  (frame {mid}: truth and tracked skeletons, tracked outlines; {t3 - t2:.1f} s)")
+    print(f"  overlay video: {video_note}" + (f"  ({t4 - t3:.1f} s)" if (out / "overlay.mp4").exists() else ""))
     if note:
         print(note)
     return 0

@@ -2,8 +2,8 @@
 
 Metrics and their exact meanings: :mod:`stratapose.evaluation.metrics`. With ``--json``
 stdout is exactly one JSON object (notes go to stderr); without it a table.
-``--plot`` writes a :data:`stratapose.evaluation.plot.PLOT_SIZE` PNG of each person's
-mean joint error per frame.
+``--plot`` writes the figure of ``stratapose plot OUT SCENE`` (per person the trajectories,
+the confidence per part and the mean joint error per frame; :mod:`stratapose.evaluation.figure`).
 """
 
 from __future__ import annotations
@@ -28,7 +28,9 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument("scene", metavar="SCENE", help="the scene folder that was tracked")
     p.add_argument("--truth", metavar="FILE", help="ground truth jsonl (default SCENE/groundtruth.jsonl)")
     p.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
-    p.add_argument("--plot", metavar="FILE", help="write a PNG of mean joint error over time per person")
+    p.add_argument("--plot", metavar="FILE.png",
+                   help="write a PNG per person of the trajectories, confidence and mean joint error over time "
+                        "(what 'stratapose plot OUT SCENE' writes)")
     return p
 
 
@@ -100,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     evaluation = evaluate_run(args.out, args.scene, args.truth)
     result = evaluation.to_json()
     if args.plot:
-        write_error_plot(evaluation, args.plot)
+        write_error_plot(evaluation, args.plot, scene=args.scene)
     if args.json:
         print(json.dumps(result, allow_nan=False))
         skipped = result["extra"]["frames_without_truth"]

@@ -31,7 +31,7 @@ def register(sub) -> argparse.ArgumentParser:
                    help="follow the people: each view is a window around them, smoothed over time")
     p.add_argument("--size", metavar="WxH",
                    help="video size in pixels, even (a mosaic's whole size; default the camera's size; a mosaic "
-                        "at most 1920 wide)")
+                        "at most 2000 wide)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (also off when stdout is not a "
                                                               "terminal)")
     return p

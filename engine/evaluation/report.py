@@ -197,12 +197,16 @@ def evaluate_run(out: str | Path, scene_folder: str | Path, truth: str | Path | 
                       init_frame=scene.init_frame, fps=scene.fps, without_truth=without)
 
 
-def write_error_plot(evaluation: Evaluation, path: str | Path) -> Path:
-    """The PNG plot of each person's mean joint error per frame, lost (truth) frames marked
-    (``stratapose evaluate --plot``)."""
-    from stratapose.evaluation.plot import Series, error_plot, write_png
+def write_error_plot(evaluation: Evaluation, path: str | Path, scene=None) -> Path:
+    """The figure of the evaluated run (``stratapose evaluate --plot``): per person the
+    trajectories, the confidence per part and the mean joint error per frame against the
+    evaluated truth (:func:`stratapose.evaluation.figure.write_take_plot`).
 
-    series = [Series(p.id, p.frames, p.frame_errors, p.lost.any(axis=1)) for p in evaluation.people]
-    write_png(error_plot(series, threshold_label=f"lost threshold ({LOST_MM:g} mm)", marks_label="a part lost",
-                         title=f"mean joint error per frame: {evaluation.poses_path.parent.name}"), path)
+    ``scene``: the scene folder or Scene (its people's order and up axis); the init frame is
+    left out as in the evaluation.
+    """
+    from stratapose.evaluation.figure import write_take_plot
+
+    write_take_plot(evaluation.poses_path.parent, path, scene=scene, truth=evaluation.truth_path,
+                    init_frame=evaluation.init_frame)
     return Path(path)

@@ -10,7 +10,7 @@ for a single frame), else the whole view. Drawn on top, with the drawing of
 - the ground-truth skeleton of every person: thin white bones and hollow joint rings;
 - the tracked pose (``poses``): per person in their colour (:data:`PERSON_COLOURS`, in the
   order of ``persons``) the model outline of the tracked parameters and the tracked skeleton
-  (solid bones, filled dots); the parts the tracker flagged (``lost``) in red, listed in the
+  (solid bones, filled dots); the outline of the parts the tracker flagged (``lost``) in red, listed in the
   first tile; a person reported ``"absent"`` is not drawn;
 - each person's id above the head, in their colour.
 
@@ -27,8 +27,7 @@ import cv2
 import numpy as np
 
 from stratapose.body.layout import JOINT_INDEX, JOINTS
-from stratapose.render.overlay import (BONES, ModelOutline, bone_parts, draw_label, draw_outline, draw_skeleton,
-                                       draw_truth, project)
+from stratapose.render.overlay import BONES, ModelOutline, draw_label, draw_outline, draw_skeleton, draw_truth, project
 from stratapose.render.style import (FLAGGED_COLOUR, PERSON_COLOURS, Style, draw_legend, legend_entries,
                                      legend_height, person_colour, text_box)
 from stratapose.render.views import GAP, View, crop_windows, fit_view, grid, person_box, warp, window_view
@@ -174,10 +173,9 @@ def compose_sheet(
         for pid, joints in truths.items():
             uv, ok = project(cam, joints, view)
             draw_truth(tile, uv, ok, style)
-        for pid, (joints, pts, lost, outline, parts) in tracked.items():
+        for pid, (joints, _, _, _, _) in tracked.items():
             uv, ok = project(cam, joints, view)
-            bones = [FLAGGED_COLOUR if p in lost else None for p in bone_parts(parts)] if parts else None
-            draw_skeleton(tile, uv, ok, colours[pid], style, bones)
+            draw_skeleton(tile, uv, ok, colours[pid], style)
         for pid in order:
             joints = tracked[pid][0] if pid in tracked else truths.get(pid)
             if joints is not None:

@@ -23,7 +23,7 @@ from stratapose.body.layout import JOINT_INDEX
 from stratapose.render.style import FLAGGED_COLOUR, TRUTH_COLOUR, Style, text_box
 from stratapose.render.views import View
 
-__all__ = ["BONES", "bone_parts", "ModelOutline", "project", "draw_skeleton", "draw_truth", "draw_outline",
+__all__ = ["BONES", "ModelOutline", "project", "draw_skeleton", "draw_truth", "draw_outline",
            "draw_label", "OUTLINE_SPACING"]
 
 #: Bones of the skeleton, as joint-name pairs.
@@ -39,26 +39,6 @@ _BONE_IJ = np.array([[JOINT_INDEX[a], JOINT_INDEX[b]] for a, b in BONES])
 OUTLINE_SPACING = 0.03
 SHIFT = 4                    # sub-pixel bits of cv2 drawing calls
 _ONE = 1 << SHIFT
-
-
-def bone_parts(parts: Sequence[str]) -> list[str | None]:
-    """The part each bone of :data:`BONES` belongs to, for a body model with ``parts``: the
-    part of its far joint (elbows and wrists: the arm; knees and ankles: the leg; the head:
-    ``head`` when the model has that part), the rest ``torso``; None when the model has no
-    such part."""
-    out = []
-    for _, b in BONES:
-        side = b[:2]
-        if b.endswith(("elbow", "wrist")):
-            name = f"{side}arm"
-        elif b.endswith(("knee", "ankle")):
-            name = f"{side}leg"
-        elif b == "head" and "head" in parts:
-            name = "head"
-        else:
-            name = "torso"
-        out.append(name if name in parts else None)
-    return out
 
 
 def project(camera, X: np.ndarray, view: View) -> tuple[np.ndarray, np.ndarray]:
@@ -77,14 +57,13 @@ def _fixed(p: np.ndarray) -> tuple[int, int]:
     return int(round(float(p[0]) * _ONE)), int(round(float(p[1]) * _ONE))
 
 
-def draw_skeleton(img: np.ndarray, uv: np.ndarray, ok: np.ndarray, colour: tuple[int, int, int], style: Style,
-                  bone_colours: Sequence[tuple[int, int, int] | None] | None = None) -> None:
-    """Tracked skeleton: solid bones (``bone_colours`` per bone where given, e.g. flagged
-    parts) and a filled dot of ``colour`` on every joint of ``uv`` (J, 2) where ``ok``."""
-    for k, (i, j) in enumerate(_BONE_IJ):
+def draw_skeleton(img: np.ndarray, uv: np.ndarray, ok: np.ndarray, colour: tuple[int, int, int],
+                  style: Style) -> None:
+    """Tracked skeleton: solid bones and a filled dot on every joint of ``uv`` (J, 2) where
+    ``ok``, in ``colour``."""
+    for i, j in _BONE_IJ:
         if ok[i] and ok[j]:
-            c = colour if bone_colours is None or bone_colours[k] is None else bone_colours[k]
-            cv2.line(img, _fixed(uv[i]), _fixed(uv[j]), c, style.bone, cv2.LINE_AA, shift=SHIFT)
+            cv2.line(img, _fixed(uv[i]), _fixed(uv[j]), colour, style.bone, cv2.LINE_AA, shift=SHIFT)
     r = int(round(style.dot * _ONE))
     for i in np.flatnonzero(ok[: len(JOINT_INDEX)]):
         cv2.circle(img, _fixed(uv[i]), r, colour, -1, cv2.LINE_AA, shift=SHIFT)

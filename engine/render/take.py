@@ -25,7 +25,7 @@ import cv2
 import numpy as np
 
 from stratapose.errors import InputError
-from stratapose.render.overlay import ModelOutline, bone_parts, draw_label, draw_outline, draw_skeleton, project
+from stratapose.render.overlay import ModelOutline, draw_label, draw_outline, draw_skeleton, project
 from stratapose.render.style import BACKGROUND, FLAGGED_COLOUR, Style, person_colour, text_box
 from stratapose.render.tracked import TrackedRun, poses_path_of, read_tracked
 from stratapose.render.video import VIDEO_SUFFIXES, VideoWriter, pick_codec, require_av
@@ -33,8 +33,8 @@ from stratapose.render.views import View, crop_windows, fit_view, grid, person_b
 
 __all__ = ["render_take", "RenderResult", "output_paths", "choose_cameras", "choose_frames", "MOSAIC_MAX_WIDTH"]
 
-#: A mosaic without ``size`` is at most this wide.
-MOSAIC_MAX_WIDTH = 1920
+#: A mosaic without ``size`` is at most this wide (tiles at the cameras' size when they fit).
+MOSAIC_MAX_WIDTH = 2000
 
 
 @dataclass
@@ -133,7 +133,6 @@ class _People:
         self.tracked = {p.id: p for p in run.people}
         self.outlines = {pid: ModelOutline(body) for pid, body in bodies.items()}
         self.colours = {pid: person_colour(i) for i, pid in enumerate(self.ids)}
-        self.bone_parts = {pid: bone_parts(self.tracked[pid].parts) for pid in self.ids if pid in self.tracked}
 
     def at(self, frame: int) -> list[dict]:
         """Per person present at ``frame``: id, joints (15, 3), outline points (M, 3) or None,
@@ -172,9 +171,14 @@ def _draw_picture(tile: np.ndarray, camera, view: View, people: list[dict], mode
     for p in people:
         colour = model.colours[p["id"]]
         uv, ok = project(camera, p["joints"], view)
-        bones = [FLAGGED_COLOUR if part in p["flagged"] else None for part in model.bone_parts[p["id"]]]
-        draw_skeleton(tile, uv, ok, colour, style, bones)
+        draw_skeleton(tile, uv, ok, colour, style)
         draw_label(tile, p["id"], uv, ok, colour, style)
+
+
+def h_line(style: Style) -> int:
+    """Height of one line of :func:`text_box` text at the style's size."""
+    (_, th), base = cv2.getTextSize("Ag", cv2.FONT_HERSHEY_SIMPLEX, style.font, 1)
+    return th + base + 5
 
 
 def _draw_info(tile: np.ndarray, frame: int, people: list[dict], absent: list[str], tracked: bool,
@@ -184,11 +188,15 @@ def _draw_info(tile: np.ndarray, frame: int, people: list[dict], absent: list[st
     for p in people:
         conf = "-" if p["confidence"] is None else f"{p['confidence']:.2f}"
         text = f"{p['id']}  confidence {conf}"
-        h = text_box(tile, text, (4, y), model.colours[p["id"]], size=style.font)
+        y += text_box(tile, text, (4, y), model.colours[p["id"]], size=style.font)
         if p["flagged"]:
             (tw, _), _ = cv2.getTextSize(text, cv2.FONT_HERSHEY_SIMPLEX, style.font, 1)
-            text_box(tile, "flagged: " + ", ".join(p["flagged"]), (4 + tw + 10, y), FLAGGED_COLOUR, size=style.font)
-        y += h
+            flag = "flagged: " + ", ".join(p["flagged"])
+            (fw, _), _ = cv2.getTextSize(flag, cv2.FONT_HERSHEY_SIMPLEX, style.font, 1)
+            if 4 + tw + 10 + fw + 4 <= tile.shape[1] * 0.8:    # beside the confidence, else below it
+                text_box(tile, flag, (4 + tw + 10, y - h_line(style)), FLAGGED_COLOUR, size=style.font)
+            else:
+                y += text_box(tile, flag, (4 + 12, y), FLAGGED_COLOUR, size=style.font)
     for pid in absent:
         y += text_box(tile, f"{pid}  absent", (4, y), (160, 160, 160), size=style.font)
 
@@ -215,7 +223,8 @@ def render_take(out: str | Path, scene, output: str | Path, cameras: Sequence[st
     mosaic : one video of all chosen cameras in a grid.
     crop : follow the people (a smoothed window per camera) instead of the whole image.
     size : (w, h), even: each video's size (a mosaic's whole size). Default: the camera's
-        size; a mosaic's tiles at the cameras' size up to :data:`MOSAIC_MAX_WIDTH` wide.
+        size; a mosaic's tiles at the cameras' size, scaled down to keep the mosaic at most
+        :data:`MOSAIC_MAX_WIDTH` wide.
     progress : a progress bar on a terminal.
     log : where notes go (e.g. the codec fallback warning).
 
@@ -263,9 +272,11 @@ def render_take(out: str | Path, scene, output: str | Path, cameras: Sequence[st
     # views: fixed, or per frame following the people
     views: list[list[View]] = []
     styles: list[Style] = []
-    for cam in cams:
+    n_lines = 1 + len(model.ids) * 2           # frame, then per person confidence and flagged parts
+    for i, cam in enumerate(cams):
         tsize = tile_size if mosaic else (size or _even(tuple(cam.size)))
         styles.append(Style(tsize[1]))
+        room = min(0.35, n_lines * h_line(styles[-1]) / tsize[1]) if (i == 0 or not mosaic) else 0.0
         fixed = fit_view(cam.size, tsize)
         if not crop:
             views.append([fixed] * len(todo))
@@ -274,7 +285,7 @@ def render_take(out: str | Path, scene, output: str | Path, cameras: Sequence[st
         for f in todo:
             joints = [p["joints"] for p in model.at(f)]
             boxes.append(person_box(cam, np.concatenate(joints)) if joints else np.full(4, np.nan))
-        win = crop_windows(np.array(boxes), cam.size, tsize[0] / tsize[1], scene.fps)
+        win = crop_windows(np.array(boxes), cam.size, tsize[0] / tsize[1], scene.fps, top_room=room)
         views.append([fixed] * len(todo) if win is None
                      else [window_view((w[0], w[1]), w[2], tsize) for w in win])
 
@@ -294,7 +305,7 @@ def render_take(out: str | Path, scene, output: str | Path, cameras: Sequence[st
                 return [reader.read_camera(c, f) for c in chosen]
 
             pending = pool.submit(read, todo[0])
-            canvas = np.empty((pic_size[1], pic_size[0], 3), np.uint8) if mosaic else None
+            canvas = np.full((pic_size[1], pic_size[0], 3), BACKGROUND, np.uint8) if mosaic else None
             for k, frame in enumerate(todo):
                 t0 = time.perf_counter()
                 images = pending.result()
@@ -312,8 +323,7 @@ def render_take(out: str | Path, scene, output: str | Path, cameras: Sequence[st
                     if i == 0 or not mosaic:    # a mosaic says it once, in its first tile
                         _draw_info(tile, frame, people, absent, tracked, model, styles[i])
                     tiles.append(tile)
-                if mosaic:
-                    canvas[:] = BACKGROUND
+                if mosaic:    # tiles cover the same places every frame: the gaps stay as filled
                     for i, tile in enumerate(tiles):
                         x, y = layout.origin(i)
                         canvas[y:y + tile.shape[0], x:x + tile.shape[1]] = tile

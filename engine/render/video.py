@@ -2,7 +2,8 @@
 
 :class:`VideoWriter` encodes BGR frames as H.264 (``libx264``, else another H.264 encoder of
 the FFmpeg build, yuv420p, constant quality :data:`CRF`); when the build has no H.264 encoder
-it falls back to MPEG-4 part 2 with a warning. The video is written to a temporary file in
+it falls back to MPEG-4 part 2 with a warning. Frames are converted to 4:2:0 with OpenCV
+(BT.601). The video is written to a temporary file in
 the same folder and renamed over the target only by :meth:`VideoWriter.finish`, so a failed
 or interrupted render leaves any earlier file of that name as it was.
 """
@@ -14,6 +15,7 @@ import os
 from fractions import Fraction
 from pathlib import Path
 
+import cv2
 import numpy as np
 
 from stratapose.errors import InputError
@@ -28,6 +30,9 @@ VIDEO_SUFFIXES = (".mp4", ".mkv", ".mov")
 EXTRA = 'pip install "stratapose[video]"'
 #: H.264 constant-rate factor (lower is better; 18-23 is visually near lossless).
 CRF = 18
+#: libx264's speed preset: ``superfast`` encodes about twice as fast as ``veryfast`` at the
+#: same quality, in files about twice as large.
+PRESET = "superfast"
 _H264 = ("libx264", "libopenh264", "h264")
 _FALLBACK = ("mpeg4",)
 
@@ -96,7 +101,7 @@ class VideoWriter:
             self._container = av.open(str(self._tmp), mode="w", format=fmt)
         except Exception as exc:
             raise InputError(f"{self.path}: cannot write the video: {exc}") from None
-        options = {"crf": str(CRF), "preset": "veryfast"} if codec == "libx264" else {}
+        options = {"crf": str(CRF), "preset": PRESET} if codec == "libx264" else {}
         self._stream = self._container.add_stream(codec, rate=_rate(fps), options=options)
         self._stream.width, self._stream.height = w, h
         self._stream.pix_fmt = "yuv420p"
@@ -108,7 +113,8 @@ class VideoWriter:
         """Encode one (h, w, 3) uint8 BGR frame."""
         if image.shape[:2] != (self.size[1], self.size[0]):
             raise ValueError(f"frame of {image.shape[1]}x{image.shape[0]} for a {self.size[0]}x{self.size[1]} video")
-        frame = self._av.VideoFrame.from_ndarray(np.ascontiguousarray(image), format="bgr24")
+        # OpenCV's BT.601 conversion to planar 4:2:0 is faster than PyAV's and reads back closer
+        frame = self._av.VideoFrame.from_ndarray(cv2.cvtColor(image, cv2.COLOR_BGR2YUV_I420), format="yuv420p")
         for packet in self._stream.encode(frame):
             self._container.mux(packet)
         self.frames += 1

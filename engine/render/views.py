@@ -100,7 +100,7 @@ def _is_fit(view: View, image_size: tuple[int, int]) -> tuple[int, int, int, int
 
 def warp(image: np.ndarray, view: View, out: np.ndarray | None = None) -> np.ndarray:
     """The picture (h, w, 3) uint8 of ``image`` (h0, w0, 3) under ``view`` (area resampling
-    when shrinking, bilinear otherwise; outside the footage :data:`BACKGROUND`).
+    when shrinking below 2/3, bilinear otherwise; outside the footage :data:`BACKGROUND`).
 
     ``out``, when given, is a (h, w, 3) uint8 array written in place and returned.
     """
@@ -111,10 +111,13 @@ def warp(image: np.ndarray, view: View, out: np.ndarray | None = None) -> np.nda
     fit = _is_fit(view, (w0, h0))
     if fit is not None:
         left, top, pw, ph = fit
-        out[:] = BACKGROUND
-        interp = cv2.INTER_AREA if pw < w0 else cv2.INTER_LINEAR
-        out[top:top + ph, left:left + pw] = (image if (pw, ph) == (w0, h0)
-                                             else cv2.resize(image, (pw, ph), interpolation=interp))
+        if (left, top, pw, ph) != (0, 0, W, H):
+            out[:] = BACKGROUND
+        if (pw, ph) == (w0, h0):
+            out[top:top + ph, left:left + pw] = image
+        else:   # area averaging where it matters (below 2/3), bilinear otherwise (much faster)
+            interp = cv2.INTER_AREA if 1.5 * pw < w0 else cv2.INTER_LINEAR
+            out[top:top + ph, left:left + pw] = cv2.resize(image, (pw, ph), interpolation=interp)
         return out
     sx, sy, tx, ty = view.sx, view.sy, view.tx, view.ty
     src = image
@@ -181,7 +184,7 @@ def _fill(x: np.ndarray) -> np.ndarray:
 
 
 def crop_windows(boxes: np.ndarray, image_size: tuple[int, int], aspect: float, fps: float,
-                 smooth: bool = True) -> np.ndarray | None:
+                 smooth: bool = True, top_room: float = 0.0) -> np.ndarray | None:
     """Smoothed crop windows of one camera over F frames.
 
     Parameters
@@ -192,6 +195,7 @@ def crop_windows(boxes: np.ndarray, image_size: tuple[int, int], aspect: float, 
     aspect : the picture's width / height.
     fps : frames per second (the smoothing span is :data:`SMOOTH_S` seconds).
     smooth : False: each frame's own window (a single picture).
+    top_room : fraction (< 0.5) of the window's height kept free above the people (for text).
 
     Returns
     -------
@@ -221,6 +225,10 @@ def crop_windows(boxes: np.ndarray, image_size: tuple[int, int], aspect: float, 
     else:
         h = need
     h = np.maximum(h, image_size[1] / MAX_ZOOM)
+    if top_room > 0:
+        f = min(float(top_room), 0.5)
+        h = h / (1.0 - f)
+        cv = cv - 0.5 * f * h
     return np.stack([cu, cv, h], axis=-1)
 
 
@@ -271,5 +279,8 @@ def grid(sizes: Sequence[tuple[int, int]], max_width: int | None = None, size: t
     tile = (max(1, int(round(w * s))), max(1, int(round(h * s))))
     W, H = GAP + cols * (tile[0] + GAP), GAP + rows * (tile[1] + GAP)
     if even:
+        if W % 2 and max_width is not None and W + 1 > max_width:   # one pixel less per tile, then pad
+            tile = (tile[0] - 1, tile[1])
+            W = GAP + cols * (tile[0] + GAP)
         W, H = W + W % 2, H + H % 2
     return Grid(n, cols, rows, tile, (W, H))
