@@ -317,7 +317,9 @@ def test_missing_truth(scene2, tmp_path, capsys):
 # plot
 # --------------------------------------------------------------------------------------------
 def test_plot_png(scene2, tmp_path, capsys):
-    from stratapose.evaluation.plot import PALETTE, PLOT_SIZE, THRESHOLD_COLOUR
+    """evaluate --plot writes the figure of `stratapose plot OUT SCENE` (its content is checked in
+    tests/test_plot_figure.py)."""
+    from stratapose.evaluation.plot import THRESHOLD_COLOUR
 
     truth = read_truth(scene2 / "groundtruth.jsonl")
     poses = {f: {pid: x + 0.03 for pid, x in p.items()} for f, p in truth.items()}
@@ -327,17 +329,15 @@ def test_plot_png(scene2, tmp_path, capsys):
     result = evaluate_json(capsys, out, scene2, "--plot", str(png))
     assert result["people"]["alice"]["lost_parts"]["l_arm"] == [4]
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    same = tmp_path / "plot.png"
+    assert main(["plot", str(out), str(scene2), "-o", str(same)]) == 0
+    capsys.readouterr()
     img = cv2.imread(str(png), cv2.IMREAD_COLOR)
-    assert PLOT_SIZE == (960, 540)                                  # the size the command documents
-    assert img.shape == (540, 960, 3)
-    assert np.count_nonzero((img != 255).any(axis=2)) > 0.02 * img.shape[0] * img.shape[1]
-    for colour in PALETTE[:2]:                                      # one line per person
-        assert np.count_nonzero((img == colour).all(axis=2)) > 100
-    # the 150 mm threshold: one row with many separate dashes of the threshold colour
+    assert np.array_equal(img, cv2.imread(str(same), cv2.IMREAD_COLOR))
+    # the 150 mm threshold of each person's error panel: rows with many separate dashes
     red = (np.abs(img.astype(int) - THRESHOLD_COLOUR).sum(axis=2) < 30)
-    row = red[red.sum(axis=1).argmax()]
-    assert row.sum() > 0.4 * img.shape[1]
-    assert np.count_nonzero(np.diff(row.astype(int)) == 1) > 20      # dashed, not solid
+    dashed = [y for y in range(img.shape[0]) if np.count_nonzero(np.diff(red[y].astype(int)) == 1) > 20]
+    assert dashed
     assert evaluate_fails(capsys, out, scene2, "--plot", str(tmp_path / "no" / "dir" / "p.png"))
 
 

@@ -281,10 +281,10 @@ def test_show_writes_a_sheet(bump_scene, tmp_path, capsys):
     import cv2 as cv
 
     sheet = tmp_path / "sheet.png"
-    assert main(["show", str(bump_scene), "--frame", "6", "-o", str(sheet)]) == 0
+    assert main(["show", str(bump_scene), "--frame", "6", "-o", str(sheet), "--full"]) == 0
     img = cv.imread(str(sheet))
-    # 3 views of 320x240 unscaled in a 2-column grid with 4 px gaps
-    assert img.shape == (4 + 2 * (240 + 4), 4 + 2 * (320 + 4), 3)
+    # 3 whole views of 320x240 unscaled in a 2-column grid with 4 px gaps, the legend below
+    assert img.shape[1:] == (4 + 2 * (320 + 4), 3) and img.shape[0] > 4 + 2 * (240 + 4)
     # the skeleton is drawn: the sheet differs from the bare frame in the first tile
     frame = cv.imread(str(bump_scene / "images" / "cam00" / "000006.jpg"))
     assert np.abs(img[4:244, 4:324].astype(int) - frame.astype(int)).max() > 100
@@ -312,9 +312,10 @@ def test_show_draws_tracked_outlines(bump_scene, tmp_path, capsys):
     path = tmp_path / "poses.jsonl"
     path.write_text(json.dumps({**poses, "frame": 5}) + "\n" + json.dumps(poses) + "\n")
     plain, over = tmp_path / "plain.png", tmp_path / "over.png"
-    assert main(["show", str(bump_scene), "--frame", "6", "-o", str(plain)]) == 0
-    assert main(["show", str(bump_scene), "--frame", "6", "-o", str(over), "--poses", str(path)]) == 0
-    a, b = cv.imread(str(plain)), cv.imread(str(over))
+    assert main(["show", str(bump_scene), "--frame", "6", "-o", str(plain), "--full"]) == 0
+    assert main(["show", str(bump_scene), "--frame", "6", "-o", str(over), "--poses", str(path), "--full"]) == 0
+    grid = 4 + 2 * (240 + 4)   # the views; the legends below them differ
+    a, b = cv.imread(str(plain))[:grid], cv.imread(str(over))[:grid]
     assert a.shape == b.shape and (np.abs(a.astype(int) - b.astype(int)).max(axis=2) > 60).sum() > 200
     red = (b[..., 2] > 200) & (b[..., 1] < 60) & (b[..., 0] < 60)
     assert red.sum() > 20  # the lost part is marked in red

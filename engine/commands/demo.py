@@ -68,10 +68,12 @@ VIDEO_SIZE = (960, 484)
 
 def _overlay_video(scene, track: Path, path: Path, progress: bool) -> str:
     """Render the demo's overlay video; without PyAV, say how to get it instead."""
+    import importlib
+
     from stratapose.render.take import render_take
 
     try:
-        import av  # noqa: F401
+        importlib.import_module("av")
     except ImportError:
         return 'skipped: writing video needs the video extra (pip install "stratapose[video]")'
     result = render_take(track, scene, path, mosaic=True, crop=True, size=VIDEO_SIZE, progress=progress)

@@ -272,7 +272,8 @@ def render_take(out: str | Path, scene, output: str | Path, cameras: Sequence[st
     # views: fixed, or per frame following the people
     views: list[list[View]] = []
     styles: list[Style] = []
-    n_lines = 1 + len(model.ids) * 2           # frame, then per person confidence and flagged parts
+    seen = [p for p in run.people if p.present.any()]
+    n_lines = 1 + len(seen) + sum(bool(p.flagged.any()) for p in seen)   # frame; confidence, flagged per person
     for i, cam in enumerate(cams):
         tsize = tile_size if mosaic else (size or _even(tuple(cam.size)))
         styles.append(Style(tsize[1]))
