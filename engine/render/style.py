@@ -141,12 +141,12 @@ def draw_legend(img: np.ndarray, entries, top: int, size: float = 0.45, row: int
             if kind == "swatch":
                 cv2.rectangle(img, (x + 4, yc - 7), (x + 28, yc + 7), colour, -1)
             elif kind == "truth":
-                cv2.line(img, a, b, colour, 1, cv2.LINE_AA)
+                cv2.line(img, a, b, colour, 1, cv2.LINE_8)
                 for p in (a, b):
                     cv2.circle(img, p, 3, colour, 1, cv2.LINE_AA)
             elif kind == "tracked":
                 cv2.ellipse(img, ((x + 16), yc), (13, 8), 0, 0, 360, colour, 1, cv2.LINE_AA)
-                cv2.line(img, a, b, colour, 2, cv2.LINE_AA)
+                cv2.line(img, a, b, colour, 2, cv2.LINE_8)
                 for p in (a, b):
                     cv2.circle(img, p, 3, colour, -1, cv2.LINE_AA)
             else:
