@@ -38,7 +38,9 @@ def run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     out = Path(args.output)
     if out.suffix.lower() not in (".png", ".jpg", ".jpeg"):
-        raise InputError(f"-o {out}: the sheet is written as .png or .jpg, got {out.suffix or 'no suffix'!r}")
+        hint = " (for a video of the take: stratapose render OUT SCENE -o FILE)" if out.suffix.lower() in (
+            ".mp4", ".mkv", ".mov", ".avi") else ""
+        raise InputError(f"-o {out}: the sheet is written as .png or .jpg, got {out.suffix or 'no suffix'!r}{hint}")
     sheet = write_frame_sheet(scene, out, args.frame, args.poses, args.max_width, crop=not args.full)
     if not sheet.truth:
         init = f"init.json at frame {scene.init_frame}" if scene.init is not None else "no init.json"

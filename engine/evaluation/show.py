@@ -173,7 +173,9 @@ def write_frame_sheet(scene, output: str | Path, frame: int | None = None, poses
     """:func:`frame_sheet` written to ``output`` (.png or .jpg)."""
     out = Path(output)
     if out.suffix.lower() not in (".png", ".jpg", ".jpeg"):
-        raise InputError(f"-o {out}: the sheet is written as .png or .jpg, got {out.suffix or 'no suffix'!r}")
+        hint = " (for a video of the take: stratapose render OUT SCENE -o FILE)" if out.suffix.lower() in (
+            ".mp4", ".mkv", ".mov", ".avi") else ""
+        raise InputError(f"-o {out}: the sheet is written as .png or .jpg, got {out.suffix or 'no suffix'!r}{hint}")
     sheet = frame_sheet(scene, frame, poses, max_width, crop)
     out.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(out), sheet.image):

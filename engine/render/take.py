@@ -155,6 +155,13 @@ class _People:
                         "confidence": float(np.nanmean(conf)) if np.isfinite(conf).any() else None})
         return out
 
+    def joints_at(self, frame: int) -> list[np.ndarray]:
+        """The tracked joints (15, 3) of every person present at ``frame`` (for crop windows)."""
+        k = self.run.index(frame)
+        if k is None:
+            return []
+        return [self.tracked[pid].joints[k] for pid in self.ids if pid in self.tracked and self.tracked[pid].present[k]]
+
     def absent(self, frame: int) -> list[str]:
         k = self.run.index(frame)
         if k is None:
@@ -284,7 +291,7 @@ def render_take(out: str | Path, scene, output: str | Path, cameras: Sequence[st
             continue
         boxes = []
         for f in todo:
-            joints = [p["joints"] for p in model.at(f)]
+            joints = model.joints_at(f)
             boxes.append(person_box(cam, np.concatenate(joints)) if joints else np.full(4, np.nan))
         win = crop_windows(np.array(boxes), cam.size, tsize[0] / tsize[1], scene.fps, top_room=room)
         views.append([fixed] * len(todo) if win is None
