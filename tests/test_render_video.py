@@ -280,3 +280,17 @@ def test_crop_windows_contain_the_boxes_and_are_smooth():
     one = crop_windows(boxes[:1], (640, 480), aspect, fps=25.0, smooth=False)
     assert np.allclose(one[0, :2], [cu[0], cv[0]])
     assert crop_windows(np.full((3, 4), np.nan), (640, 480), aspect, 25.0) is None
+
+
+def test_codec_fallback_warns(take, tmp_path, capsys, monkeypatch):
+    """An FFmpeg build without H.264: MPEG-4 part 2 with a warning, still readable."""
+    import stratapose.render.take as take_module
+
+    monkeypatch.setattr(take_module, "pick_codec", lambda av: ("mpeg4", False))
+    path = tmp_path / "m.mp4"
+    assert main(["render", str(take["out"]), str(take["scene"]), "-o", str(path), "--cameras", "cam02",
+                 "--no-progress"]) == 0
+    captured = capsys.readouterr()
+    assert "no H.264 encoder" in captured.err and "mpeg4" in captured.out
+    frames = read_video(path)
+    assert len(frames) == FRAMES and frames[0].shape == (240, 320, 3)
