@@ -54,7 +54,8 @@ FACTORS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "neck_head": (("neck_head",), ()),
     "shoulder_width": (("shoulder_width",), ()),
     "hip_width": (("hip_width",), ()),
-    "limb_radii": ((), ("upper_arm", "forearm", "thigh", "shin")),
+    "arm_radii": ((), ("upper_arm", "forearm")),
+    "leg_radii": ((), ("thigh", "shin")),
     "torso_radii": ((), ("torso",)),
 }
 #: Pairs of factors also moved together, the second against the first so that their summed
@@ -65,6 +66,9 @@ TRADES: tuple[tuple[str, str], ...] = (("leg", "torso"), ("leg", "neck_head"), (
 #: Metres the held poses move along the up axis per unit of a step (the ``lift`` direction:
 #: a start pose tracked with wrong lengths stands too high or too low).
 LIFT_STEP = 0.25
+#: Ranges of factors wider than :attr:`FitSettings.bounds`: limb radii (clothes: a long dress
+#: makes the legs' silhouette twice as wide as the legs).
+WIDE_BOUNDS: dict[str, tuple[float, float]] = {"arm_radii": (0.6, 2.0), "leg_radii": (0.6, 2.5)}
 LIMB_CHAINS = (("l_shoulder", "l_elbow", "l_wrist"), ("r_shoulder", "r_elbow", "r_wrist"),
                ("l_hip", "l_knee", "l_ankle"), ("r_hip", "r_knee", "r_ankle"))
 TORSO_JOINTS = ("pelvis", "thorax", "head", "l_shoulder", "r_shoulder", "l_hip", "r_hip")
@@ -215,7 +219,7 @@ def _directions(base: Person):
     def single(name):
         def move(f, step, bounds):
             g = dict(f)
-            g[name] = float(np.clip(f[name] * (1.0 + step), *bounds))
+            g[name] = float(np.clip(f[name] * (1.0 + step), *WIDE_BOUNDS.get(name, bounds)))
             return g if g[name] != f[name] else None
         return move
 
@@ -455,8 +459,13 @@ def fit_person(scene, cfg: dict[str, Any], pid: str, *, frame: int | None = None
 
 
 def colour_model(scene, cfg: dict[str, Any], result: FitResult, pid: str):
-    """The fitted person's colour model at the first fit frame (its fitted pose; a z-buffer of
-    every person's model). Returns (ColourModel, part names)."""
+    """The fitted person's colour model at the init frame and init.json's pose, exactly as the
+    tracker builds one when there is no file (the fitted body model's parameters of those
+    joints; a z-buffer of every person's model). Returns (ColourModel, part names).
+
+    Built at the refined poses of the fit frames instead (or at init.json's pose rebuilt with
+    the fitted lengths), it tracked worse on a synthetic take (CMU 131_01, median of 3 seeds:
+    42.2 and 43.1 against 36.9 mm)."""
     from stratapose.backends.colour_model import build_colour_models
     from stratapose.plugin.registry import load_registry
     from stratapose.scene.reader import FrameReader
@@ -466,10 +475,13 @@ def colour_model(scene, cfg: dict[str, Any], result: FitResult, pid: str):
     registry = load_registry(strict=bool(cfg["tracker"]["strict_plugins"]))
     persons = [result.person if sp.id == pid else sp.person for sp in scene.people]
     bodies = make_bodies(PluginCalls(registry), registry, cfg, cfg["tracker"]["body_model"], persons)
-    f = result.frames[0]
+    from stratapose.scene.frame_objects import joints_array
+
+    f = scene.init_frame
     poses = []
     for sp, body in zip(scene.people, bodies):
-        R, t = body.segment_frames(np.asarray(body.params_from_joints(result.joints[f][sp.id]), float)[None])
+        j = joints_array(scene.init, sp.id)
+        R, t = body.segment_frames(np.asarray(body.params_from_joints(j), float)[None])
         poses.append((R[0], t[0]))
     with FrameReader(scene) as reader:
         images = reader.read(f)
