@@ -153,3 +153,26 @@ def test_show_full_and_cropped_differ(take, tmp_path, capsys):
     x, y = cv2.imread(str(a)), cv2.imread(str(b))
     assert x.shape == y.shape and np.abs(x.astype(int) - y.astype(int)).max(axis=2).mean() > 10
     capsys.readouterr()
+
+
+def test_pictures_use_the_dimensions_tracked_with(tmp_path):
+    """A person file edited after the run does not change the model drawn: the body comes from
+    the lengths and radii run.json recorded (compared here with the original file read with
+    tomllib)."""
+    import tomllib
+
+    from stratapose.body.person import Person
+    from stratapose.cli import main
+    from stratapose.evaluation.show import run_body_models
+
+    scene = synth_scene(tmp_path / "s", people=1, frames=2, cameras=2, size="160x120")
+    out = tmp_path / "o"
+    assert main(["track", str(scene), "-o", str(out), "--particles", "30", "--no-progress"]) == 0
+    file = scene / "people" / "alice.toml"
+    original = tomllib.loads(file.read_text())
+    edited = Person.load(file)
+    Person(id="alice", height=edited.height * 1.3, lengths={k: v * 1.3 for k, v in edited.lengths.items()},
+           radii=edited.radii).save(file)
+    body = run_body_models(out / "poses.jsonl", {"alice": Person.load(file)})["alice"]
+    for k, v in original["lengths"].items():
+        assert body.person.lengths[k] == pytest.approx(v, abs=1e-9), k

@@ -55,7 +55,8 @@ def run_body_models(poses_path: Path, persons: dict) -> dict:
     Returns
     -------
     id -> body model made by the registry's factory (paper-22 when run.json is absent, of
-    format 1, or does not name the person's model).
+    format 1, or does not name the person's model), with the dimensions run.json recorded
+    (the person files' when it records none).
     """
     import json
 
@@ -76,8 +77,34 @@ def run_body_models(poses_path: Path, persons: dict) -> dict:
         entry = bodies.get(pid) if isinstance(bodies.get(pid), dict) else {}
         name = entry.get("body_model", DEFAULT_BODY_MODEL)
         settings = dict(config.get("body_model", {}).get(name, {}))
-        out[pid] = registry.body_model(name).factory(person, settings)
+        out[pid] = registry.body_model(name).factory(_tracked_person(entry, person, f"{run_path}: bodies.{pid}"),
+                                                     settings)
     return out
+
+
+def _tracked_person(entry: dict, person, where: str):
+    """The Person with the dimensions ``run.json`` recorded for it (the ones tracked with), so
+    that pictures never depend on a person file edited later; ``person`` (the scene's) when
+    the record has none (an older run.json)."""
+    import math
+
+    from stratapose.body.person import Person
+
+    lengths, radii, height = entry.get("lengths"), entry.get("radii"), entry.get("height")
+    if not (isinstance(lengths, dict) and isinstance(radii, dict) and isinstance(height, (int, float))):
+        return person
+
+    def finite(v) -> bool:
+        return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+    if not all(finite(v) for v in lengths.values()) or not all(
+            isinstance(r, list) and r and all(finite(v) for v in r) for r in radii.values()):
+        raise InputError(f"{where}: lengths and radii must be finite numbers")
+    try:
+        return Person(id=person.id, height=float(height), lengths={k: float(v) for k, v in lengths.items()},
+                      radii={k: tuple(float(v) for v in r) for k, r in radii.items()})
+    except (TypeError, ValueError, KeyError) as exc:
+        raise InputError(f"{where}: not a body's dimensions: {exc}") from None
 
 
 def check_poses(obj: dict, where: str, people: dict) -> None:
