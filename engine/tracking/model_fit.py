@@ -54,8 +54,7 @@ FACTORS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "neck_head": (("neck_head",), ()),
     "shoulder_width": (("shoulder_width",), ()),
     "hip_width": (("hip_width",), ()),
-    "arm_radii": ((), ("upper_arm", "forearm")),
-    "leg_radii": ((), ("thigh", "shin")),
+    "limb_radii": ((), ("upper_arm", "forearm", "thigh", "shin")),
     "torso_radii": ((), ("torso",)),
 }
 #: Pairs of factors also moved together, the second against the first so that their summed
@@ -67,8 +66,10 @@ TRADES: tuple[tuple[str, str], ...] = (("leg", "torso"), ("leg", "neck_head"), (
 #: a start pose tracked with wrong lengths stands too high or too low).
 LIFT_STEP = 0.25
 #: Ranges of factors wider than :attr:`FitSettings.bounds`: limb radii (clothes: a long dress
-#: makes the legs' silhouette twice as wide as the legs).
-WIDE_BOUNDS: dict[str, tuple[float, float]] = {"arm_radii": (0.6, 2.0), "leg_radii": (0.6, 2.5)}
+#: makes the legs' silhouette twice as wide as the legs). Separate arm and leg radii factors
+#: were tried: on a CMU take the search then took another path and tracked worse (41.9
+#: against 36.9 mm, median of 3 seeds).
+WIDE_BOUNDS: dict[str, tuple[float, float]] = {"limb_radii": (0.6, 2.5)}
 LIMB_CHAINS = (("l_shoulder", "l_elbow", "l_wrist"), ("r_shoulder", "r_elbow", "r_wrist"),
                ("l_hip", "l_knee", "l_ankle"), ("r_hip", "r_knee", "r_ankle"))
 TORSO_JOINTS = ("pelvis", "thorax", "head", "l_shoulder", "r_shoulder", "l_hip", "r_hip")
