@@ -14,10 +14,18 @@ README)::
     weight_exponent = 3.0625      # particles are weighted by fitness ** this (paper: 1); with
                                   # beta 2 that samples like beta 3.5 while the confidence
                                   # (the fitness, beta 2) stays readable against lost_fitness
-    lost_fitness = 0.1            # a part whose best fitness is below this is lost
-    lost_widen = 3.0              # recovery: once a part has been lost lost_patience frames
-    lost_patience = 3             # in a row, lost_fraction of its particles get lost_widen
-    lost_fraction = 0.25          # times the dynamics noise until it is found again
+    lost_fitness = 0.1            # recovery trigger: a part whose best fitness is below this
+    lost_widen = 3.0              # for lost_patience frames in a row has lost_fraction of its
+    lost_patience = 3             # particles propagated with lost_widen times the dynamics
+    lost_fraction = 0.25          # noise until it is found again
+    flag_rule = "relative"        # the reported lost flag (stratapose.tracking.lost); paper:
+                                  # "absolute" (confidence below lost_fitness)
+    flag_warmup = 5               # frames after the init frame that set each part's levels
+    flag_smoothing = 0.3          # weight of a new frame in the smoothed signals
+    flag_confidence_drop = 2.0    # a fall of log confidence by this below the part's level ...
+    flag_spread_rise = 0.6        # ... or a rise of log(1 + spread mm) by this (or a mix) flags
+    flag_leave = 0.3              # a flagged part is cleared when its score is below this
+    flag_adapt = 0.05             # an unflagged part's levels follow it at this rate
     occlusion = true              # occluder depth maps from the other people
     self_occlusion = false        # body maps: skip samples hidden by the person's own parts
     occlusion_margin = 0.03       # metres
@@ -62,6 +70,13 @@ DEFAULTS: dict[str, Any] = {
         "lost_widen": 3.0,
         "lost_patience": 3,
         "lost_fraction": 0.25,
+        "flag_rule": "relative",
+        "flag_warmup": 5,
+        "flag_smoothing": 0.3,
+        "flag_confidence_drop": 2.0,
+        "flag_spread_rise": 0.6,
+        "flag_leave": 0.3,
+        "flag_adapt": 0.05,
         "occlusion": True,
         "self_occlusion": False,
         "occlusion_margin": 0.03,
@@ -76,7 +91,8 @@ DEFAULTS: dict[str, Any] = {
 
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
-    "paper": {"tracker": {"cues": ["overlap", "edge", "colour"], "occlusion": False, "weight_exponent": 1.0},
+    "paper": {"tracker": {"cues": ["overlap", "edge", "colour"], "occlusion": False, "weight_exponent": 1.0,
+                          "flag_rule": "absolute"},
               "beta": {"torso": 3.5, "l_arm": 3.5, "r_arm": 3.5, "l_leg": 3.5, "r_leg": 3.5, "default": 3.5},
               "dynamics": {"paper": {"torso_velocity_damping": 0.0, "torso_translation_sd": 0.04}}},
 }
@@ -84,6 +100,7 @@ PRESETS: dict[str, dict[str, Any]] = {
 _CHOICES = {
     "resampler": ("systematic", "multinomial", "residual"),
     "compromise": ("max", "product", "mean"),
+    "flag_rule": ("relative", "absolute"),
 }
 
 
@@ -158,6 +175,18 @@ def validate(cfg: dict[str, Any], source: str = "config") -> dict[str, Any]:
             problems.append(f"{source}: tracker.lost_fraction must be in [0, 1], got {t['lost_fraction']}")
         if t["lost_widen"] < 1:
             problems.append(f"{source}: tracker.lost_widen must be >= 1, got {t['lost_widen']}")
+        if not (isinstance(t["flag_warmup"], int) and t["flag_warmup"] >= 1):
+            problems.append(f"{source}: tracker.flag_warmup must be an integer >= 1, got {t['flag_warmup']!r}")
+        if not 0 < t["flag_smoothing"] <= 1:
+            problems.append(f"{source}: tracker.flag_smoothing must be in (0, 1], got {t['flag_smoothing']}")
+        for key in ("flag_confidence_drop", "flag_spread_rise"):
+            if not t[key] > 0:
+                problems.append(f"{source}: tracker.{key} must be > 0 (a large value turns its signal off), "
+                                f"got {t[key]}")
+        if not 0 <= t["flag_leave"] <= 1:
+            problems.append(f"{source}: tracker.flag_leave must be in [0, 1], got {t['flag_leave']}")
+        if not 0 <= t["flag_adapt"] <= 1:
+            problems.append(f"{source}: tracker.flag_adapt must be in [0, 1], got {t['flag_adapt']}")
         if not 0 < t["weight_exponent"] <= 100:
             problems.append(f"{source}: tracker.weight_exponent must be in (0, 100], got {t['weight_exponent']}")
         if t["occlusion_margin"] < 0:

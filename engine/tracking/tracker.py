@@ -24,6 +24,7 @@ from stratapose.tracking.occlusion import OcclusionMaps
 from stratapose.plugin.context import CueContext, DynamicsContext, FrameData, ParticleBatch, check_cue_output
 from stratapose.errors import InputError, PluginError
 from stratapose.tracking.estimate import mean_pose
+from stratapose.tracking.lost import LostFlag, spreads
 from stratapose.scene.reader import FrameReader
 from stratapose.tracking.particles import ParticleSet
 from stratapose.tracking.plugin_calls import PluginCalls
@@ -119,6 +120,9 @@ class Tracker:
         n_parts = self.layout.n_parts
         self.lost = np.zeros((len(self.persons), n_parts), bool)
         self.lost_run = np.zeros((len(self.persons), n_parts), np.int64)  # consecutive frames lost
+        #: The reported ``lost`` flag (its own rule, :mod:`stratapose.tracking.lost`); ``lost`` and
+        #: ``lost_run`` above are the recovery trigger only.
+        self.flag = LostFlag(t, (len(self.persons), n_parts))
         self.cues: list[Any] = []
         self.occlusion_maps = OcclusionMaps(scene.rig, self.bodies, self.occlusion, self.self_occlusion)
         self.colour_models: list = []
@@ -216,7 +220,7 @@ class Tracker:
 
     # -- state for resume ---------------------------------------------------------------
     def state(self) -> dict[str, np.ndarray]:
-        out = {"lost": self.lost.copy(), "lost_run": self.lost_run.copy()}
+        out = {"lost": self.lost.copy(), "lost_run": self.lost_run.copy(), **self.flag.state()}
         for pid, s, e in zip(self.ids, self.sets, self.estimates):
             for k, v in s.checkpoint().items():
                 out[f"{pid}/{k}"] = v
@@ -226,6 +230,9 @@ class Tracker:
     def restore(self, state: dict[str, np.ndarray], rng_state: dict) -> None:
         self.lost = np.array(state["lost"], bool)
         self.lost_run = np.array(state["lost_run"], np.int64)
+        if not self.flag.restore(state):
+            raise InputError("checkpoint: it has no state of the lost flag (written by an older stratapose); "
+                             "track again with --force")
         self.sets = []
         for pid in self.ids:
             prefix = f"{pid}/"
@@ -378,6 +385,7 @@ class Tracker:
         lost_f = float(self.cfg["tracker"]["lost_fitness"])
         self.lost = outcome.confidence < lost_f
         self.lost_run = np.where(self.lost, self.lost_run + 1, 0)
+        flagged = self.flag.update(outcome.confidence, self._spreads() if self.flag.needs_spread else None)
         result = {}
         self.estimates = []
         J = layout.n_joints
@@ -394,10 +402,26 @@ class Tracker:
                 "joints": joints,
                 "params": est,
                 "confidence": outcome.confidence[p],
-                "lost": [layout.parts[k] for k in range(layout.n_parts) if self.lost[p, k]],
+                "lost": [layout.parts[k] for k in range(layout.n_parts) if flagged[p, k]],
             }
         self.calls.observe("stratapose_frame_end", frame=frame, estimates=result)
         return result
+
+    def _spreads(self) -> np.ndarray:
+        """(people, parts) spread in mm of each part across its particles (the lost flag's
+        second signal, :func:`stratapose.tracking.lost.spreads`)."""
+        J = self.layout.n_joints
+
+        def joints_of(p: int, params: np.ndarray) -> np.ndarray:
+            body = self.bodies[p]
+            out = self.calls.call("body_models", body.name, "joints (particles)", body.joints, params)
+            return self.calls.check_array("body_models", body.name, "joints (particles)", out, (params.shape[0], J, 3))
+
+        def frames_of(p: int, params: np.ndarray):
+            body = self.bodies[p]
+            return self.calls.call("body_models", body.name, "segment_frames (particles)", body.segment_frames, params)
+
+        return spreads(self.layout, self.bodies, self.sets, joints_of, frames_of)
 
     def frames(self, frames: Iterable[int]) -> Iterator[tuple[int, dict[str, dict[str, Any]]]]:
         """Track ``frames`` in order, yielding ``(frame, estimates)`` after each (the time the
