@@ -83,7 +83,9 @@ def test_one_valid_frame_object_per_frame(scene, reference):
         lost = person["lost"]
         assert isinstance(lost, list)
         assert lost == [p for p in PARTS if p in lost], "lost parts in part order"
-        assert lost == [p for p in PARTS if conf[p] < 0.1], "lost = confidence below lost_fitness (0.1)"
+        assert set(lost) <= set(PARTS)
+        if i <= 5:  # the default flag (relative rule) never flags the init frame and its warm-up
+            assert lost == [], "no flag in the first flag_warmup (5) frames after the init frame"
     assert len(read_frame_objects(reference / "poses.jsonl", ids)) == N_FRAMES
 
 

@@ -12,9 +12,11 @@ from stratapose.errors import InputError
 
 
 def register(sub) -> argparse.ArgumentParser:
-    p = sub.add_parser("bench", help="benchmarks (bench kernels: the cue kernels; bench track: end to end)",
+    p = sub.add_parser("bench", help="benchmarks (bench kernels: the cue kernels; bench track: end to end; "
+                                      "bench lost: the lost flag against the truth)",
                        description="Benchmarks. `stratapose bench kernels` times the cue kernels; "
-                       "`stratapose bench track` times whole-frame tracking.")
+                       "`stratapose bench track` times whole-frame tracking; `stratapose bench lost` scores "
+                       "the tracker's lost flag against truth-judged loss.")
     bsub = p.add_subparsers(dest="bench_what", metavar="WHAT")
     k = bsub.add_parser(
         "kernels", help="time the cue kernels on synth scenes",
@@ -65,7 +67,27 @@ def register(sub) -> argparse.ArgumentParser:
                     help="frames of the NumPy baseline run (3; 0 skips it)")
     tr.add_argument("--seed", type=int, default=0, metavar="S")
     tr.add_argument("--json", action="store_true", help="print one JSON array on stdout (text goes to stderr)")
+    lo = bsub.add_parser(
+        "lost", help="the lost flag's precision and recall against the truth",
+        description=("Score tracked runs' lost flag (\"flagged\") against truth-judged loss (\"lost (truth)\": "
+                     "a part's joints over 150 mm from the scene's groundtruth.jsonl, as `stratapose evaluate` "
+                     "judges it), part by part and frame by frame, the init frame excluded: precision, recall "
+                     "and false-alarm rate (flagged but not lost, per part-frame), and the run's mean joint "
+                     "error; with several runs, also pooled over all of them."))
+    lo.add_argument("pairs", nargs="+", metavar="OUT SCENE", help="a tracker output folder and its scene folder, "
+                    "repeated for more runs")
+    lo.add_argument("--json", action="store_true", help="print one JSON array on stdout")
     return p
+
+
+def _run_lost(args: argparse.Namespace) -> int:
+    from stratapose.bench.lost import format_rows, run_lost_bench
+
+    if len(args.pairs) % 2:
+        raise InputError(f"bench lost: give OUT SCENE pairs, got {len(args.pairs)} paths: {args.pairs}")
+    rows = run_lost_bench(list(zip(args.pairs[::2], args.pairs[1::2])))
+    print(json.dumps(rows, indent=1) if args.json else format_rows(rows))
+    return 0
 
 
 def _run_track(args: argparse.Namespace) -> int:
@@ -107,9 +129,11 @@ def run(args: argparse.Namespace) -> int:
     what = getattr(args, "bench_what", None)
     if what == "track":
         return _run_track(args)
+    if what == "lost":
+        return _run_lost(args)
     if what != "kernels":
-        print("stratapose bench: say what to benchmark: `stratapose bench kernels` or `stratapose bench track`",
-              file=sys.stderr)
+        print("stratapose bench: say what to benchmark: `stratapose bench kernels`, `stratapose bench track` or "
+              "`stratapose bench lost`", file=sys.stderr)
         return 2
     if args.repeats < 1 or args.reference_repeats < 1:
         raise InputError("--repeats and --reference-repeats must be at least 1")

@@ -10,7 +10,7 @@ A sheet is a grid of the camera images (downscaled so the sheet stays under
   ``BodyModel.segment_frames`` of its parameters; paper-22 or any other)
   projected, the convex hull of each segment's points filled per part and the
   part's outer contour drawn; parts listed in ``lost`` are drawn in red and
-  labelled "lost <part>".
+  labelled "flagged: <parts>" (the tracker's lost flag).
 """
 
 from __future__ import annotations
@@ -218,7 +218,7 @@ def contact_sheet(
         if k == 0:  # the tracker's lost parts, once per person
             for i, (pid, (_, lost, _)) in enumerate(models.items()):
                 if lost:
-                    _text(tile, f"{pid} lost: {', '.join(lost)}", (3, 32 + 16 * i), LOST_COLOUR)
+                    _text(tile, f"{pid} flagged: {', '.join(lost)}", (3, 32 + 16 * i), LOST_COLOUR)
         if title and k == 0:
             _text(tile, title, (3, tile.shape[0] - 4), (255, 255, 255))
         r, c = divmod(k, cols)
