@@ -226,7 +226,7 @@ class LostFlag:
         return True
 
 
-def spreads(layout, bodies: Sequence, sets: Sequence, joints_of, frames_of) -> np.ndarray:
+def spreads(layout, sets: Sequence, joints_of, frames_of) -> np.ndarray:
     """(people, parts) spreads in mm of the particle sets after a frame.
 
     ``joints_of(person, params (N, P)) -> (N, J, 3)`` and ``frames_of(person, params) -> (R,

@@ -421,7 +421,7 @@ class Tracker:
             body = self.bodies[p]
             return self.calls.call("body_models", body.name, "segment_frames (particles)", body.segment_frames, params)
 
-        return spreads(self.layout, self.bodies, self.sets, joints_of, frames_of)
+        return spreads(self.layout, self.sets, joints_of, frames_of)
 
     def frames(self, frames: Iterable[int]) -> Iterator[tuple[int, dict[str, dict[str, Any]]]]:
         """Track ``frames`` in order, yielding ``(frame, estimates)`` after each (the time the
