@@ -13,10 +13,11 @@ from stratapose.errors import InputError
 
 def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="benchmarks (bench kernels: the cue kernels; bench track: end to end; "
-                                     "bench render: video)",
+                                     "bench render: video; bench lost: the lost flag against the truth)",
                        description="Benchmarks. `stratapose bench kernels` times the cue kernels; "
                        "`stratapose bench track` times whole-frame tracking; `stratapose bench render` times "
-                       "rendering a take as video.")
+                       "rendering a take as video; `stratapose bench lost` scores the tracker's lost flag "
+                       "against truth-judged loss.")
     bsub = p.add_subparsers(dest="bench_what", metavar="WHAT")
     k = bsub.add_parser(
         "kernels", help="time the cue kernels on synth scenes",
@@ -82,6 +83,16 @@ def register(sub) -> argparse.ArgumentParser:
     rd.add_argument("--repeats", type=int, default=3, metavar="N", help="timed runs per case (3)")
     rd.add_argument("--seed", type=int, default=0, metavar="S")
     rd.add_argument("--json", action="store_true", help="print one JSON array on stdout (text goes to stderr)")
+    lo = bsub.add_parser(
+        "lost", help="the lost flag's precision and recall against the truth",
+        description=("Score tracked runs' lost flag (\"flagged\") against truth-judged loss (\"lost (truth)\": "
+                     "a part's joints over 150 mm from the scene's groundtruth.jsonl, as `stratapose evaluate` "
+                     "judges it), part by part and frame by frame, the init frame excluded: precision, recall "
+                     "and false-alarm rate (flagged but not lost, per part-frame), and the run's mean joint "
+                     "error; with several runs, also pooled over all of them."))
+    lo.add_argument("pairs", nargs="+", metavar="OUT SCENE", help="a tracker output folder and its scene folder, "
+                    "repeated for more runs")
+    lo.add_argument("--json", action="store_true", help="print one JSON array on stdout")
     return p
 
 
@@ -106,6 +117,16 @@ def _run_render(args: argparse.Namespace) -> int:
         print(json.dumps(records, indent=1))
     else:
         print(format_records(records))
+    return 0
+
+
+def _run_lost(args: argparse.Namespace) -> int:
+    from stratapose.bench.lost import format_rows, run_lost_bench
+
+    if len(args.pairs) % 2:
+        raise InputError(f"bench lost: give OUT SCENE pairs, got {len(args.pairs)} paths: {args.pairs}")
+    rows = run_lost_bench(list(zip(args.pairs[::2], args.pairs[1::2])))
+    print(json.dumps(rows, indent=1) if args.json else format_rows(rows))
     return 0
 
 
@@ -150,9 +171,11 @@ def run(args: argparse.Namespace) -> int:
         return _run_track(args)
     if what == "render":
         return _run_render(args)
+    if what == "lost":
+        return _run_lost(args)
     if what != "kernels":
-        print("stratapose bench: say what to benchmark: `stratapose bench kernels`, `stratapose bench track` or "
-              "`stratapose bench render`", file=sys.stderr)
+        print("stratapose bench: say what to benchmark: `stratapose bench kernels`, `stratapose bench track`, "
+              "`stratapose bench render` or `stratapose bench lost`", file=sys.stderr)
         return 2
     if args.repeats < 1 or args.reference_repeats < 1:
         raise InputError("--repeats and --reference-repeats must be at least 1")
