@@ -66,7 +66,7 @@ def _write(scene, obj: dict, out: Path, sheet: Path) -> None:
     with FrameReader(scene) as reader:
         images = reader.read(frame)
     image = contact_sheet(images, list(scene.rig), truth=obj, title=f"{scene.name} frame {frame}: init (check every "
-                                                                    "person)")
+                                                                    "person)", truth_label="start pose (init.json)")
     sheet.parent.mkdir(parents=True, exist_ok=True)
     if not cv2.imwrite(str(sheet), image):
         raise InputError(f"--sheet {sheet}: could not write the image")

@@ -107,6 +107,7 @@ def compose_sheet(
     title: str | None = None,
     max_width: int = MAX_WIDTH,
     crop: bool = True,
+    truth_label: str = "truth",
 ) -> Sheet:
     """A contact sheet of all views at one frame.
 
@@ -130,6 +131,8 @@ def compose_sheet(
         Upper bound of the sheet width in pixels.
     crop : bool
         Each tile shows the footage around the people drawn (when any is seen by its camera).
+    truth_label : str
+        The legend's name of the ``truth`` skeletons (``init`` draws its start pose there).
 
     Returns
     -------
@@ -149,7 +152,7 @@ def compose_sheet(
     layout = grid([c.size for c in cameras], max_width=max_width)
     tw, th = layout.tile
     entries = legend_entries([p for p in order if p in tracked or p in truths], bool(truths), bool(tracked),
-                             any(t[2] for t in tracked.values()))
+                             any(t[2] for t in tracked.values()), truth_label)
     grid_h = GAP + layout.rows * (th + GAP)
     width = GAP + layout.cols * (tw + GAP)
     leg_h = legend_height(entries, width)
@@ -199,7 +202,9 @@ def compose_sheet(
 
 def contact_sheet(images: Sequence[np.ndarray], cameras: Sequence, truth: Mapping | None = None,
                   poses: Mapping | None = None, persons: Mapping[str, object] | None = None,
-                  title: str | None = None, max_width: int = MAX_WIDTH, crop: bool = True) -> np.ndarray:
-    """:func:`compose_sheet`'s image, (H, W, 3) uint8 BGR with ``W <= max_width``."""
-    return compose_sheet(images, cameras, truth, poses, persons, title, max_width, crop).image
+                  title: str | None = None, max_width: int = MAX_WIDTH, crop: bool = True,
+                  truth_label: str = "truth") -> np.ndarray:
+    """:func:`compose_sheet`'s image, (H, W, 3) uint8 BGR with ``W <= max_width``; the skeletons
+    of ``truth`` are named ``truth_label`` in the legend."""
+    return compose_sheet(images, cameras, truth, poses, persons, title, max_width, crop, truth_label).image
 

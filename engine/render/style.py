@@ -95,12 +95,14 @@ def text_box(img: np.ndarray, text: str, org: tuple[int, int], colour: tuple[int
 # --------------------------------------------------------------------------------------------
 # the legend of a contact sheet
 # --------------------------------------------------------------------------------------------
-def legend_entries(people: Sequence[str], truth: bool, tracked: bool, flagged: bool) -> list[tuple[str, object, str]]:
+def legend_entries(people: Sequence[str], truth: bool, tracked: bool, flagged: bool,
+                   truth_label: str = "truth") -> list[tuple[str, object, str]]:
     """The entries ``(kind, colour, text)`` of a legend: one swatch per person, then the truth
-    and tracked symbols and the flagged-part colour when the picture shows them."""
+    (named ``truth_label``: e.g. the start pose found by ``init``) and tracked symbols and the
+    flagged-part colour when the picture shows them."""
     out: list[tuple[str, object, str]] = [("swatch", person_colour(i), pid) for i, pid in enumerate(people)]
     if truth:
-        out.append(("truth", TRUTH_COLOUR, "truth"))
+        out.append(("truth", TRUTH_COLOUR, truth_label))
     if tracked:
         out.append(("tracked", (200, 200, 200), "tracked skeleton and model outline"))
     if flagged:
