@@ -43,3 +43,8 @@ class NoDeviceError(BackendError):
 
 class PluginError(StrataposeError):
     """A plugin is broken or two plugins register the same name."""
+
+
+class OutputError(StrataposeError):
+    """The output cannot be written (full disk, unwritable folder): exit code 1; what was
+    written before stays resumable."""

@@ -243,3 +243,96 @@ def test_resume_of_a_finished_run_tracks_nothing(scene, reference, tmp_path):
     assert main(["track", str(scene), "-o", str(out), *ARGS, "--resume"]) == 0
     assert (out / "poses.jsonl").read_bytes() == reference
     assert runs_of(out)[-1]["frames_tracked"] == 0
+
+
+# ---------------------------------------------------------------------------------------- issue 12
+def _refused(scene, out, capsys, *extra) -> str:
+    before = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert main(["track", str(scene), "-o", str(out), *ARGS, "--resume", *extra]) == 2
+    after = {p.name: p.read_bytes() for p in out.iterdir() if p.is_file()}
+    assert after == before, "a refused resume must not touch OUT"
+    return capsys.readouterr().err
+
+
+@pytest.mark.parametrize("cut, missing", [
+    ("deleted", 0),      # poses.jsonl deleted, checkpoint kept
+    ("first3", 3),       # cut to 3 lines
+    ("gap", 2),          # frames 0, 1, then 3.. (frame 2 dropped)
+])
+def test_resume_refuses_a_gap_naming_the_first_missing_frame(scene, killed, reference, tmp_path, capsys, cut,
+                                                             missing):
+    out = copy_of(killed, tmp_path)
+    _, n, c = killed
+    lines = reference.splitlines(keepends=True)
+    kept = {"deleted": [], "first3": lines[:3], "gap": lines[:2] + lines[3:c + 1]}[cut]
+    (out / "poses.jsonl").write_bytes(b"".join(kept))
+    err = _refused(scene, out, capsys)
+    assert f"frame {missing} is missing" in err, err
+
+
+def test_resume_refuses_an_unexpected_frame(scene, killed, reference, tmp_path, capsys):
+    out = copy_of(killed, tmp_path)
+    _, n, c = killed
+    lines = reference.splitlines(keepends=True)
+    (out / "poses.jsonl").write_bytes(b"".join(lines[:2] + [lines[1]] + lines[2:c + 1]))  # frame 1 twice
+    err = _refused(scene, out, capsys)
+    assert "line 3: unexpected frame 1" in err and "expected frame 2" in err, err
+
+
+def _restore_after(path: Path):
+    data, st = path.read_bytes(), path.stat()
+
+    def restore() -> None:
+        path.write_bytes(data)
+        import os
+
+        os.utime(path, ns=(st.st_atime_ns, st.st_mtime_ns))
+    return restore
+
+
+def test_resume_refuses_changed_inputs_naming_them(scene, killed, tmp_path, capsys):
+    import os
+
+    out = copy_of(killed, tmp_path)
+    frame = sorted((scene / "images" / "cam00").iterdir())[3]
+    person = scene / "people" / "alice.toml"
+    restore_frame, restore_person = _restore_after(frame), _restore_after(person)
+    try:
+        os.utime(frame, ns=(frame.stat().st_atime_ns, frame.stat().st_mtime_ns + 10**9))
+        err = _refused(scene, out, capsys)
+        assert f"frame images/cam00/{frame.name}" in err and "modification time" in err, err
+        restore_frame()
+        person.write_text(person.read_text() + "\n# edited\n")
+        err = _refused(scene, out, capsys)
+        assert "people/alice.toml (content changed)" in err and "images/" not in err, err
+    finally:
+        restore_frame()
+        restore_person()
+    inputs = json.loads((out / "run.json").read_text())["inputs"]
+    assert {"scene.toml", "calibration.toml", "init.json", "people/alice.toml"} <= set(inputs["files"])
+    assert set(inputs["frames"]) == {"cam00", "cam01", "cam02"} and inputs["frames_by"] == "stat"
+
+
+def test_verify_records_content_hashes_of_every_frame(scene, tmp_path):
+    import hashlib
+
+    out = tmp_path / "v"
+    assert main(["track", str(scene), "-o", str(out), *ARGS, "--frames", "0:1", "--verify"]) == 0
+    detail = json.loads((out / "inputs.json").read_text())
+    for cam in ("cam00", "cam01"):
+        for f in range(2):
+            rel = f"images/{cam}/{f:06d}.jpg"
+            want = "sha256:" + hashlib.sha256((scene / rel).read_bytes()).hexdigest()
+            assert detail["frames"][cam][rel] == want
+    assert json.loads((out / "run.json").read_text())["inputs"]["frames_by"] == "content"
+
+
+@pytest.mark.parametrize("how", ["plain", "resume"])
+def test_a_run_killed_before_its_first_checkpoint_starts_over(scene, killed, reference, tmp_path, how):
+    out = copy_of(killed, tmp_path)
+    lines = reference.splitlines(keepends=True)
+    (out / "checkpoint.npz").unlink()
+    (out / "poses.jsonl").write_bytes(lines[0])  # killed between line 0 and its checkpoint
+    extra = ["--resume"] if how == "resume" else []
+    assert main(["track", str(scene), "-o", str(out), *ARGS, *extra]) == 0
+    assert (out / "poses.jsonl").read_bytes() == reference

@@ -24,6 +24,9 @@ def register(sub) -> argparse.ArgumentParser:
     g = p.add_mutually_exclusive_group()
     g.add_argument("--resume", action="store_true", help="continue an interrupted run in OUT")
     g.add_argument("--force", action="store_true", help="overwrite an existing OUT/poses.jsonl")
+    p.add_argument("--verify", action="store_true",
+                   help="fingerprint frames and masks by content hashes (default: size and modification "
+                        "time); --resume then compares contents")
     p.add_argument("--save-colour", action="store_true",
                    help="save the colour models built at the init frame as SCENE/people/<id>.colour.npz")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (also when stdout is not a terminal)")
@@ -63,5 +66,6 @@ def _run(args: argparse.Namespace) -> int:
         cfg["tracker"]["particles"] = args.particles
     track_to_folder(scene, args.out, cfg, seed=args.seed, frames=parse_frames(args.frames, scene),
                     backend=args.backend, device=args.device, threads=args.threads, resume=args.resume,
-                    force=args.force, save_colour=args.save_colour, progress=not args.no_progress)
+                    force=args.force, save_colour=args.save_colour, progress=not args.no_progress,
+                    verify=args.verify)
     return 0

@@ -90,6 +90,40 @@ def complete_lines(path: Path) -> list[bytes]:
     return [ln + b"\n" for ln in lines[:-1]]  # the last piece has no newline: incomplete or empty
 
 
+def check_prefix(path: Path, first: int, last: int) -> None:
+    """Check that the complete lines of ``path`` are exactly frames ``first..last`` in order
+    (lines after ``last``, in order, are allowed: they are dropped on resume).
+
+    Raises
+    ------
+    InputError
+        Naming the first missing or unexpected frame (resume refuses: use --force).
+    """
+    expected = first
+    for i, ln in enumerate(complete_lines(path)):
+        try:
+            frame = json.loads(ln)["frame"]
+        except (ValueError, KeyError, TypeError):
+            raise InputError(f"{path}: line {i + 1} is not a frame object; cannot resume (use --force)") from None
+        if expected > last:
+            if frame != expected:  # a line newer than the checkpoint must still be the next frame
+                raise InputError(f"{path}: line {i + 1}: unexpected frame {frame} after frame {expected - 1} "
+                                 f"(expected {expected}); cannot resume (use --force)")
+            expected += 1
+            continue
+        if frame != expected:
+            if isinstance(frame, int) and not isinstance(frame, bool) and frame > expected:
+                raise InputError(f"{path}: frame {expected} is missing (line {i + 1} holds frame {frame}); "
+                                 f"the checkpoint is at frame {last}, so resuming would leave a gap; "
+                                 f"use --force to start again")
+            raise InputError(f"{path}: line {i + 1}: unexpected frame {frame!r} (expected frame {expected}); "
+                             f"cannot resume (use --force)")
+        expected += 1
+    if expected <= last:
+        raise InputError(f"{path}: frame {expected} is missing (the file ends there; the checkpoint is at frame "
+                         f"{last}), so resuming would leave a gap; use --force to start again")
+
+
 def truncate_to_frame(path: Path, last_frame: int) -> int:
     """Keep the complete lines up to ``last_frame``; returns how many lines remain."""
     keep = []

@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import Any
 
 from stratapose import __version__
-from stratapose.errors import InputError, NoDeviceError
+from stratapose.errors import InputError, NoDeviceError, OutputError
 from stratapose.versions import package_versions
 
 log = logging.getLogger("stratapose.track")
@@ -114,7 +114,8 @@ class RunSummary:
 def track_to_folder(scene: Any, out: str | Path, config: dict[str, Any], *, seed: int = 0,
                     frames: range | None = None, backend: str = "auto", device: str | None = None,
                     threads: int | None = None, resume: bool = False, force: bool = False,
-                    save_colour: bool = False, progress: bool = False, registry: Any = None) -> RunSummary:
+                    save_colour: bool = False, progress: bool = False, registry: Any = None,
+                    verify: bool = False) -> RunSummary:
     """Track a loaded scene into the folder ``out``.
 
     Parameters
@@ -127,13 +128,17 @@ def track_to_folder(scene: Any, out: str | Path, config: dict[str, Any], *, seed
     resume, force : continue an interrupted run / overwrite an existing one.
     save_colour : write the colour models built at the init frame into the scene folder.
     progress : a progress bar on a terminal.
+    verify : fingerprint frames and masks by content hashes instead of size and mtime.
 
     Raises
     ------
     InputError
         Bad input (exit 2), naming the file, key or flag.
+    OutputError
+        The output cannot be written (exit 1); what was written stays resumable.
     """
     from stratapose.tracking import output
+    from stratapose.tracking.fingerprint import fingerprint
     from stratapose.tracking.tracker import Tracker
 
     cfg = config
@@ -148,10 +153,16 @@ def track_to_folder(scene: Any, out: str | Path, config: dict[str, Any], *, seed
              "backend": backend, "frames": [frames.start, frames.stop - 1]}
     previous_runs: list = []
     resume_from = None
-    if poses.exists() and not (resume or force):
+    fresh = _never_checkpointed(out)
+    if poses.exists() and not (resume or force) and not fresh:
         raise InputError(f"{poses} exists: use --resume to continue it or --force to overwrite it")
+    if poses.exists() and fresh and not resume:
+        log.info("%s: the run there was stopped before its first checkpoint: starting over", out)
     old: dict = {}
-    if resume:
+    inputs = fingerprint(scene, cfg, frames, verify=verify)
+    if resume and fresh:
+        log.info("%s: no checkpoint yet (stopped before the first frame was saved): starting over", out)
+    elif resume:
         try:
             old = json.loads(run_path.read_text())
         except (FileNotFoundError, ValueError) as exc:
@@ -159,8 +170,10 @@ def track_to_folder(scene: Any, out: str | Path, config: dict[str, Any], *, seed
         differ = [k for k in RESUME_KEYS if old.get(k) != ident[k]]
         if differ:
             raise InputError(f"--resume: {', '.join(differ)} differ from {run_path}; use --force to start again")
+        _check_inputs(old, inputs, out, run_path)
         previous_runs = old.get("runs", [])
         resume_from = output.load_checkpoint(out)
+        output.check_prefix(poses, frames.start, resume_from[0])
 
     try:
         tracker = Tracker(scene, cfg, backend=backend, device=device, threads=threads, seed=seed, registry=registry)
@@ -169,12 +182,59 @@ def track_to_folder(scene: Any, out: str | Path, config: dict[str, Any], *, seed
             raise InputError(f"--device {device}: {exc}") from None
         raise
     with tracker:
-        return _track(tracker, out, frames, ident, old, previous_runs, resume_from, resume, save_colour, progress)
+        try:
+            return _track(tracker, out, frames, ident, old, previous_runs, resume_from, resume and resume_from is not None,
+                          save_colour, progress, (inputs, verify))
+        except OSError as exc:  # full disk, unwritable folder: exit 1, the output stays resumable
+            where = exc.filename or out
+            raise OutputError(f"{where}: cannot write the output ({exc.strerror or exc}); what was written is "
+                              f"kept: free space or fix the permissions, then run again with --resume") from None
+
+
+def _never_checkpointed(out: Path) -> bool:
+    """True when ``out`` holds a run stopped before its first checkpoint: poses.jsonl with at
+    most one complete line (a kill between the first line and its checkpoint), no checkpoint,
+    and a run.json (if any) that does not say it is complete."""
+    from stratapose.tracking import output
+
+    if (out / output.CHECKPOINT).exists():
+        return False
+    if not (out / output.POSES).exists():
+        return True  # killed before run.json was complete, or nothing there yet
+    if len(output.complete_lines(out / output.POSES)) > 1:
+        return False
+    try:
+        return not json.loads((out / output.RUN).read_text()).get("complete", False)
+    except (OSError, ValueError, AttributeError):
+        return True
+
+
+def _check_inputs(old: dict, inputs, out: Path, run_path: Path) -> None:
+    """--resume refuses when an input's fingerprint differs from run.json's, naming it."""
+    from stratapose.tracking.fingerprint import INPUTS_FILE, compare
+
+    before = old.get("inputs")
+    if inputs is None or before is None:
+        if inputs is not None:
+            log.warning("%s records no input fingerprints (an older stratapose): the scene's files are not "
+                        "checked", run_path)
+        return
+    record, detail = inputs
+    try:
+        old_detail = json.loads((out / INPUTS_FILE).read_text())
+    except (OSError, ValueError):
+        old_detail = None
+    changed = compare(before, {**record, "_detail": detail}, old_detail)
+    if changed:
+        more = f" and {len(changed) - 5} more" if len(changed) > 5 else ""
+        raise InputError(f"--resume: inputs changed since {run_path} was written: {'; '.join(changed[:5])}{more}; "
+                         f"use --force to start again")
 
 
 def _track(tracker, out: Path, frames: range, ident: dict, old: dict, previous_runs: list, resume_from, resume: bool,
-           save_colour: bool, progress_bar: bool) -> RunSummary:
+           save_colour: bool, progress_bar: bool, inputs: tuple) -> RunSummary:
     from stratapose.tracking import output
+    from stratapose.tracking.fingerprint import INPUTS_FILE, fingerprint
 
     poses = out / output.POSES
     run_path = out / output.RUN
@@ -183,9 +243,15 @@ def _track(tracker, out: Path, frames: range, ident: dict, old: dict, previous_r
         _check_plugins(old, plugins, run_path)
     tracker.setup()
     out.mkdir(parents=True, exist_ok=True)  # only once the tracker could be built
+    fp, verify = inputs
     if save_colour:
-        for path in tracker.save_colour_models():
+        written = tracker.save_colour_models()
+        for path in written:
             log.info("wrote colour model %s", path)
+        if written:  # the colour models are inputs of a resumed run
+            fp = fingerprint(tracker.scene, ident["config"], frames, verify=verify)
+    if fp is not None:
+        output.write_json_atomic(out / INPUTS_FILE, fp[1])
     todo = list(frames)
     if resume_from is not None:
         last, state, rng_state = resume_from
@@ -203,6 +269,7 @@ def _track(tracker, out: Path, frames: range, ident: dict, old: dict, previous_r
         "backend_used": tracker.compute.backend, "versions": package_versions(), "plugins": plugins,
         "people": tracker.ids, "bodies": tracker.people_record(),
         "scene_fps": float(tracker.scene.fps), "scene_up": getattr(tracker.scene, "up", None),
+        "inputs": fp[0] if fp is not None else None,
         "runs": previous_runs + [{"started": time.time(), "frames_tracked": 0}],
         "timings_s": {}, "complete": False,
     }
@@ -237,6 +304,9 @@ def _track(tracker, out: Path, frames: range, ident: dict, old: dict, previous_r
         record["runs"][-1]["seconds"] = round(elapsed, 3)
         record["runs"][-1]["fps"] = round(n / elapsed, 3) if elapsed > 0 else None
         record["complete"] = n == len(todo)
-        output.write_json_atomic(run_path, record)
+        try:
+            output.write_json_atomic(run_path, record)
+        except OSError:  # the disk filled up: the per-frame run.json and checkpoint stay resumable
+            log.warning("%s: could not write the final run.json", run_path)
     log.info("tracked %d frames in %.1f s (%.2f fps); wrote %s", n, elapsed, n / max(elapsed, 1e-9), poses)
     return RunSummary(n, elapsed, poses, n == len(todo))
