@@ -13,6 +13,7 @@ thread through the cue's ``pack`` method. Settings come from ``[cue.<name>]`` (s
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
@@ -56,8 +57,19 @@ def cue_settings(cfg: Mapping[str, Any]) -> CueSettings:
         if bad:
             raise InputError(f"config [cue.{cue}]: unknown keys {sorted(bad)}; expected some of {sorted(keys)}")
         for k, v in sub.items():
+            if k != "reading" and (isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v)):
+                raise InputError(f"config [cue.{cue}] {k}: expected a finite number, got {v!r}")
+            if k == "reading" and not isinstance(v, str):
+                raise InputError(f"config [cue.{cue}] reading: expected \"corrected\" or \"printed\", got {v!r}")
+            if k in ("k_black", "k_colour", "k_saturation") and not 0 <= v <= 1:
+                raise InputError(f"config [cue.{cue}] {k}: expected a value in [0, 1], got {v!r}")
+            if k == "k_hue" and not 0 < v <= 180:
+                raise InputError(f"config [cue.{cue}] k_hue: expected degrees in (0, 180], got {v!r}")
             kw["colour_reading" if k == "reading" else k] = v
-    return CueSettings(**kw)
+    try:
+        return CueSettings(**kw)
+    except InputError as exc:
+        raise InputError(f"config [cue.*] {exc}") from None
 
 
 class _BackendGroup:

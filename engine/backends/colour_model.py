@@ -61,32 +61,33 @@ class ColourModel:
         :class:`InputError` naming the file."""
         path = Path(path)
         try:
-            data = np.load(path, allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise InputError(f"{path}: cannot read a colour model ({exc})") from None
-        with data:
-            keys = set(data.files)
-            want = {"format_version"} | {f"{p}_{k}" for p in parts for k in ("segment", "points", "hsv")}
-            problems = [f"{path}: missing key {k!r}" for k in sorted(want - keys)]
-            problems += [f"{path}: unknown key {k!r}" for k in sorted(keys - want)]
-            if problems:
-                raise InputError("\n".join(problems))
-            if int(data["format_version"]) != FORMAT_VERSION:
-                raise InputError(f"{path}: format_version {int(data['format_version'])}, expected {FORMAT_VERSION}")
-            seg, pts, hsv = [], [], []
-            for p in parts:
-                s, x, c = data[f"{p}_segment"], data[f"{p}_points"], data[f"{p}_hsv"]
-                M = len(s)
-                if s.shape != (M,) or x.shape != (M, 3) or c.shape != (M, 3):
-                    raise InputError(f"{path}: part {p!r}: expected segment (M,), points (M, 3), hsv (M, 3), "
-                                     f"got {s.shape}, {x.shape}, {c.shape}")
-                if s.dtype != np.int8 or x.dtype != np.float32 or c.dtype != np.float32:
-                    raise InputError(f"{path}: part {p!r}: expected int8 segment and float32 points and hsv, "
-                                     f"got {s.dtype}, {x.dtype}, {c.dtype}")
-                ok = np.all(np.isfinite(c), axis=1)
-                if np.any((c[ok, 0] < 0) | (c[ok, 0] >= 360) | (c[ok, 1:] < 0).any(1) | (c[ok, 1:] > 1).any(1)):
-                    raise InputError(f"{path}: part {p!r}: hue must be in [0, 360) degrees, s and v in [0, 1]")
-                seg.append(s), pts.append(x), hsv.append(c)
+            with np.load(path, allow_pickle=False) as z:
+                data = {k: z[k] for k in z.files}  # read everything now: a corrupt member fails here
+        except Exception as exc:  # zip, zlib, pickle and OS errors of a damaged file
+            raise InputError(f"{path}: cannot read a colour model ({type(exc).__name__}: {exc}); rebuild it with "
+                             f"`stratapose track --save-colour` or `stratapose model`, or delete it") from None
+        keys = set(data)
+        want = {"format_version"} | {f"{p}_{k}" for p in parts for k in ("segment", "points", "hsv")}
+        problems = [f"{path}: missing key {k!r}" for k in sorted(want - keys)]
+        problems += [f"{path}: unknown key {k!r}" for k in sorted(keys - want)]
+        if problems:
+            raise InputError("\n".join(problems))
+        if int(data["format_version"]) != FORMAT_VERSION:
+            raise InputError(f"{path}: format_version {int(data['format_version'])}, expected {FORMAT_VERSION}")
+        seg, pts, hsv = [], [], []
+        for p in parts:
+            s, x, c = data[f"{p}_segment"], data[f"{p}_points"], data[f"{p}_hsv"]
+            M = len(s)
+            if s.shape != (M,) or x.shape != (M, 3) or c.shape != (M, 3):
+                raise InputError(f"{path}: part {p!r}: expected segment (M,), points (M, 3), hsv (M, 3), "
+                                 f"got {s.shape}, {x.shape}, {c.shape}")
+            if s.dtype != np.int8 or x.dtype != np.float32 or c.dtype != np.float32:
+                raise InputError(f"{path}: part {p!r}: expected int8 segment and float32 points and hsv, "
+                                 f"got {s.dtype}, {x.dtype}, {c.dtype}")
+            ok = np.all(np.isfinite(c), axis=1)
+            if np.any((c[ok, 0] < 0) | (c[ok, 0] >= 360) | (c[ok, 1:] < 0).any(1) | (c[ok, 1:] > 1).any(1)):
+                raise InputError(f"{path}: part {p!r}: hue must be in [0, 360) degrees, s and v in [0, 1]")
+            seg.append(s), pts.append(x), hsv.append(c)
         return cls(tuple(seg), tuple(pts), tuple(hsv))
 
     def on_grid(self, surfaces: Sequence[object], tol: float = 1e-4) -> list[np.ndarray]:

@@ -54,6 +54,7 @@ thorax ``+ neck_head`` along +y.
 
 from __future__ import annotations
 
+import logging
 import math
 import re
 import tomllib
@@ -64,6 +65,8 @@ from typing import Any
 import numpy as np
 
 from stratapose.errors import PersonFileError
+
+_log = logging.getLogger(__name__)
 from stratapose.body.layout import JOINTS, LIMBS
 
 __all__ = [
@@ -260,6 +263,10 @@ def _parse(data: dict[str, Any], where: str) -> dict[str, Any]:
             lengths[key] = _number(lengths_in[key], where, f"lengths.{key}")
         else:
             lengths[key] = ratio * height
+    for key in LENGTH_RATIOS:
+        if key in lengths_in and lengths[key] > height:
+            _log.warning("%s: lengths.%s = %g m is longer than the person's height (%g m): a typing error or "
+                         "centimetres?", where, key, lengths[key], height)
 
     radii_in = data.get("radii", {})
     if not isinstance(radii_in, dict):

@@ -56,6 +56,7 @@ def run(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from stratapose.scene.load import load_scene
     from stratapose.tracking.config import load_config
+    from stratapose.tracking.preflight import check_config, check_seed
     from stratapose.tracking.run import parse_frames, track_to_folder
 
     scene = load_scene(args.scene, truth=False)  # the tracker never opens groundtruth.jsonl
@@ -64,6 +65,8 @@ def _run(args: argparse.Namespace) -> int:
         if args.particles < 2:
             raise InputError(f"--particles must be at least 2, got {args.particles}")
         cfg["tracker"]["particles"] = args.particles
+    check_seed(args.seed)
+    check_config(cfg, args.config or f"preset {args.preset}")
     track_to_folder(scene, args.out, cfg, seed=args.seed, frames=parse_frames(args.frames, scene),
                     backend=args.backend, device=args.device, threads=args.threads, resume=args.resume,
                     force=args.force, save_colour=args.save_colour, progress=not args.no_progress,

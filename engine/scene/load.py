@@ -241,6 +241,28 @@ def _segmentation_checks(folder: Path, rig: CameraRig, seg, frames, where: str) 
     return problems
 
 
+def _warn_silent_cases(folder: Path, cfg: dict, all_names: list[str], sources: dict, frames) -> None:
+    """Warnings for what a scene accepts but a user probably did not mean: a camera folder or
+    video the calibration does not name, and cameras whose frames end at different places (the
+    tail of the longer ones, a short video's missing end, is not tracked)."""
+    known = set(all_names)
+    for sub, kind in (("images", "folder"), ("videos", "video")):
+        d = folder / sub
+        if d.is_dir() and cfg.get("files") is None:
+            for p in sorted(d.iterdir()):
+                name = p.name if p.is_dir() else p.stem
+                if (p.is_dir() if kind == "folder" else p.is_file()) and name not in known:
+                    log.warning("%s: camera %s %r is not in the calibration (cameras: %s); ignored", p, kind,
+                                name, ", ".join(all_names))
+    if len(sources) > 1 and frames is not None and cfg.get("frames") is None:
+        ends = {name: (frame_ranges(src.scene_frames), len(src.scene_frames)) for name, src in sources.items()}
+        counts = {n for _, n in ends.values()}
+        if len(counts) > 1:
+            log.warning("%s: cameras have different frame counts (%s): only the %d frames present in every "
+                        "camera are used (%s)", folder, "; ".join(f"{k}: {n} ({r})" for k, (r, n) in ends.items()),
+                        len(frames), frame_ranges(frames))
+
+
 def load_scene(folder: str | Path, truth: bool = True) -> Scene:
     """Read and validate a scene folder.
 
@@ -324,6 +346,7 @@ def load_scene(folder: str | Path, truth: bool = True) -> Scene:
 
     if problems:
         raise SceneError(problems)
+    _warn_silent_cases(folder, cfg, all_names, sources, frames)
     if padded:
         log.warning("%s: images smaller than the calibration are padded at the right/bottom "
                     "(size_policy = \"pad\") for cameras: %s", folder, ", ".join(padded))

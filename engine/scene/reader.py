@@ -23,7 +23,34 @@ from stratapose.scene.sources import frame_ranges, size_problem
 if TYPE_CHECKING:
     from stratapose.scene.model import Scene
 
-__all__ = ["FrameReader", "fit_image", "MAX_GRAB_AHEAD"]
+__all__ = ["FrameReader", "fit_image", "check_complete", "MAX_GRAB_AHEAD"]
+
+_PNG_END = b"\x00\x00\x00\x00IEND\xaeB`\x82"
+
+
+def check_complete(path: Path) -> None:
+    """Raise :class:`InputError` when a JPEG or PNG file is truncated: OpenCV decodes a cut
+    JPEG without an error (the missing rows come out grey), so the file must end with its
+    end marker (JPEG ``FF D9``, possibly followed by padding; PNG the ``IEND`` chunk)."""
+    suffix = Path(path).suffix.lower()
+    if suffix not in (".jpg", ".jpeg", ".png"):
+        return
+    try:
+        with open(path, "rb") as fh:
+            fh.seek(0, 2)
+            size = fh.tell()
+            fh.seek(max(0, size - 64))
+            tail = fh.read()
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read image ({exc.strerror or exc})") from None
+    if suffix == ".png":
+        ok = tail.endswith(_PNG_END)
+    else:
+        ok = tail.rstrip(b"\x00\r\n \t").endswith(b"\xff\xd9")
+    if not ok:
+        kind = "PNG" if suffix == ".png" else "JPEG"
+        raise InputError(f"{path}: truncated or corrupt {kind} (no end marker): the frame would decode "
+                         f"partly grey; re-export or re-copy it")
 
 #: forward gaps up to this many frames are skipped by decoding, not by seeking
 MAX_GRAB_AHEAD = 16
@@ -112,6 +139,7 @@ class FrameReader:
             if path is None:
                 raise InputError(f"{src.path}: frame {native} of camera {camera} is missing")
             # pixels as stored: an EXIF orientation tag must not rotate a calibrated view
+            check_complete(path)  # before decoding: libjpeg would only print a warning
             img = cv2.imread(str(path), cv2.IMREAD_COLOR | cv2.IMREAD_IGNORE_ORIENTATION)
             if img is None:
                 raise InputError(f"{path}: cannot read image (missing or corrupt)")
@@ -147,6 +175,7 @@ class FrameReader:
             m = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
             if m is None:
                 raise InputError(f"{path}: cannot read mask (missing or corrupt)")
+            check_complete(path)
             if m.dtype != np.uint8 or m.ndim not in (2, 3) or (m.ndim == 3 and m.shape[2] not in (3, 4)):
                 raise InputError(f"{path}: a mask must be an 8-bit image (one channel, or colour read "
                                  f"as grey), got {m.dtype} with shape {m.shape}")

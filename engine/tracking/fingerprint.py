@@ -119,11 +119,15 @@ def fingerprint(scene: Any, config: dict, frames: range, verify: bool = False
     return record, detail
 
 
-def compare(old: dict[str, Any], new: dict[str, Any], old_detail: dict[str, Any] | None) -> list[str]:
+def compare(old: dict[str, Any], new: dict[str, Any], old_detail: dict[str, Any] | None,
+            kept: int | None = None) -> list[str]:
     """What changed between two ``inputs`` records, one phrase per change (empty: none).
 
-    ``old_detail`` (the old ``inputs.json``) names the first changed frame of a camera whose
-    digest differs; without it the camera is named.
+    With ``old_detail`` (the old ``inputs.json``, per-file entries in frame order) and
+    ``kept`` (the number of frames kept by the resume), only the first ``kept`` frames and
+    masks of each camera count (later ones have not been tracked yet: repairing them is
+    fine) and the first changed file is named; a video counts whole. Without them, each
+    camera's digest is compared and the camera named.
     """
     changed: list[str] = []
     a, b = old.get("files", {}), new.get("files", {})
@@ -140,11 +144,16 @@ def compare(old: dict[str, Any], new: dict[str, Any], old_detail: dict[str, Any]
             if oa.get(cam) == ob.get(cam):
                 continue
             first = None
-            if old_detail is not None and new.get("_detail") is not None:
-                da = old_detail.get(kind, {}).get(cam, {})
-                db = new["_detail"].get(kind, {}).get(cam, {})
-                first = next((k for k in list(db) + list(da) if da.get(k) != db.get(k)), None)
             noun = "frame" if kind == "frames" else "mask"
             how = "size or modification time" if new.get("frames_by") == "stat" else "content"
+            if old_detail is not None and new.get("_detail") is not None and cam in old_detail.get(kind, {}):
+                da = list(old_detail[kind][cam].items())
+                db = list(new["_detail"].get(kind, {}).get(cam, {}).items())
+                if kept is not None and len(da) > 1:
+                    da, db = da[:kept], db[:kept]
+                first = next((ka for (ka, va), (kb, vb) in zip(da, db) if (ka, va) != (kb, vb)), None)
+                if first is None and len(da) == len(db):
+                    continue  # only frames not tracked yet changed
+                first = first or f"of camera {cam}"
             changed.append(f"{noun} {first} ({how} changed)" if first else f"{kind} of camera {cam} ({how} changed)")
     return changed

@@ -141,9 +141,12 @@ def track_to_folder(scene: Any, out: str | Path, config: dict[str, Any], *, seed
     from stratapose.tracking.fingerprint import fingerprint
     from stratapose.tracking.tracker import Tracker
 
+    from stratapose.tracking.preflight import preflight
+
     cfg = config
     frames = parse_frames(None, scene) if frames is None else frames
     check_trackable(scene, frames)
+    preflight(scene, cfg, seed, backend)
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise InputError(f"{out}: exists and is not a folder")
@@ -170,10 +173,10 @@ def track_to_folder(scene: Any, out: str | Path, config: dict[str, Any], *, seed
         differ = [k for k in RESUME_KEYS if old.get(k) != ident[k]]
         if differ:
             raise InputError(f"--resume: {', '.join(differ)} differ from {run_path}; use --force to start again")
-        _check_inputs(old, inputs, out, run_path)
         previous_runs = old.get("runs", [])
         resume_from = output.load_checkpoint(out)
         output.check_prefix(poses, frames.start, resume_from[0])
+        _check_inputs(old, inputs, out, run_path, resume_from[0] - frames.start + 1)
 
     try:
         tracker = Tracker(scene, cfg, backend=backend, device=device, threads=threads, seed=seed, registry=registry)
@@ -209,7 +212,7 @@ def _never_checkpointed(out: Path) -> bool:
         return True
 
 
-def _check_inputs(old: dict, inputs, out: Path, run_path: Path) -> None:
+def _check_inputs(old: dict, inputs, out: Path, run_path: Path, kept: int) -> None:
     """--resume refuses when an input's fingerprint differs from run.json's, naming it."""
     from stratapose.tracking.fingerprint import INPUTS_FILE, compare
 
@@ -224,7 +227,7 @@ def _check_inputs(old: dict, inputs, out: Path, run_path: Path) -> None:
         old_detail = json.loads((out / INPUTS_FILE).read_text())
     except (OSError, ValueError):
         old_detail = None
-    changed = compare(before, {**record, "_detail": detail}, old_detail)
+    changed = compare(before, {**record, "_detail": detail}, old_detail, kept)
     if changed:
         more = f" and {len(changed) - 5} more" if len(changed) > 5 else ""
         raise InputError(f"--resume: inputs changed since {run_path} was written: {'; '.join(changed[:5])}{more}; "

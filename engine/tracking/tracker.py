@@ -52,6 +52,14 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return v
 
 
+def _named_cue(registry: Registry, name: str):
+    """The record of cue ``name``; an unknown name is bad input (exit 2)."""
+    try:
+        return registry.cue(name)
+    except PluginError as exc:
+        raise InputError(f"config tracker.cues: {exc}") from None
+
+
 class Tracker:
     """Tracks every person of ``scene`` with the effective config ``cfg``.
 
@@ -79,14 +87,15 @@ class Tracker:
             raise InputError(f"config tracker.cues names a cue twice: {list(names)}")
         if all(e in names for e in EDGE_CUES):
             raise InputError("config tracker.cues: choose one of 'edge' and 'edge-dt', not both")
-        self.cue_records = [self.registry.cue(c) for c in names]
+        self.cue_records = [_named_cue(self.registry, c) for c in names]
         weight_keys = {"edge" if c in EDGE_CUES else c for c in names}
         for key in cfg["cue"]:
             if key not in names:
                 log.warning("config [cue.%s]: %r is not in tracker.cues %s; ignored", key, key, list(names))
         for key in cfg["weights"]:
             if key not in weight_keys and key not in ("overlap", "edge", "colour"):
-                log.warning("config [weights] %s: %r is not in tracker.cues %s; ignored", key, key, list(names))
+                raise InputError(f"config [weights] {key}: not a cue of tracker.cues {list(names)} (a misspelt "
+                                 f"cue name?); known weight keys: {sorted(weight_keys | {'overlap', 'edge', 'colour'})}")
         self.cue_names = names
         check_not_forked(backend)
         self.ids = [sp.id for sp in scene.people]
