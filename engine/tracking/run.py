@@ -197,7 +197,7 @@ def track_to_folder(scene: Any, out: str | Path, config: dict[str, Any], *, seed
 def _never_checkpointed(out: Path) -> bool:
     """True when ``out`` holds a run stopped before its first checkpoint: poses.jsonl with at
     most one complete line (a kill between the first line and its checkpoint), no checkpoint,
-    and a run.json (if any) that does not say it is complete."""
+    and a run.json that says it is not complete; or nothing written yet."""
     from stratapose.tracking import output
 
     if (out / output.CHECKPOINT).exists():
@@ -206,10 +206,10 @@ def _never_checkpointed(out: Path) -> bool:
         return True  # killed before run.json was complete, or nothing there yet
     if len(output.complete_lines(out / output.POSES)) > 1:
         return False
-    try:
-        return not json.loads((out / output.RUN).read_text()).get("complete", False)
+    try:  # only a folder our run wrote: run.json comes before poses.jsonl
+        return json.loads((out / output.RUN).read_text()).get("complete") is False
     except (OSError, ValueError, AttributeError):
-        return True
+        return False
 
 
 def _check_inputs(old: dict, inputs, out: Path, run_path: Path, kept: int) -> None:
