@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import logging
+import socket
 import sys
 import time
 from dataclasses import dataclass
@@ -272,7 +273,7 @@ def _track(tracker, out: Path, frames: range, ident: dict, old: dict, previous_r
         "backend_used": tracker.compute.backend, "versions": package_versions(), "plugins": plugins,
         "people": tracker.ids, "bodies": tracker.people_record(),
         "scene_fps": float(tracker.scene.fps), "scene_up": getattr(tracker.scene, "up", None),
-        "inputs": fp[0] if fp is not None else None,
+        "host": socket.gethostname(), "inputs": fp[0] if fp is not None else None,
         "runs": previous_runs + [{"started": time.time(), "frames_tracked": 0}],
         "timings_s": {}, "complete": False,
     }
