@@ -37,21 +37,46 @@ def _open_storage(path: Path) -> cv2.FileStorage:
     return fs
 
 
+def _matrix(node: cv2.FileNode, key: str, where: str) -> np.ndarray:
+    """An ``!!opencv-matrix`` read from its ``rows``, ``cols`` and ``data`` (checked here:
+    OpenCV's own ``FileNode.mat()`` aborts the process on some malformed matrices)."""
+    bad = f"{where}: {key} is not a valid !!opencv-matrix"
+    rows, cols, data, sizes = (node.getNode(k) for k in ("rows", "cols", "data", "sizes"))
+    if not sizes.empty():  # !!opencv-nd-matrix
+        dims = [sizes.at(i) for i in range(sizes.size())] if sizes.isSeq() else []
+        if not dims or len(dims) > 2 or not all(d.isInt() and 0 < int(d.real()) <= 64 for d in dims):
+            raise CalibrationError(f"{bad}: sizes must be one or two integers in 1..64")
+        shape = tuple(int(d.real()) for d in dims)
+        r, c = shape[0], (shape[1] if len(shape) > 1 else 1)
+    else:
+        if rows.empty() or cols.empty():
+            raise CalibrationError(f"{bad} (it needs rows, cols, dt and data)")
+        if not (rows.isInt() and cols.isInt()):
+            raise CalibrationError(f"{bad}: rows and cols must be integers")
+        r, c = int(rows.real()), int(cols.real())
+        shape = (r, c)
+    if not (0 < r <= 64 and 0 < c <= 64):
+        raise CalibrationError(f"{bad}: rows and cols must be in 1..64, got {r} x {c}")
+    if data.empty() or not data.isSeq():
+        raise CalibrationError(f"{bad}: data must be a sequence of numbers")
+    items = [data.at(i) for i in range(data.size())]
+    if not all(it.isReal() or it.isInt() for it in items):
+        raise CalibrationError(f"{bad}: every element of data must be a number")
+    if len(items) != r * c:
+        raise CalibrationError(f"{bad}: data holds {len(items)} numbers, rows x cols = {r * c}")
+    return np.array([it.real() for it in items], dtype=np.float64).reshape(shape)
+
+
 def _storage_array(fs: cv2.FileStorage, key: str, where: str) -> np.ndarray | None:
     """The numbers stored under ``key``: a matrix, a sequence or a scalar; None if absent."""
-    node = fs.getNode(key)
+    try:
+        node = fs.getNode(key)
+    except cv2.error:  # the top level is not a map of keys
+        raise CalibrationError(f"{where}: not a map of keys (a cut or damaged file?)") from None
     if node.empty() or node.isNone():
         return None
     if node.isMap():
-        try:
-            mat = node.mat()
-        except Exception as exc:
-            raise CalibrationError(
-                f"{where}: {key} is not a valid !!opencv-matrix (are all its data numbers?): {_cv_message(exc)}"
-            ) from None
-        if mat is None:
-            raise CalibrationError(f"{where}: {key} is not a matrix")
-        return np.asarray(mat, dtype=np.float64)
+        return _matrix(node, key, where)
     if node.isSeq():
         items = [node.at(i) for i in range(node.size())]
         if not all(it.isReal() or it.isInt() for it in items):

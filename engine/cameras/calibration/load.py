@@ -191,12 +191,18 @@ def load_calibration(
             f"{', '.join(map(str, ps))}: units {units!r} given, but the {fmt} format fixes its units "
             "(units apply to the opencv format only)"
         )
-    if fmt == "easymocap":
-        return read_easymocap(*_easymocap_pair(ps), size=size)
+    if fmt in ("easymocap", "opencv"):
+        import cv2
+
+        try:
+            if fmt == "easymocap":
+                return read_easymocap(*_easymocap_pair(ps), size=size)
+            return read_opencv(ps, size, units)
+        except cv2.error as exc:  # OpenCV's FileStorage on a damaged file
+            raise CalibrationError(f"{', '.join(map(str, ps))}: not a readable OpenCV FileStorage calibration "
+                                   f"({str(exc).strip().splitlines()[-1]})") from None
     if fmt == "bouguet":
         return read_bouguet(ps, size)
-    if fmt == "opencv":
-        return read_opencv(ps, size, units)
     if len(ps) != 1:
         raise CalibrationError(f"{', '.join(map(str, ps))}: the {fmt} format takes one file, got {len(ps)}")
     reader = {"anipose": read_anipose, "panoptic": read_panoptic, "surrey": read_surrey, "qualisys": read_qualisys}[fmt]
