@@ -202,3 +202,15 @@ def test_long_shin_and_zero_weights_warn(scene, tmp_path, caplog):
     msg = _warned(caplog, scene, tmp_path, "--config", str(tmp_path / "z.toml"))
     assert "lengths.shin = 42 m is longer than the person's height" in msg and "alice.toml" in msg, msg
     assert "every cue weight of the run is 0" in msg, msg
+
+
+# ------------------------------------------------------------------- long run (slow)
+@pytest.mark.slow
+def test_long_run_memory_is_flat():
+    """2 000 frames replaying a 100-frame take through MemorySource: RSS flat within 5 % after
+    the warm-up (the full 10 000-frame figure: `stratapose bench longrun`)."""
+    from stratapose.bench.longrun import run_longrun
+
+    r = run_longrun(frames=2000, take_frames=100, every=100, warmup=300, particles=100, log=lambda m: None)
+    assert r["frames"] == 2000 and len(r["samples"]) == 17
+    assert r["rss_flat"], r

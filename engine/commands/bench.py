@@ -67,6 +67,19 @@ def register(sub) -> argparse.ArgumentParser:
                     help="frames of the NumPy baseline run (3; 0 skips it)")
     tr.add_argument("--seed", type=int, default=0, metavar="S")
     tr.add_argument("--json", action="store_true", help="print one JSON array on stdout (text goes to stderr)")
+    lr = bsub.add_parser(
+        "longrun", help="RSS and per-frame time over a long run (a short take replayed through MemorySource)",
+        description="Replays a short synth take through the library API's frame source for many frames and "
+                    "samples the resident memory and the seconds per frame every --every frames after a warm-up: "
+                    "both should stay flat (RSS within 5 %%). Exit 1 when the RSS is not flat.")
+    lr.add_argument("--frames", type=int, default=10_000, metavar="N", help="frames tracked (10000)")
+    lr.add_argument("--take-frames", type=int, default=100, metavar="N", help="frames of the replayed take (100)")
+    lr.add_argument("--every", type=int, default=100, metavar="N", help="sample every N frames (100)")
+    lr.add_argument("--warmup", type=int, default=500, metavar="N", help="frames before the first sample (500)")
+    lr.add_argument("--particles", type=int, default=200, metavar="N", help="particles (200)")
+    lr.add_argument("--cameras", type=int, default=3, metavar="N", help="cameras (3)")
+    lr.add_argument("--backend", choices=("auto", "opencl", "numpy"), default="auto")
+    lr.add_argument("--json", action="store_true", help="print the samples and verdicts as JSON")
     rd = bsub.add_parser(
         "render", help="time rendering a take as video",
         description=("Seconds to render a take as video (stratapose render), median of repeated runs, from the "
@@ -107,6 +120,19 @@ def _run_render(args: argparse.Namespace) -> int:
     else:
         print(format_records(records))
     return 0
+
+
+def _run_longrun(args: argparse.Namespace) -> int:
+    from stratapose.bench.longrun import format_longrun, run_longrun
+
+    if args.every < 1 or args.take_frames < 2 or args.warmup < 0 or args.particles < 2 or args.cameras < 2:
+        raise InputError("--every >= 1, --take-frames >= 2, --warmup >= 0, --particles >= 2, --cameras >= 2")
+    if args.frames < args.warmup + 4 * args.every:
+        raise InputError(f"--frames must be at least --warmup + 4 x --every ({args.warmup + 4 * args.every})")
+    r = run_longrun(args.frames, args.take_frames, args.every, args.warmup, args.particles, args.cameras,
+                    backend=args.backend, log=lambda m: print(m, file=sys.stderr, flush=True))
+    print(json.dumps(r, indent=1) if args.json else format_longrun(r))
+    return 0 if r["rss_flat"] else 1
 
 
 def _run_track(args: argparse.Namespace) -> int:
@@ -150,6 +176,8 @@ def run(args: argparse.Namespace) -> int:
         return _run_track(args)
     if what == "render":
         return _run_render(args)
+    if what == "longrun":
+        return _run_longrun(args)
     if what != "kernels":
         print("stratapose bench: say what to benchmark: `stratapose bench kernels`, `stratapose bench track` or "
               "`stratapose bench render`", file=sys.stderr)
