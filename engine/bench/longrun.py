@@ -63,7 +63,8 @@ def run_longrun(frames: int = 10_000, take_frames: int = 100, every: int = 100, 
             if n > warmup:
                 samples.append({"frame": n, "rss_mb": rss_bytes() / 2**20, "s_per_frame": (now - t_block) / every})
                 if len(samples) % 10 == 0:
-                    log(f"frame {n}: RSS {samples[-1]['rss_mb']:.1f} MB, {samples[-1]['s_per_frame'] * 1e3:.2f} ms/frame")
+                    last = samples[-1]
+                    log(f"frame {n}: RSS {last['rss_mb']:.1f} MB, {last['s_per_frame'] * 1e3:.2f} ms/frame")
             t_block = now
     rss = np.array([s["rss_mb"] for s in samples])
     spf = np.array([s["s_per_frame"] for s in samples])

@@ -19,7 +19,8 @@ def register(sub) -> argparse.ArgumentParser:
                    help="local worker processes (default: one per core, at most one per take)")
     p.add_argument("--scheduler", default=None, metavar="ADDRESS",
                    help="a Dask scheduler (tcp://host:8786): run the takes on that cluster (extra 'cluster')")
-    p.add_argument("--config", default=None, metavar="FILE", help="tracker.toml for every take (wins over the manifest)")
+    p.add_argument("--config", default=None, metavar="FILE",
+                   help="tracker.toml for every take (wins over the manifest)")
     p.add_argument("--export", default=None, metavar="FORMATS",
                    help="comma-separated export formats per take (bvh,trc,c3d,csv,npz), as `stratapose export`")
     p.add_argument("--particles", type=int, default=None, metavar="N", help="particles per person for every take")

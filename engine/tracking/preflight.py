@@ -104,9 +104,10 @@ def check_memory(particles: int, people: int, backend: str, total: int | None = 
     if total is None and available is None:
         total, available = _physical_memory()
     if total is not None and need > total:
-        fit = max(2, int((total - BASE_BYTES) * 0.8 / (max(people, 1) * BYTES_PER_PARTICLE[
-            "numpy" if backend == "numpy" else "opencl"])))
-        raise InputError(f"tracker.particles = {particles}: {people} {'person' if people == 1 else 'people'} need about {_gb(need)} of memory "
+        per = BYTES_PER_PARTICLE["numpy" if backend == "numpy" else "opencl"]
+        fit = max(2, int((total - BASE_BYTES) * 0.8 / (max(people, 1) * per)))
+        who = f"{people} {'person' if people == 1 else 'people'}"
+        raise InputError(f"tracker.particles = {particles} for {who}: the run needs about {_gb(need)} of memory "
                          f"(backend {backend}), this machine has {_gb(total)}; use at most about {fit} particles "
                          f"(--particles)")
     if available is not None and need > available:

@@ -187,8 +187,8 @@ def track_to_folder(scene: Any, out: str | Path, config: dict[str, Any], *, seed
         raise
     with tracker:
         try:
-            return _track(tracker, out, frames, ident, old, previous_runs, resume_from, resume and resume_from is not None,
-                          save_colour, progress, (inputs, verify))
+            return _track(tracker, out, frames, ident, old, previous_runs, resume_from,
+                          resume and resume_from is not None, save_colour, progress, (inputs, verify))
         except OSError as exc:  # full disk, unwritable folder: exit 1, the output stays resumable
             where = exc.filename or out
             raise OutputError(f"{where}: cannot write the output ({exc.strerror or exc}); what was written is "

@@ -94,8 +94,9 @@ class Tracker:
                 log.warning("config [cue.%s]: %r is not in tracker.cues %s; ignored", key, key, list(names))
         for key in cfg["weights"]:
             if key not in weight_keys and key not in ("overlap", "edge", "colour"):
+                known = sorted(weight_keys | {"overlap", "edge", "colour"})
                 raise InputError(f"config [weights] {key}: not a cue of tracker.cues {list(names)} (a misspelt "
-                                 f"cue name?); known weight keys: {sorted(weight_keys | {'overlap', 'edge', 'colour'})}")
+                                 f"cue name?); known weight keys: {known}")
         self.cue_names = names
         check_not_forked(backend)
         self.ids = [sp.id for sp in scene.people]
