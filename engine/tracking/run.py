@@ -224,6 +224,10 @@ def _check_inputs(old: dict, inputs, out: Path, run_path: Path, kept: int) -> No
                         "checked", run_path)
         return
     record, detail = inputs
+    if before.get("frames_by") != record.get("frames_by"):
+        log.warning("%s fingerprinted frames by %s, this run by %s: only the scene's small files are compared "
+                    "(resume with%s --verify to compare the frames)", run_path, before.get("frames_by"),
+                    record.get("frames_by"), "" if before.get("frames_by") == "content" else "out")
     try:
         old_detail = json.loads((out / INPUTS_FILE).read_text())
     except (OSError, ValueError):
