@@ -13,11 +13,13 @@ from stratapose.errors import InputError
 
 def register(sub) -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="benchmarks (bench kernels: the cue kernels; bench track: end to end; "
-                                     "bench render: video; bench lost: the lost flag against the truth)",
+                                     "bench render: video; bench lost: the lost flag against the truth; "
+                                     "bench longrun: memory over a long run)",
                        description="Benchmarks. `stratapose bench kernels` times the cue kernels; "
                        "`stratapose bench track` times whole-frame tracking; `stratapose bench render` times "
                        "rendering a take as video; `stratapose bench lost` scores the tracker's lost flag "
-                       "against truth-judged loss.")
+                       "against truth-judged loss; `stratapose bench longrun` samples memory and time per frame "
+                       "over a long run.")
     bsub = p.add_subparsers(dest="bench_what", metavar="WHAT")
     k = bsub.add_parser(
         "kernels", help="time the cue kernels on synth scenes",
@@ -68,6 +70,19 @@ def register(sub) -> argparse.ArgumentParser:
                     help="frames of the NumPy baseline run (3; 0 skips it)")
     tr.add_argument("--seed", type=int, default=0, metavar="S")
     tr.add_argument("--json", action="store_true", help="print one JSON array on stdout (text goes to stderr)")
+    lr = bsub.add_parser(
+        "longrun", help="RSS and per-frame time over a long run (a short take replayed through MemorySource)",
+        description="Replays a short synth take through the library API's frame source for many frames and "
+                    "samples the resident memory and the seconds per frame every --every frames after a warm-up: "
+                    "both should stay flat (RSS within 5 %%). Exit 1 when the RSS is not flat.")
+    lr.add_argument("--frames", type=int, default=10_000, metavar="N", help="frames tracked (10000)")
+    lr.add_argument("--take-frames", type=int, default=100, metavar="N", help="frames of the replayed take (100)")
+    lr.add_argument("--every", type=int, default=100, metavar="N", help="sample every N frames (100)")
+    lr.add_argument("--warmup", type=int, default=500, metavar="N", help="frames before the first sample (500)")
+    lr.add_argument("--particles", type=int, default=200, metavar="N", help="particles (200)")
+    lr.add_argument("--cameras", type=int, default=3, metavar="N", help="cameras (3)")
+    lr.add_argument("--backend", choices=("auto", "opencl", "numpy"), default="auto")
+    lr.add_argument("--json", action="store_true", help="print the samples and verdicts as JSON")
     rd = bsub.add_parser(
         "render", help="time rendering a take as video",
         description=("Seconds to render a take as video (stratapose render), median of repeated runs, from the "
@@ -130,6 +145,19 @@ def _run_lost(args: argparse.Namespace) -> int:
     return 0
 
 
+def _run_longrun(args: argparse.Namespace) -> int:
+    from stratapose.bench.longrun import format_longrun, run_longrun
+
+    if args.every < 1 or args.take_frames < 2 or args.warmup < 0 or args.particles < 2 or args.cameras < 2:
+        raise InputError("--every >= 1, --take-frames >= 2, --warmup >= 0, --particles >= 2, --cameras >= 2")
+    if args.frames < args.warmup + 4 * args.every:
+        raise InputError(f"--frames must be at least --warmup + 4 x --every ({args.warmup + 4 * args.every})")
+    r = run_longrun(args.frames, args.take_frames, args.every, args.warmup, args.particles, args.cameras,
+                    backend=args.backend, log=lambda m: print(m, file=sys.stderr, flush=True))
+    print(json.dumps(r, indent=1) if args.json else format_longrun(r))
+    return 0 if r["rss_flat"] else 1
+
+
 def _run_track(args: argparse.Namespace) -> int:
     from stratapose.bench.track import HEAVY, LIGHT, format_records, run_track_bench
 
@@ -173,9 +201,11 @@ def run(args: argparse.Namespace) -> int:
         return _run_render(args)
     if what == "lost":
         return _run_lost(args)
+    if what == "longrun":
+        return _run_longrun(args)
     if what != "kernels":
         print("stratapose bench: say what to benchmark: `stratapose bench kernels`, `stratapose bench track`, "
-              "`stratapose bench render` or `stratapose bench lost`", file=sys.stderr)
+              "`stratapose bench render`, `stratapose bench lost` or `stratapose bench longrun`", file=sys.stderr)
         return 2
     if args.repeats < 1 or args.reference_repeats < 1:
         raise InputError("--repeats and --reference-repeats must be at least 1")
