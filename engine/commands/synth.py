@@ -30,7 +30,10 @@ def register(sub) -> argparse.ArgumentParser:
     p.add_argument(
         "--motion", default="walk", metavar="|".join(MOTIONS) + "|FILE.bvh[,FILE.bvh...]",
         help="walk (a circle; several people spread round it), wave (arms; several people on a circle "
-             "facing its centre), bump (two people pass close; needs --people 2), a BVH file (for everybody), "
+             "facing its centre), bump (two people pass close; needs --people 2), exit (walk straight "
+             "out through the studio's backdrop, 5 m from the centre, stand there seen by no camera, turn and walk "
+             "back; 226 to 376 frames at 25 fps; the truth marks a person absent in frames no camera sees), a BVH "
+             "file (for everybody), "
              "or one BVH file per person separated by commas (A.bvh,B.bvh,...; as many as --people)",
     )
     p.add_argument(
@@ -41,6 +44,12 @@ def register(sub) -> argparse.ArgumentParser:
              "the centre; X:Y:DEG,... gives each person's centre (m) and the heading (degrees from +x) "
              "of its travel, or its facing if it stays in place. Default: one person centred, one file "
              "for two people side by side 1.5 m apart, otherwise ring:1",
+    )
+    p.add_argument(
+        "--speed", type=float, default=1.0, metavar="F",
+        help="BVH takes: play the motion F times faster (F > 0; 1.5 is 1.5x faster, 0.5 half speed): the "
+             "retargeted joint positions are resampled in time by linear interpolation between the two "
+             "nearest source frames, as for a change of --fps (default 1)",
     )
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument(
@@ -89,7 +98,7 @@ def check_args(args: argparse.Namespace) -> tuple[int, int]:
     from stratapose.synth.take import check_take
 
     error = parse_model_error(args.model_error) if args.model_error is not None else None
-    check_take(args.people, args.motion, error, args.placement, not args.no_init, args.height_only)
+    check_take(args.people, args.motion, error, args.placement, not args.no_init, args.height_only, args.speed)
     return parse_size(args.size)
 
 
@@ -116,7 +125,7 @@ def run(args: argparse.Namespace) -> int:
     take = synthesise(args.out, people=args.people, cameras=args.cameras, num_frames=args.num_frames, fps=args.fps,
                       motion=args.motion, seed=args.seed, size=size, model_error=error, force=args.force,
                       progress=not args.no_progress, placement=args.placement, write_init=not args.no_init,
-                      height_only=args.height_only)
+                      height_only=args.height_only, speed=args.speed)
     summary = take.summary
     print(
         f"wrote scene {summary.folder} ({summary.num_frames} frames, {len(summary.cameras)} cameras "

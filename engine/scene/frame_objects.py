@@ -2,7 +2,8 @@
 
 A frame object is ``{"frame": 12, "people": {"alice": {"joints": {"pelvis": [x, y, z],
 ...}}}}`` (conventions, Scene folder); a person may carry more keys (a tracker line's
-``params``, ``confidence``, ``lost``). Checks collect every problem with its path
+``params``, ``confidence``, ``lost``), and a person not seen in a frame is ``{"absent": true}``
+without joints (the tracker's report, and synth's truth for a person outside every view). Checks collect every problem with its path
 (file, line, key); ``groundtruth.jsonl``: blank lines are skipped and two lines for
 one frame are a problem.
 """
@@ -58,6 +59,10 @@ def check_frame_object(obj: Any, where: str, people: Sequence[str] | None = None
                     problems.append(f"{where}: people.{pid}: missing (every person needs all 15 joints)")
     for pid, entry in persons.items():
         key = f"{where}: people.{pid}"
+        if isinstance(entry, dict) and entry.get("absent") is True and "joints" not in entry:
+            if complete:  # a person reported absent (conventions): no joints in this frame
+                problems.append(f"{key}: absent (every person needs all 15 joints here)")
+            continue
         if not isinstance(entry, dict) or not isinstance(entry.get("joints"), dict):
             problems.append(f"{key}: expected {{\"joints\": {{name: [x, y, z], ...}}}}")
             continue

@@ -19,7 +19,7 @@ from stratapose.body.person import Person
 from stratapose.errors import InputError
 from stratapose.geometry.rotation import matrix_to_rotvec, rotvec_to_matrix
 from stratapose.synth.bvh import read_bvh
-from stratapose.synth.procedural import IDS, bump, walk, wave
+from stratapose.synth.procedural import IDS, bump, exit_and_return, walk, wave
 from stratapose.synth.names import MAX_PEOPLE, MOTIONS, split_motion
 from stratapose.synth.placement import apply_transform, parse_placement, placement_transform, reference_direction, ring_slots
 from stratapose.synth.retarget import ankle_height, bvh_motion, person_from_joints, place, up_rotation
@@ -27,7 +27,7 @@ from stratapose.synth.retarget import ankle_height, bvh_motion, person_from_join
 __all__ = ["Motion", "PROCEDURAL", "SCALES", "make_motion", "from_bvh", "from_bvh_takes"]
 
 #: the procedural motions by name (:data:`~stratapose.synth.names.MOTIONS`)
-PROCEDURAL = dict(zip(MOTIONS, (walk, wave, bump)))
+PROCEDURAL = dict(zip(MOTIONS, (walk, wave, bump, exit_and_return)))
 #: one BVH take for several people: person ``p`` is the take scaled by ``SCALES[p]``
 SCALES = (1.0, 0.96, 1.04, 0.92)
 
@@ -68,32 +68,35 @@ class Motion:
         return np.stack([kinematics.inverse(self.joints[:, p], person) for p, person in enumerate(self.persons)], 1)
 
 
-def _bvh_joints(path: str | Path, num_frames: int, fps: float) -> np.ndarray:
-    """The first ``num_frames`` frames (F, 15, 3) of a BVH take, z up, at ``fps``, not yet placed."""
+def _bvh_joints(path: str | Path, num_frames: int, fps: float, speed: float = 1.0) -> np.ndarray:
+    """The first ``num_frames`` frames (F, 15, 3) of a BVH take, z up, at ``fps``, played ``speed``
+    times faster (``retarget.bvh_motion``), not yet placed."""
     bvh = read_bvh(path)
-    joints = bvh_motion(bvh, fps, up="+z")
+    joints = bvh_motion(bvh, fps, up="+z", speed=speed)
     if joints.shape[0] < num_frames:
+        at = "" if speed == 1.0 else f" played at {speed:g}x"
         raise InputError(
-            f"{path}: {bvh.num_frames} frames at {bvh.fps:g} fps give {joints.shape[0]} frames at {fps:g} fps, "
+            f"{path}: {bvh.num_frames} frames at {bvh.fps:g} fps{at} give {joints.shape[0]} frames at {fps:g} fps, "
             f"fewer than the {num_frames} asked for"
         )
     return joints[:num_frames]
 
 
 def from_bvh(path: str | Path, people: int, num_frames: int, fps: float,
-             placement: str | None = None) -> tuple[np.ndarray, list[Person]]:
+             placement: str | None = None, speed: float = 1.0) -> tuple[np.ndarray, list[Person]]:
     """Joints (F, P, 15, 3) of one BVH take for every person, z up, resampled to ``fps``, on the floor.
 
     Without ``placement``: one person's pelvis path is centred on the origin; a second person
     is the same take scaled by 0.96 and the two are set 1.5 m apart across the direction of
     travel; three or four people stand on the default ``ring`` (:mod:`stratapose.synth.placement`).
-    Person ``p`` is the take scaled by ``SCALES[p]`` (distinct, measured people).
+    Person ``p`` is the take scaled by ``SCALES[p]`` (distinct, measured people). ``speed``
+    plays the take faster (``synth --speed``, :func:`~stratapose.synth.retarget.bvh_motion`).
     """
     if placement is None and people > 2:
         placement = "ring"
     if placement is not None:
-        return from_bvh_takes([path] * people, num_frames, fps, placement, scales=SCALES[:people])
-    joints = _bvh_joints(path, num_frames, fps)
+        return from_bvh_takes([path] * people, num_frames, fps, placement, scales=SCALES[:people], speed=speed)
+    joints = _bvh_joints(path, num_frames, fps, speed)
     travel = joints[-1, 0, :2] - joints[0, 0, :2]
     norm = float(np.linalg.norm(travel))
     side = np.array([-travel[1], travel[0]]) / norm if norm > 0.3 else np.array([1.0, 0.0])
@@ -112,7 +115,7 @@ def from_bvh(path: str | Path, people: int, num_frames: int, fps: float,
 
 
 def from_bvh_takes(paths: Sequence[str | Path], num_frames: int, fps: float, placement: str | None = None,
-                   scales: Sequence[float] | None = None) -> tuple[np.ndarray, list[Person]]:
+                   scales: Sequence[float] | None = None, speed: float = 1.0) -> tuple[np.ndarray, list[Person]]:
     """Joints (F, P, 15, 3) of one BVH take per person, each placed by ``placement``.
 
     Parameters
@@ -125,6 +128,8 @@ def from_bvh_takes(paths: Sequence[str | Path], num_frames: int, fps: float, pla
         default ``ring`` (radius 1 m).
     scales : sequence of P floats, optional
         Each take scaled about the file's origin before it is measured and placed (default 1).
+    speed : float
+        Every take played this many times faster (``synth --speed``; default 1).
 
     Returns
     -------
@@ -141,7 +146,7 @@ def from_bvh_takes(paths: Sequence[str | Path], num_frames: int, fps: float, pla
     takes, persons = [], []
     for p, path in enumerate(paths):
         if str(path) not in raw:
-            raw[str(path)] = _bvh_joints(path, num_frames, fps)
+            raw[str(path)] = _bvh_joints(path, num_frames, fps, speed)
         j = raw[str(path)] * scales[p]
         person = person_from_joints(j, IDS[p])
         takes.append(place(j, "+z", (0.0, 0.0, 0.0), ankle=ankle_height(person.height)))
@@ -155,7 +160,8 @@ def from_bvh_takes(paths: Sequence[str | Path], num_frames: int, fps: float, pla
 
 
 def make_motion(name_or_path: str | Path | Sequence[str | Path], people: int, num_frames: int, fps: float,
-                rng: np.random.Generator, up: str = "+z", placement: str | None = None) -> Motion:
+                rng: np.random.Generator, up: str = "+z", placement: str | None = None,
+                speed: float = 1.0) -> Motion:
     """A take of ``num_frames`` frames at ``fps``.
 
     Parameters
@@ -172,6 +178,9 @@ def make_motion(name_or_path: str | Path | Sequence[str | Path], people: int, nu
     placement : str, optional
         Layout of a BVH take's people (:func:`~stratapose.synth.placement.parse_placement`);
         procedural motions have their own and refuse one.
+    speed : float
+        BVH takes only: play the take this many times faster (``synth --speed``; joint
+        positions interpolated linearly in time, :func:`~stratapose.synth.retarget.bvh_motion`).
 
     Returns
     -------
@@ -192,6 +201,8 @@ def make_motion(name_or_path: str | Path | Sequence[str | Path], people: int, nu
         name = names[0]
         if placement is not None:
             raise InputError(f"--placement applies to BVH takes; {name} has its own layout (docs/motion.md)")
+        if speed != 1.0:
+            raise InputError(f"--speed applies to BVH takes; {name} has its own pace (docs/motion.md)")
         params, persons = PROCEDURAL[name](people, num_frames, fps, rng)
         params = params.copy()
         params[..., 0:3] = params[..., 0:3] @ q.T
@@ -203,10 +214,16 @@ def make_motion(name_or_path: str | Path | Sequence[str | Path], people: int, nu
             what = "a .bvh file per person" if len(names) > 1 else "a .bvh file"
             raise InputError(f"--motion must be one of {', '.join(MOTIONS)} or {what}, got {n!r}")
     if len(names) == 1:
-        joints, persons = from_bvh(Path(names[0]), people, num_frames, fps, placement)
-        return Motion(Path(names[0]).stem, joints @ q.T, None, persons, float(fps), up)
+        joints, persons = from_bvh(Path(names[0]), people, num_frames, fps, placement, speed)
+        return Motion(Path(names[0]).stem + _speed_tag(speed), joints @ q.T, None, persons, float(fps), up)
     if len(names) != people:
         raise InputError(f"--motion gives {len(names)} BVH files for --people {people}: give one file for "
                          f"everybody or one per person")
-    joints, persons = from_bvh_takes([Path(n) for n in names], num_frames, fps, placement)
-    return Motion("+".join(Path(n).stem for n in names), joints @ q.T, None, persons, float(fps), up)
+    joints, persons = from_bvh_takes([Path(n) for n in names], num_frames, fps, placement, speed=speed)
+    return Motion("+".join(Path(n).stem for n in names) + _speed_tag(speed), joints @ q.T, None, persons, float(fps),
+                  up)
+
+
+def _speed_tag(speed: float) -> str:
+    """``""`` at normal speed, else ``" x1.5"`` (appended to the take's name)."""
+    return "" if speed == 1.0 else f" x{speed:g}"

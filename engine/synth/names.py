@@ -10,7 +10,7 @@ from __future__ import annotations
 __all__ = ["MOTIONS", "MAX_PEOPLE", "default_motion", "split_motion"]
 
 #: the procedural motions, in the order of :data:`stratapose.synth.motions.PROCEDURAL`
-MOTIONS = ("walk", "wave", "bump")
+MOTIONS = ("walk", "wave", "bump", "exit")
 #: the most people a synthetic take holds (ids alice, bob, carol, dave; one clothing palette each)
 MAX_PEOPLE = 4
 

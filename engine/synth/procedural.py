@@ -1,4 +1,5 @@
-"""Procedural motions of the synthetic studio: :func:`walk`, :func:`wave` and :func:`bump`.
+"""Procedural motions of the synthetic studio: :func:`walk`, :func:`wave`, :func:`bump` and
+:func:`exit_and_return` (in :mod:`stratapose.synth.exit`).
 
 Built as 22-parameter sequences (conventions: torso centre and rotation vector, then
 wrist/ankle in the torso frame and swivel per limb), z up, floor at 0, the action inside
@@ -17,7 +18,7 @@ from stratapose.synth.gait import (RAMP, STAND_AHEAD, STAND_REACH, _arm, _assemb
                                    _torso_rotation)
 from stratapose.synth.retarget import ankle_height
 
-__all__ = ["HEIGHTS", "IDS", "WAVE_SPACING", "walk", "wave", "bump"]
+__all__ = ["HEIGHTS", "IDS", "WAVE_SPACING", "walk", "wave", "bump", "exit_and_return"]
 
 HEIGHTS = (1.72, 1.65, 1.80, 1.58)  # statures of the first to fourth person (m)
 IDS = ("alice", "bob", "carol", "dave")
@@ -146,3 +147,13 @@ def bump(people: int, num_frames: int, fps: float, rng: np.random.Generator) -> 
                             inner_arm=contact, sway=(1 - a) * IDLE_SWAY * shift,
                             tilt=(1 - a) * np.radians(1.0) * shift))
     return np.stack(params, 1), persons
+
+
+def exit_and_return(people: int, num_frames: int, fps: float,
+                    rng: np.random.Generator) -> tuple[np.ndarray, list[Person]]:
+    """Walk straight out through the studio's backdrop, stand unseen, turn and walk back
+    (``--motion exit``; :mod:`stratapose.synth.exit` has the path and timing). Returns params
+    (F, P, 22)."""
+    from stratapose.synth.exit import exit_motion
+
+    return exit_motion(people, num_frames, fps, rng, HEIGHTS, IDS, _cadence, _own_cadence)

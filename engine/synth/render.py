@@ -242,10 +242,17 @@ class Renderer:
         The camera (``size``, ``centre``, ``R``, ``project``, ``depth``, ``rays``).
     margin : int
         Pixels added on every side of a segment's projected bounding box.
+    wall_radius : float, optional
+        The studio's backdrop as an opaque vertical cylinder of this radius (m) about the
+        world z axis, the camera inside it: a body surface point whose horizontal distance
+        from the axis exceeds it is hidden (a person walking out through the backdrop
+        disappears part by part). None (default): no wall. Segments wholly inside the
+        cylinder are drawn exactly as without a wall.
     """
 
-    def __init__(self, camera, margin: int = 3):
+    def __init__(self, camera, margin: int = 3, wall_radius: float | None = None):
         self.camera = camera
+        self.wall_radius = None if wall_radius is None else float(wall_radius)
         self.width, self.height = int(camera.size[0]), int(camera.size[1])
         w, h = self.width, self.height
         u, v = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
@@ -312,7 +319,10 @@ class Renderer:
                 if rect is None:
                     continue
                 u0, u1, v0, v1 = rect
-                self._draw_segment(body, seg, prims, R, t, (slice(v0, v1), slice(u0, u1)), zbuf, labels, colour)
+                wall = self.wall_radius is not None and bool(
+                    np.max(np.hypot(*(_box_samples(box[0], box[1]) @ R.T + t)[:, :2].T)) > self.wall_radius)
+                self._draw_segment(body, seg, prims, R, t, (slice(v0, v1), slice(u0, u1)), zbuf, labels, colour,
+                                   wall)
         if noise:
             colour += rng.standard_normal(colour.shape, dtype=np.float32) * np.float32(NOISE_SIGMA)
         np.clip(colour, 0.0, 255.0, out=colour)
@@ -321,8 +331,9 @@ class Renderer:
         depth = (zbuf * self.cos_z).astype(np.float32)  # inf stays inf on the background
         return Rendered(image=image, labels=labels, depth=depth)
 
-    def _draw_segment(self, body, seg, prims, R, t, window, zbuf, labels, colour) -> None:
-        """Intersect one segment's primitives inside ``window`` and update the buffers in place."""
+    def _draw_segment(self, body, seg, prims, R, t, window, zbuf, labels, colour, wall: bool = False) -> None:
+        """Intersect one segment's primitives inside ``window`` and update the buffers in place;
+        ``wall``: the segment reaches beyond ``wall_radius``, whose hits there are dropped."""
         # R may scale a bone along its z axis (stretched to measured joints): use the true inverse.
         # A ray o + s d in the world is o_s + s d_s in the segment, with the same parameter s.
         Rinv = np.linalg.inv(R)
@@ -338,6 +349,9 @@ class Renderer:
             best = np.where(closer, t_near, best)
             which[closer] = k
         win = (best < zbuf[window]) & self.valid[window]
+        if wall:  # the world hit point origin + s ray (unit world rays, same s) behind the backdrop
+            hit_xy = self.origin[:2] + np.where(np.isfinite(best), best, 0.0)[..., None] * self.rays[window][..., :2]
+            win &= np.hypot(hit_xy[..., 0], hit_xy[..., 1]) <= self.wall_radius
         if not win.any():
             return
         iy, ix = np.nonzero(win)

@@ -311,16 +311,27 @@ def bvh_motion(
     fps: float,
     up: str = "+z",
     skeleton: Skeleton | None = None,
+    speed: float = 1.0,
 ) -> np.ndarray:
     """Retarget, scale to metres, turn Y up into ``up`` and resample to ``fps``.
+
+    ``speed`` plays the take that many times faster (``synth --speed``): the source is
+    resampled as if it had been captured at ``speed * bvh.fps``, so output frame ``k``
+    (time ``k / fps``) shows the performer at source time ``speed * k / fps``. The 15
+    retargeted joint positions are interpolated linearly between the two nearest source
+    frames (:func:`resample`), as for a change of frame rate; at the shared files' 120 fps
+    two neighbouring frames are 8 ms apart, so the interpolation shortens a bone by far
+    less than a millimetre. ``speed = 1`` is exactly the unscaled take.
 
     Returns
     -------
     (F_out, 15, 3) array
         Not yet placed on the floor (see :func:`place`).
     """
+    if not (np.isfinite(speed) and speed > 0):
+        raise InputError(f"--speed must be a positive number, got {speed}")
     joints, _ = retarget(bvh, skeleton)
-    return resample(to_up(joints, up), bvh.fps, fps)
+    return resample(to_up(joints, up), bvh.fps * speed, fps)
 
 
 _LENGTHS = {

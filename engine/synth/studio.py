@@ -20,6 +20,9 @@ ACTION_RADIUS = 1.5
 BODY_MARGIN = 0.35
 #: Highest point (m) a person may reach (hands above the head).
 BODY_TOP = 2.3
+#: Radius (m) of the studio's backdrop, an opaque cylinder about the z axis outside the camera
+#: ring: a person beyond it is seen by no camera (``synth --motion exit`` walks out through it).
+WALL_RADIUS = 5.0
 
 
 def look_at_rotation(centre: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:

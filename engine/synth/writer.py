@@ -139,6 +139,7 @@ def write_scene(
     progress: Callable[[range], Iterable[int]] | None = None,
     write_init: bool = True,
     height_only: bool = False,
+    wall_radius: float | None = None,
 ) -> SceneSummary:
     """Render a take with every camera of ``rig`` and write it as a scene folder.
 
@@ -171,6 +172,12 @@ def write_scene(
         Person files hold only the height (:func:`height_only_toml`): every length and radius
         then comes from it by the person file's defaults, as a user starts. The images still
         show the true ``persons``.
+    wall_radius : float, optional
+        The backdrop's radius (m; ``Renderer``): body surface beyond it is hidden. A person
+        of whom no camera's mask holds a single pixel in a frame is written to
+        ``groundtruth.jsonl`` as ``{"absent": true}`` (no joints) for that frame, as the
+        tracker reports a person it cannot see; ``init.json`` needs everyone in view at
+        frame 0.
 
     Returns
     -------
@@ -206,7 +213,7 @@ def write_scene(
     shapes = [m.shapes() for m in models]
     clothing = [clothing_for(i, rng) for i in range(num_people)]
     poses = [m.segment_frames_from_joints(joints[:, i]) for i, m in enumerate(models)]
-    renderers = [Renderer(cam) for cam in rig]
+    renderers = [Renderer(cam, wall_radius=wall_radius) for cam in rig]
     jpeg = [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY, cv2.IMWRITE_JPEG_SAMPLING_FACTOR, cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444]
     png = [cv2.IMWRITE_PNG_COMPRESSION, 3]
 
@@ -217,12 +224,19 @@ def write_scene(
                 Body(shapes[i], poses[i][0][f], poses[i][1][f], clothing[i], i + 1, 0.5 * persons[i].lengths["torso"])
                 for i in range(num_people)
             ]
+            seen = np.zeros(num_people + 1, bool)
             for renderer in renderers:
                 view = renderer.render(bodies, rng)
                 cam = renderer.camera.name
                 _write_image(out / "images" / cam / f"{f:06d}.jpg", view.image, jpeg)
                 _write_image(out / "masks" / cam / f"{f:06d}.png", view.labels, png)
+                seen[np.unique(view.labels)] = True
             obj = frame_object(f, ids, joints[f])
+            for i in np.nonzero(~seen[1:])[0]:
+                if f == 0 and write_init:
+                    raise InputError(f"write_scene: person {ids[i]!r} is seen by no camera in frame 0, which "
+                                     f"init.json needs")
+                obj["people"][ids[i]] = {"absent": True}
             truth.write(json.dumps(obj) + "\n")
             if f == 0 and write_init:
                 (out / "init.json").write_text(json.dumps(obj, indent=1) + "\n", encoding="utf-8")
