@@ -93,7 +93,49 @@ def register(sub) -> argparse.ArgumentParser:
     lo.add_argument("pairs", nargs="+", metavar="OUT SCENE", help="a tracker output folder and its scene folder, "
                     "repeated for more runs")
     lo.add_argument("--json", action="store_true", help="print one JSON array on stdout")
+    ac = bsub.add_parser(
+        "accuracy", help="tracking accuracy on synth renders of every BVH take in a folder",
+        description=("Render every BVH take under DIR (recursively) with synth (the first 250 frames at 25 fps, 5 "
+                     "cameras), one person each plus two- and three-person mixes of the takes, track each with the "
+                     "default config over three seeds and print, per case, the median over seeds of the mean joint "
+                     "error, the worst joint, PCK at 50 mm, the longest run of frames a part is lost by the truth "
+                     "and the worst person's error (figures as `stratapose evaluate`); writes accuracy.md, "
+                     "accuracy.png and accuracy.json (with every seed's values) into -o. Takes held out of every "
+                     "tuning (the Bandai kick, dance-short and bye, CMU 131_03) are reported in their own section. "
+                     "Scenes and runs are cached under --work and reused; --force redoes them. See docs/motion.md."))
+    ac.add_argument("folder", metavar="DIR", help="folder of BVH takes (searched recursively for *.bvh)")
+    ac.add_argument("--quick", action="store_true",
+                    help="a subset for iteration: the Bandai punch and walk (else the first two takes), their "
+                         "two-person mix, 60 frames, one seed")
+    ac.add_argument("--seeds", type=int, metavar="N", help="tracking seeds 0..N-1 (3; --quick: 1)")
+    ac.add_argument("--frames", type=int, metavar="N", help="frames per take (250; --quick: 60)")
+    ac.add_argument("--model-error", metavar="L,R,J",
+                    help="render with a mismatched tracking model (as synth --model-error), e.g. 0.03,0.10,0.02")
+    ac.add_argument("--config", metavar="FILE", help="tracker.toml (default: the default config)")
+    ac.add_argument("--particles", type=int, metavar="N", help=argparse.SUPPRESS)  # tests: small runs
+    ac.add_argument("-o", "--out", default="accuracy-report", metavar="REPORT_DIR",
+                    help="folder for accuracy.md, accuracy.png, accuracy.json (default ./accuracy-report)")
+    ac.add_argument("--work", metavar="DIR", help="cache of scenes and runs (default REPORT_DIR/work)")
+    ac.add_argument("--force", action="store_true", help="redo cached scenes and runs")
+    ac.add_argument("--json", action="store_true", help="print the report as one JSON object on stdout")
     return p
+
+
+def _run_accuracy(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from stratapose.bench.accuracy import run_accuracy_bench
+    from stratapose.bench.accuracy_report import format_table, write_report
+
+    out = Path(args.out)
+    report = run_accuracy_bench(args.folder, quick=args.quick, seeds=args.seeds, frames=args.frames,
+                                model_error=args.model_error, work=Path(args.work) if args.work else out / "work",
+                                config=args.config, particles=args.particles, force=args.force,
+                                log=lambda m: print(m, file=sys.stderr, flush=True))
+    paths = write_report(report, out)
+    print(json.dumps(report, indent=1) if args.json else format_table(report))
+    print(f"wrote {paths['markdown']}, {paths['png']}, {paths['json']}", file=sys.stderr)
+    return 0
 
 
 def _run_render(args: argparse.Namespace) -> int:
@@ -173,6 +215,8 @@ def run(args: argparse.Namespace) -> int:
         return _run_render(args)
     if what == "lost":
         return _run_lost(args)
+    if what == "accuracy":
+        return _run_accuracy(args)
     if what != "kernels":
         print("stratapose bench: say what to benchmark: `stratapose bench kernels`, `stratapose bench track`, "
               "`stratapose bench render` or `stratapose bench lost`", file=sys.stderr)
