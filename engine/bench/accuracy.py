@@ -96,8 +96,9 @@ def find_takes(folder: str | Path) -> list[Path]:
     return takes
 
 
-def plan_cases(takes: Sequence[Path], quick: bool = False) -> list[Case]:
-    """The cases for ``takes`` (sorted as :func:`find_takes`): see the module docstring."""
+def plan_cases(takes: Sequence[Path], quick: bool = False, singles_only: bool = False) -> list[Case]:
+    """The cases for ``takes`` (sorted as :func:`find_takes`): see the module docstring;
+    ``singles_only`` (``--singles``) leaves out the mixes."""
     takes = list(takes)
     if quick:
         chosen = [t for name in QUICK_TAKES for t in takes if t.stem == name][:len(QUICK_TAKES)] or takes[:2]
@@ -109,6 +110,8 @@ def plan_cases(takes: Sequence[Path], quick: bool = False) -> list[Case]:
                  and i < n // 2]
         mixes += [(takes[i], takes[i + n // 3], takes[i + 2 * (n // 3)]) for i in range(MIX3_COUNT)
                   if n >= 3 and i < n // 3]
+    if singles_only:
+        mixes = []
     cases = [Case(t.stem, (t,), t.stem in HELD_OUT) for t in singles]
     cases += [Case("+".join(t.stem for t in m), tuple(m), any(t.stem in HELD_OUT for t in m)) for m in mixes]
     return cases
@@ -254,7 +257,7 @@ def summarise(case: Case, frames: int, runs: list[_Run]) -> dict[str, Any]:
 def run_accuracy_bench(folder: str | Path, *, quick: bool = False, seeds: int | None = None,
                        frames: int | None = None, model_error: str | None = None, work: str | Path,
                        config: str | Path | None = None, particles: int | None = None, force: bool = False,
-                       log: Callable[[str], None] = lambda m: None) -> dict[str, Any]:
+                       singles_only: bool = False, log: Callable[[str], None] = lambda m: None) -> dict[str, Any]:
     """Render, track and evaluate every case; returns the report object (``--json``).
 
     Parameters
@@ -266,6 +269,7 @@ def run_accuracy_bench(folder: str | Path, *, quick: bool = False, seeds: int | 
     work : the cache folder (scenes, runs).
     config : a tracker.toml (default: the default config); ``particles`` overrides its count.
     force : redo cached scenes and runs.
+    singles_only : one-person cases only (``--singles``).
 
     Returns
     -------
@@ -289,7 +293,7 @@ def run_accuracy_bench(folder: str | Path, *, quick: bool = False, seeds: int | 
 
         parse_model_error(model_error)
     work = Path(work)
-    cases = plan_cases(find_takes(folder), quick)
+    cases = plan_cases(find_takes(folder), quick, singles_only)
     rows = []
     for case in cases:
         scene, n = _render(case, frames, model_error, work, force, log)
@@ -299,5 +303,5 @@ def run_accuracy_bench(folder: str | Path, *, quick: bool = False, seeds: int | 
             runs.append(_Run(seed, out, run_figures(out, scene)))
         rows.append(summarise(case, n, runs))
         log(f"{case.name}: {rows[-1]['mean_mm']:.1f} mm (median of {seeds} seed(s))")
-    return {"folder": str(folder), "quick": quick, "seeds": seeds, "frames": frames, "model_error": model_error,
+    return {"folder": str(folder), "quick": quick, "singles_only": singles_only, "seeds": seeds, "frames": frames, "model_error": model_error,
             "config": None if config is None else str(config), "particles": particles, "cases": rows}

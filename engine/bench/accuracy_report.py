@@ -52,6 +52,8 @@ def _title(report: dict) -> str:
         bits.append(f"model error {report['model_error']}")
     if report.get("quick"):
         bits.append("quick subset")
+    if report.get("singles_only"):
+        bits.append("one-person cases only")
     return "bench accuracy: " + ", ".join(bits) + " (median over seeds)"
 
 

@@ -111,6 +111,7 @@ def register(sub) -> argparse.ArgumentParser:
     ac.add_argument("--frames", type=int, metavar="N", help="frames per take (250; --quick: 60)")
     ac.add_argument("--model-error", metavar="L,R,J",
                     help="render with a mismatched tracking model (as synth --model-error), e.g. 0.03,0.10,0.02")
+    ac.add_argument("--singles", action="store_true", help="one-person cases only (no mixes)")
     ac.add_argument("--config", metavar="FILE", help="tracker.toml (default: the default config)")
     ac.add_argument("--particles", type=int, metavar="N", help=argparse.SUPPRESS)  # tests: small runs
     ac.add_argument("-o", "--out", default="accuracy-report", metavar="REPORT_DIR",
@@ -131,7 +132,7 @@ def _run_accuracy(args: argparse.Namespace) -> int:
     report = run_accuracy_bench(args.folder, quick=args.quick, seeds=args.seeds, frames=args.frames,
                                 model_error=args.model_error, work=Path(args.work) if args.work else out / "work",
                                 config=args.config, particles=args.particles, force=args.force,
-                                log=lambda m: print(m, file=sys.stderr, flush=True))
+                                singles_only=args.singles, log=lambda m: print(m, file=sys.stderr, flush=True))
     paths = write_report(report, out)
     print(json.dumps(report, indent=1) if args.json else format_table(report))
     print(f"wrote {paths['markdown']}, {paths['png']}, {paths['json']}", file=sys.stderr)
