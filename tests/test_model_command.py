@@ -91,15 +91,19 @@ def test_rebuild_joints_keeps_directions():
 
 
 def _error(scene: Path, out: Path) -> float:
+    """The median over seeds 0-2 of the mean joint error of tracking ``scene`` (the issue's
+    measure: a single seed varies by several mm)."""
     from stratapose.evaluation.report import evaluate_run
-
-    assert main(["track", str(scene), "-o", str(out), "--no-progress", "--force"]) == 0
-    return evaluate_run(out, scene).overall_mm
+    errors = []
+    for seed in (0, 1, 2):
+        assert main(["track", str(scene), "-o", str(out), "--seed", str(seed), "--no-progress", "--force"]) == 0
+        errors.append(evaluate_run(out, scene).overall_mm)
+    return float(np.median(errors))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("take", [("motion", "bandai", "dataset-1_walk_normal_001.bvh"),
-                                  ("motion", "cmu", "131_01.bvh")])  # CMU: fails today (E_model 42.2 mm, target 33.4)
+                                  ("motion", "cmu", "131_01.bvh")])  # CMU: fails today (E_model 36.9 mm, target 33.0)
 def test_model_tracks_like_the_true_file(take, shared, tmp_path, capsys):
     bvh = shared(*take)
     true, height = tmp_path / "true", tmp_path / "height"
@@ -114,6 +118,6 @@ def test_model_tracks_like_the_true_file(take, shared, tmp_path, capsys):
     assert (fitted / "people" / "alice.toml.bak").is_file()
     e_true, e_height = _error(true, tmp_path / "o_true"), _error(height, tmp_path / "o_height")
     e_model = _error(fitted, tmp_path / "o_fitted")
-    print(f"{take[-1]}: E_true {e_true:.1f} E_height {e_height:.1f} E_model {e_model:.1f} mm")
+    print(f"{take[-1]}: E_true {e_true:.1f} E_height {e_height:.1f} E_model {e_model:.1f} mm (medians of 3 seeds)")
     assert e_height - e_true >= 10.0
     assert e_model - e_true <= max(5.0, 0.25 * (e_height - e_true))
