@@ -18,7 +18,7 @@ pytestmark = [pytest.mark.realdata, pytest.mark.slow]
 
 def _per_view(text: str) -> dict[str, tuple[float, float, float]]:
     rows = re.findall(r"^  (\w+): ([0-9.]+) -> ([0-9.]+) \(hull ([0-9.]+)\)$", text, re.M)
-    return {cam: (float(a), float(b), float(h)) for cam, a, b, h in rows}
+    return {cam: (float(a), float(b), float(h)) for cam, a, b, h in rows if cam != "mean"}
 
 
 def test_surrey_init_and_model_reach_the_hull(tmp_path, shared, capsys):
