@@ -81,6 +81,7 @@ CASES = {
     "unknown-cue": (_config('[tracker]\ncues = ["overlap", "nosuch"]\n'), 2,
                     ["t.toml", "tracker.cues", "'nosuch'"]),
     "weights-misspelt": (_config("[weights]\nedeg = 1.0\n"), 2, ["t.toml", "[weights] edeg"]),
+    "weights-edge-dt": (_config('[weights]\n"edge-dt" = 1.0\n'), 2, ["t.toml", "[weights] edge-dt", 'key "edge"']),
     "frame-truncated": (_frame("cam00", 2, "truncate"), 2, ["images/cam00/000002.jpg", "truncated"]),
     "frame-empty": (_frame("cam01", 1, "empty"), 2, ["images/cam01/000001.jpg"]),
     "frame-garbage": (_frame("cam01", 3, "garbage"), 2, ["images/cam01/000003.jpg"]),

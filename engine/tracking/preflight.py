@@ -61,6 +61,9 @@ def check_config(cfg: dict[str, Any], source: str, registry: Any = None) -> None
 
     weight_keys = {"edge" if c in EDGE_CUES else c for c in cfg["tracker"]["cues"]} | {"overlap", "edge", "colour"}
     for key in cfg["weights"]:
+        if key in EDGE_CUES and key != "edge":
+            raise InputError(f"{source}: [weights] {key}: the edge cues ({', '.join(sorted(EDGE_CUES))}) share the "
+                             f"weight key \"edge\"; write edge = ... instead")
         if key not in weight_keys:
             raise InputError(f"{source}: [weights] {key}: not a cue of tracker.cues {list(cfg['tracker']['cues'])} "
                              f"(a misspelt cue name?); known weight keys: {sorted(weight_keys)}")
