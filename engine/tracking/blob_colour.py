@@ -83,16 +83,12 @@ def blob_signatures(rig, hsv_images: Sequence[np.ndarray], silhouettes: Sequence
     hull : the hull the blobs came from.
     found : the blobs.
     """
-    ia, ib, ih = np.nonzero(hull.occupied)
-    fa = hull.origin[0] + ia * hull.cell
-    fb = hull.origin[1] + ib * hull.cell
-    fh = hull.origin[2] + ih * hull.cell
     out = []
     for blob in found:
-        near = np.hypot(fa - blob.floor_xy[0], fb - blob.floor_xy[1]) <= RADIUS
+        fa, fb, fh = hull.near(blob.floor_xy, RADIUS).floor_points().T
         sig = np.full((2, 3), np.nan)
         for row, (lo, hi) in enumerate(BANDS):
-            pick = near & (fh >= lo * blob.height) & (fh <= hi * blob.height)
+            pick = (fh >= lo * blob.height) & (fh <= hi * blob.height)
             if not pick.any():
                 continue
             X = hull.floor.to_world(fa[pick], fb[pick], fh[pick])

@@ -80,11 +80,24 @@ class Hull:
         top = np.where(self.occupied.any(axis=2), nh - 1 - np.argmax(self.occupied[..., ::-1], axis=2), -1)
         return np.where(top >= 0, self.origin[2] + (top + 0.5) * self.cell, 0.0)
 
+    def floor_points(self) -> np.ndarray:
+        """(M, 3) floor coordinates (a, b, height) of the kept cells' centres."""
+        return self.origin + np.argwhere(self.occupied) * self.cell
+
     def points(self) -> np.ndarray:
         """(M, 3) world centres of the kept cells."""
-        ia, ib, ih = np.nonzero(self.occupied)
-        return self.floor.to_world(self.origin[0] + ia * self.cell, self.origin[1] + ib * self.cell,
-                                   self.origin[2] + ih * self.cell)
+        a, b, h = self.floor_points().T
+        return self.floor.to_world(a, b, h)
+
+    def near(self, floor_xy: np.ndarray, radius: float) -> Hull:
+        """The hull with only the cells within ``radius`` metres (floor distance) of the floor
+        point ``floor_xy`` (2,) kept."""
+        idx = np.argwhere(self.occupied)
+        fa, fb, _ = (self.origin + idx * self.cell).T
+        keep = idx[np.hypot(fa - floor_xy[0], fb - floor_xy[1]) <= radius]
+        occ = np.zeros_like(self.occupied)
+        occ[tuple(keep.T)] = True
+        return Hull(occ, self.origin, self.cell, self.floor)
 
     def silhouette(self, camera) -> np.ndarray:
         """(h, w) uint8 0/1: the kept cells as ``camera`` sees them (each cell closed to its

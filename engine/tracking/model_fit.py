@@ -358,17 +358,12 @@ def hull_iou(rig, up: str, silhouettes: dict[int, list[np.ndarray]], ignore: dic
     the person's part of the visual hull: the kept cells (:func:`stratapose.tracking.hull.carve`
     at ``cell`` metres) within ``radius`` metres of the floor point under ``centres[frame]``
     (the person's pelvis), the other people's pixels (``ignore``) left out as the fit does."""
-    from stratapose.tracking.hull import Hull, carve
+    from stratapose.tracking.hull import carve
 
     out = []
     for f, sils in silhouettes.items():
         h = carve(rig, [(np.asarray(m) != 0).astype(np.uint8) for m in sils], up, cell=cell)
-        ia, ib, ih = np.nonzero(h.occupied)
-        c = h.floor.to_floor(np.asarray(centres[f], float))
-        near = np.hypot(h.origin[0] + ia * h.cell - c[0], h.origin[1] + ib * h.cell - c[1]) <= radius
-        occ = np.zeros_like(h.occupied)
-        occ[ia[near], ib[near], ih[near]] = True
-        mine = Hull(occ, h.origin, h.cell, h.floor)
+        mine = h.near(h.floor.to_floor(np.asarray(centres[f], float))[:2], radius)
         ign = ignore.get(f) or [None] * len(rig)
         out.append([sil.iou(mine.silhouette(cam), m, g) for cam, m, g in zip(rig, sils, ign)])
     return [float(x) for x in np.mean(np.asarray(out, float), axis=0)]
