@@ -258,3 +258,22 @@ def test_image_info_matches_opencv(tmp_path):
 def test_frame_ranges():
     assert frame_ranges([5, 0, 1, 2, 7, 8]) == "0-2, 5, 7-8"
     assert frame_ranges([]) == "none"
+
+
+def test_jsonl_lines_leave_out_only_a_trailing_partial_line(tmp_path):
+    import json as _json
+
+    from stratapose.errors import InputError
+    from stratapose.scene.frame_objects import jsonl_lines
+
+    f = tmp_path / "poses.jsonl"
+    f.write_text(_json.dumps({"frame": 0}) + "\n\n" + _json.dumps({"frame": 1}) + "\n" + '{"frame": 2, "peo')
+    lines, cut = jsonl_lines(f)
+    assert [no for no, _ in lines] == [1, 3] and [o["frame"] for _, o in lines] == [0, 1] and cut
+    f.write_text(_json.dumps({"frame": 0}) + "\n")
+    assert jsonl_lines(f) == ([(1, {"frame": 0})], False)
+    f.write_text('{"frame": 0\n' + _json.dumps({"frame": 1}) + "\n")
+    with pytest.raises(InputError, match="line 1: not valid JSON"):
+        jsonl_lines(f)
+    with pytest.raises(InputError, match="missing"):
+        jsonl_lines(tmp_path / "nope.jsonl")

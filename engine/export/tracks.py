@@ -28,6 +28,7 @@ import numpy as np
 from stratapose.body.layout import JOINTS
 from stratapose.body.person import Person
 from stratapose.errors import InputError, PersonFileError
+from stratapose.scene.frame_objects import jsonl_lines
 
 log = logging.getLogger("stratapose.export")
 
@@ -179,25 +180,14 @@ def _bodies(run: dict, run_path: Path, ids: list[str], scene: Path | None) -> tu
 
 def _read_poses(path: Path, ids: list[str]) -> dict[int, dict]:
     """Frame -> people object of each complete line; a trailing incomplete line is skipped."""
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
+    if not path.is_file():
         raise InputError(f"{path}: missing: not a tracker output folder (stratapose track SCENE -o "
-                         f"{path.parent} writes it)") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read: {exc}") from None
-    lines = text.split("\n")
+                         f"{path.parent} writes it)")
+    lines, cut = jsonl_lines(path)
+    if cut:
+        log.warning("%s: the last line is incomplete (an interrupted run); skipped", path)
     out: dict[int, dict] = {}
-    for no, line in enumerate(lines, 1):
-        if not line.strip():
-            continue
-        try:
-            obj = json.loads(line)
-        except json.JSONDecodeError as exc:
-            if no == len(lines):  # no newline after it: a run killed while writing
-                log.warning("%s: line %d is incomplete (an interrupted run); skipped", path, no)
-                continue
-            raise InputError(f"{path}: line {no}: invalid JSON: {exc.msg}") from None
+    for no, obj in lines:
         frame = obj.get("frame") if isinstance(obj, dict) else None
         if not isinstance(frame, int) or isinstance(frame, bool) or not isinstance(obj.get("people"), dict):
             raise InputError(f"{path}: line {no}: expected a frame object {{\"frame\": k, \"people\": {{...}}}}")

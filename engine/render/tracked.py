@@ -23,6 +23,7 @@ import numpy as np
 
 from stratapose.body.layout import JOINTS, PAPER22_LAYOUT
 from stratapose.errors import InputError
+from stratapose.scene.frame_objects import jsonl_lines
 
 __all__ = ["TrackedPerson", "TrackedRun", "read_tracked", "poses_path_of", "run_record"]
 
@@ -151,26 +152,6 @@ def _check_entry(entry, where: str, parts: Sequence[str], n_params: int | None, 
         problems.append(f"{where}.lost: expected a list of part names {list(parts)}, got {lost!r}")
 
 
-def _lines(path: Path) -> list[tuple[int, dict]]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: cannot read: {exc}") from None
-    out = []
-    raw = text.split("\n")
-    for no, line in enumerate(raw, 1):
-        if not line.strip():
-            continue
-        try:
-            obj = json.loads(line)
-        except json.JSONDecodeError as exc:
-            if no == len(raw):      # no newline after it: a line still being written
-                break
-            raise InputError(f"{path}: line {no}: not valid JSON: {exc.msg} (column {exc.colno})") from None
-        out.append((no, obj))
-    return out
-
-
 def read_tracked(path: str | Path, people: Sequence[str] | None = None,
                  layouts: Mapping[str, object] | None = None) -> TrackedRun:
     """Read and check a whole ``poses.jsonl``.
@@ -197,7 +178,7 @@ def read_tracked(path: str | Path, people: Sequence[str] | None = None,
     path = Path(path)
     record = run_record(path)
     run_parts = _run_parts(record)
-    lines = _lines(path)
+    lines, _ = jsonl_lines(path)  # a trailing line still being written is left out
     if not lines:
         raise InputError(f"{path}: no frames (expected one frame object per line, as 'stratapose track' writes)")
     problems: list[str] = []

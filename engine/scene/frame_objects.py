@@ -18,10 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from stratapose.errors import SceneError
+from stratapose.errors import InputError, SceneError
 from stratapose.body.layout import JOINTS
 
-__all__ = ["check_frame_object", "joints_array", "read_frame_objects"]
+__all__ = ["check_frame_object", "joints_array", "read_frame_objects", "jsonl_lines"]
 
 
 def _is_number(v: Any) -> bool:
@@ -144,6 +144,37 @@ def read_frame_objects(path: str | Path, people: Sequence[str] | None = None) ->
     if problems:
         raise SceneError(problems)
     return out
+
+
+def jsonl_lines(path: str | Path) -> tuple[list[tuple[int, Any]], bool]:
+    """Every non-blank line of a jsonl file (``poses.jsonl``) parsed, with its line number, and
+    whether a last line without a newline that is not valid JSON was left out (a run killed
+    or still writing). Any other line that is not valid JSON is an error naming it.
+
+    Raises
+    ------
+    InputError
+        The file cannot be read (a missing file says so), or a line is not valid JSON.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{path}: missing") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"{path}: cannot read: {exc}") from None
+    raw = text.split("\n")
+    out: list[tuple[int, Any]] = []
+    for no, line in enumerate(raw, 1):
+        if not line.strip():
+            continue
+        try:
+            out.append((no, json.loads(line)))
+        except json.JSONDecodeError as exc:
+            if no == len(raw):  # no newline after it
+                return out, True
+            raise InputError(f"{path}: line {no}: not valid JSON: {exc.msg} (column {exc.colno})") from None
+    return out, False
 
 
 # --------------------------------------------------------------------------------------------
