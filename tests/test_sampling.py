@@ -106,21 +106,25 @@ class NoiseFreeDynamics(ShiftDynamics):
 
 
 class Proposal:
-    """The tracker's proposal (dynamics, then their state update) without a body model."""
+    """The tracker's proposal (dynamics, then their state update) without a body model;
+    with ``log_w`` (person -> (N, 4)), layer B also returns those log importance weights."""
 
-    def __init__(self, dyn):
+    def __init__(self, dyn, log_w=None):
         self.dyn = dyn
+        self.log_w = log_w
 
     def propagate(self, person, layer, params, state, rng, scale):
         x = self.dyn.propagate(layer, params, state, rng, scale)
+        if self.log_w is not None and layer == 1:
+            return x, self.dyn.update_state(layer, params, x, state), self.log_w[person]
         return x, self.dyn.update_state(layer, params, x, state)
 
 
-def sample_frame(sets, ev, dyn, resampler, rng, **kw):
+def sample_frame(sets, ev, dyn, resampler, rng, log_w=None, **kw):
     """The driver on paper-22's layers, with the A/B evaluator of these tests."""
     layers = PAPER22_LAYOUT.layers
     parts = [PAPER22_LAYOUT.part_params(p) for p in range(5)]
-    return _sample_frame(sets, lambda params, layer: ev(params, "AB"[layer]), Proposal(dyn), layers, parts,
+    return _sample_frame(sets, lambda params, layer: ev(params, "AB"[layer]), Proposal(dyn, log_w), layers, parts,
                          resampler, rng, state_parts=STATE_PARTS, **kw)
 
 
@@ -248,8 +252,10 @@ def test_compromise_unknown_mode_is_an_error():
 # ----------------------------------------------------------------------------------------
 # one frame against a brute-force loop over the notes' seven steps
 # ----------------------------------------------------------------------------------------
-def brute_frame(params_in, shift_a, shift_b, target, s, mode, res):
-    """Steps 1-6 of the notes in loops; returns what step 7 needs."""
+def brute_frame(params_in, shift_a, shift_b, target, s, mode, res, log_w=None):
+    """Steps 1-6 of the notes in loops; returns what step 7 needs. ``log_w`` (N, 4): log
+    importance weights of the B particles, added to their log fitness in steps 5 and 6 (the
+    fitness returned is the cues' own)."""
     n = params_in.shape[0]
     prop_a = [params_in[i].copy() for i in range(n)]
     for i in range(n):
@@ -264,23 +270,28 @@ def brute_frame(params_in, shift_a, shift_b, target, s, mode, res):
         row[6:22] += shift_b[i]
         prop_b.append(row)
     lb = [[log_fit_b(target, prop_b[i], k, s) for i in range(n)] for k in range(4)]  # 4.
+    lw = [[lb[k][i] + (0.0 if log_w is None else float(log_w[i][k])) for i in range(n)] for k in range(4)]
     if mode == "max":
-        w5 = [max(lb[k][i] for k in range(4)) for i in range(n)]
+        w5 = [max(lw[k][i] for k in range(4)) for i in range(n)]
     elif mode == "product":
-        w5 = [sum(lb[k][i] for k in range(4)) for i in range(n)]
+        w5 = [sum(lw[k][i] for k in range(4)) for i in range(n)]
     else:
-        w5 = [math.log(sum(math.exp(lb[k][i]) for k in range(4)) / 4) for i in range(n)]
+        w5 = [math.log(sum(math.exp(lw[k][i]) for k in range(4)) / 4) for i in range(n)]
     m = max(w5)
     a5 = deterministic_systematic([math.exp(v - m) for v in w5], None)  # 5.
     b6 = []
     for k in range(4):  # 6.
-        m = max(lb[k])
-        b6.append(deterministic_systematic([math.exp(v - m) for v in lb[k]], None))
+        m = max(lw[k])
+        b6.append(deterministic_systematic([math.exp(v - m) for v in lw[k]], None))
     return prop_a, idx2, prop_b, lb, a5, b6
 
 
-@pytest.mark.parametrize("mode", ["max", "product", "mean"])
-def test_sample_frame_matches_brute_force_steps(mode):
+@pytest.mark.parametrize("mode,weighted", [("max", False), ("product", False), ("mean", False), ("max", True),
+                                           ("mean", True)])
+def test_sample_frame_matches_brute_force_steps(mode, weighted):
+    """Steps 1-7 against loops; ``weighted``: the proposal also gives log importance weights
+    of the limb particles (image proposals), which steer steps 5 and 6 but not the fitness
+    carried or the confidence."""
     rng = np.random.default_rng(7)
     n, s = 29, 0.08
     sets = [random_set(rng, n, 0.06), random_set(rng, n, 0.06)]
@@ -290,11 +301,17 @@ def test_sample_frame_matches_brute_force_steps(mode):
     shift_b = rng.standard_normal((n, 16)) * 0.02
     dyn = ShiftDynamics(shift_a, shift_b)
     ev = TargetEvaluator(targets, s)
-    out = sample_frame(sets, ev, dyn, deterministic_systematic, np.random.default_rng(0), compromise_mode=mode)
+    log_w = [rng.normal(0.0, 2.0, (n, 4)) for _ in sets] if weighted else None
+    out = sample_frame(sets, ev, dyn, deterministic_systematic, np.random.default_rng(0), compromise_mode=mode,
+                       log_w=log_w)
     assert ev.calls == ["A", "B"], "one batched evaluation per layer for all persons"
     for p in range(2):
         x_in = sets[p].params
-        prop_a, idx2, prop_b, lb, a5, b6 = brute_frame(x_in, shift_a, shift_b, targets[p], s, mode, None)
+        prop_a, idx2, prop_b, lb, a5, b6 = brute_frame(x_in, shift_a, shift_b, targets[p], s, mode, None,
+                                                        None if log_w is None else log_w[p])
+        if weighted:  # the weights changed the draws (else this case tests nothing new)
+            unweighted = brute_frame(x_in, shift_a, shift_b, targets[p], s, mode, None)
+            assert list(unweighted[4]) != list(a5) or any(list(u) != list(b) for u, b in zip(unweighted[5], b6))
         got = out.sets[p]
         # torso of slot j: step-3 torso of its step-5 ancestor
         for j in range(n):

@@ -41,6 +41,20 @@ README)::
     torso = 2.0                   # body model without its own key takes "default" (2.0)
     ...
 
+    [proposals]                   # limb proposals from the images (stratapose.tracking.proposals)
+    fraction = 0.0                # share of a limb's particles drawn from the silhouettes (0: off)
+    trigger = "always"            # always | lost (parts below lost_fitness at the last frame) |
+                                  # flagged (parts the lost flag flagged at the last frame)
+    jump = 0.02                   # the prior's chance of a jump while the part is tracked ...
+    jump_lost = 0.3               # ... and while it is lost
+    uniform = 0.2                 # share of those draws made uniform within the limb's reach
+    samples = 1024                # points tried in the reach ball per part and frame
+    spread = 0.04                 # metres about a candidate point
+    torso_clearance = 0.12        # metres: candidates this near the torso's axis are dropped
+    other_clearance = 0.25        # metres: ... and this near another person's
+    limb_clearance = 0.08         # metres: ... and this near the person's other limbs not lost
+    min_candidates = 4            # fewer: the draws are all uniform in the reach ball
+
     [body_model.<name>]           # settings passed to that body model's factory
 
     [cue.<name>]                  # settings passed to that cue's factory
@@ -84,6 +98,9 @@ DEFAULTS: dict[str, Any] = {
     },
     "weights": {"overlap": 0.5, "edge": 1.0, "colour": 0.5},
     "beta": {"torso": 2.0, "l_arm": 2.0, "r_arm": 2.0, "l_leg": 2.0, "r_leg": 2.0, "default": 2.0},
+    "proposals": {"fraction": 0.0, "trigger": "always", "jump": 0.02, "jump_lost": 0.3, "uniform": 0.2,
+                  "samples": 1024, "spread": 0.04, "torso_clearance": 0.12, "other_clearance": 0.25,
+                  "limb_clearance": 0.08, "min_candidates": 4},
     "cue": {},
     "dynamics": {},
     "body_model": {},
@@ -197,6 +214,12 @@ def validate(cfg: dict[str, Any], source: str = "config") -> dict[str, Any]:
         for cue, lam in merged["weights"].items():
             if lam < 0:
                 problems.append(f"{source}: weights.{cue} must be >= 0, got {lam}")
+        from stratapose.tracking.proposals import settings_from_config
+
+        try:
+            settings_from_config(merged["proposals"], source)
+        except InputError as exc:
+            problems.append(str(exc))
     if problems:
         raise InputError("\n".join(problems))
     return merged

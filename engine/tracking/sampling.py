@@ -134,9 +134,19 @@ class Proposal(Protocol):
     """What the driver asks of the dynamics and body model (the tracker wraps both)."""
 
     def propagate(self, person: int, layer: int, params: np.ndarray, state: dict[str, np.ndarray],
-                  rng: np.random.Generator, scale: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-        """``(proposed params (N, P), new state of the layer's parts)``."""
+                  rng: np.random.Generator, scale: np.ndarray) -> tuple:
+        """``(proposed params (N, P), new state of the layer's parts)``, or with a third item,
+        the log importance weights (N, L) of the layer's parts (None: all zero) when some
+        particles were drawn from another proposal than the prior (the image proposals,
+        :mod:`stratapose.tracking.proposals`)."""
         ...
+
+
+def _proposed(out: tuple) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray | None]:
+    """``(params, state, log_w or None)`` of a proposal's answer (two or three items)."""
+    if len(out) == 3:
+        return out[0], out[1], (None if out[2] is None else np.asarray(out[2], float))
+    return out[0], out[1], None
 
 
 @dataclass
@@ -216,22 +226,35 @@ def sample_frame(
             return np.ones((n, len(layer)))
         return np.asarray(scales[p])[:, list(layer)]
 
+    def corrected(log_f: np.ndarray, log_ws: list) -> np.ndarray:
+        """The log weights of resampling: log fitness plus each particle's log importance
+        weight (where a proposal gave one)."""
+        if all(w is None for w in log_ws):
+            return log_f
+        out = log_f.copy()
+        for p, w in enumerate(log_ws):
+            if w is not None:
+                out[p] += w.T
+        return out
+
     # 1. propagate A
     root = list(layers[0])
     cols0 = [c for part in root for c in part_params[part]]
-    props, news = [], []
+    props, news, iws = [], [], []
     for p, s in enumerate(sets):
-        x, st = proposal.propagate(p, 0, s.params, s.state, rng, scale_of(p, root, s.n))
+        x, st, iw = _proposed(proposal.propagate(p, 0, s.params, s.state, rng, scale_of(p, root, s.n)))
         props.append(x)
         news.append(st)
+        iws.append(iw)
     # 2. weight A, resample A
     log_f, abst = _layer_fitness(evaluate(props, 0))
     conf[:, root] = _confidence(log_f, abst)
     if g != 1.0:
         log_f = g * log_f  # log weights from here on
+    log_r = corrected(log_f, iws)
     trunk: list[tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]] = []
     for p, s in enumerate(sets):
-        w = log_f[p, 0] if len(root) == 1 else log_f[p].sum(axis=0)
+        w = log_r[p, 0] if len(root) == 1 else log_r[p].sum(axis=0)
         idx = resample(w, resampler, rng)
         params = s.params.copy()  # 3. slot i keeps its own B, with the root now in slot i
         params[:, cols0] = props[p][np.ix_(idx, cols0)]
@@ -244,25 +267,27 @@ def sample_frame(
     for j in range(1, len(layers)):
         layer = list(layers[j])
         # 3. propagate B driven by slot i's A transition
-        props, news = [], []
+        props, news, iws = [], [], []
         for p, (params, _, state) in enumerate(trunk):
-            x, st = proposal.propagate(p, j, params, state, rng, scale_of(p, layer, params.shape[0]))
+            x, st, iw = _proposed(proposal.propagate(p, j, params, state, rng, scale_of(p, layer, params.shape[0])))
             props.append(x)
             news.append(st)
+            iws.append(iw)
         # 4. weight every B part with its trunk
         log_f, abst = _layer_fitness(evaluate(props, j))
         conf[:, layer] = _confidence(log_f, abst)
         if g != 1.0:
             log_f = g * log_f
+        log_r = corrected(log_f, iws)
         for p, (_, logfit, state) in enumerate(trunk):
             # 5. compromise resampling of the trunk
-            a5 = resample(compromise(log_f[p], compromise_mode), resampler, rng)
+            a5 = resample(compromise(log_r[p], compromise_mode), resampler, rng)
             params = props[p][a5].copy()
             logfit = logfit[a5]
             state = {k: v[a5] for k, v in state.items()}
             for k, part in enumerate(layer):
                 # 6. resample B part k by its own fitness
-                b6 = resample(log_f[p, k], resampler, rng)
+                b6 = resample(log_r[p, k], resampler, rng)
                 # 7. recombine
                 order = recombine(a5, b6, rng)
                 src = b6[order]

@@ -28,6 +28,7 @@ from stratapose.tracking.lost import LostFlag, spreads
 from stratapose.scene.reader import FrameReader
 from stratapose.tracking.particles import ParticleSet
 from stratapose.tracking.plugin_calls import PluginCalls
+from stratapose.tracking.proposals import ImageProposals, settings_from_config
 from stratapose.tracking.models import make_bodies, part_betas, state_layout
 from stratapose.backends.opencl_env import check_not_forked
 from stratapose.plugin.registry import Registry, load_registry
@@ -135,6 +136,9 @@ class Tracker:
         self.flag = LostFlag(t, (len(self.persons), n_parts))
         self.cues: list[Any] = []
         self.occlusion_maps = OcclusionMaps(scene.rig, self.bodies, self.occlusion, self.self_occlusion)
+        psettings = settings_from_config(cfg["proposals"])
+        #: Limb proposals from the silhouettes (None when ``[proposals] fraction`` is 0).
+        self.proposals = ImageProposals(psettings, scene.rig, self.layout) if psettings.active else None
         self.colour_models: list = []
         self.built_colour: list[bool] = []  # per person: built at the init frame (not read)
 
@@ -335,9 +339,12 @@ class Tracker:
         return out
 
     def propagate(self, person: int, layer: int, params: np.ndarray, state: dict[str, np.ndarray],
-                  rng: np.random.Generator, scale: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+                  rng: np.random.Generator, scale: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray],
+                                                                        np.ndarray | None]:
         """The driver's proposal for one person and layer: the dynamics' propagation, the
-        body model's constraint and the dynamics' state update, each checked."""
+        body model's constraint, the image proposals of a limb layer (when on) and the
+        dynamics' state update, each checked. Returns ``(params, state, log importance
+        weights (N, L) or None)``."""
         name, body = self.dynamics_name, self.bodies[person]
         shape = params.shape
         frozen = params.copy()
@@ -354,8 +361,24 @@ class Tracker:
                               f"outside the layer: {moved}")
         x = self.calls.call("body_models", body.name, f"constrain (layer {layer})", body.constrain, x, layer)
         x = self.calls.check_array("body_models", body.name, f"constrain (layer {layer})", x, shape)
+        log_w = None
+        before = frozen
+        if self.proposals is not None and layer > 0:
+            parts = list(self.layout.layers[layer])
+            flagged = self.flag.on if self.flag.needs_spread else self.lost  # the last frame's reported flag
+            lost = flagged[person] if self.proposals.settings.trigger == "flagged" else self.lost[person]
+            x, log_w, moved = self.proposals.propose(person, body, x, parts, lost, rng)
+            x = self.calls.check_array("body_models", body.name, f"constrain (image proposals, layer {layer})", x,
+                                       shape)
+            if moved.any():  # the moved parts' velocities restart at zero
+                before = params.copy()
+                for k, part in enumerate(parts):
+                    cols = list(self.layout.part_params(part))
+                    rows = np.nonzero(moved[:, k])[0]
+                    before[np.ix_(rows, cols)] = x[np.ix_(rows, cols)]
+                before.setflags(write=False)
         new = self.calls.call("dynamics", name, f"update_state (layer {layer})", self.dynamics.update_state, layer,
-                              frozen, x, view)
+                              before, x, view)
         want = {k for k, p in self.state_parts.items() if p in self.layout.layers[layer]}
         if not isinstance(new, dict) or set(new) != want:
             got = sorted(new) if isinstance(new, dict) else type(new).__name__
@@ -364,7 +387,7 @@ class Tracker:
         for k in want:
             new[k] = self.calls.check_array("dynamics", name, f"update_state (layer {layer}) {k!r}", new[k],
                                             (shape[0],) + self.state_shapes[k])
-        return x, new
+        return x, new, log_w
 
     def track_frame(self, frame: int, images, sils, packed: dict[str, Any]) -> dict[str, dict[str, Any]]:
         """Track one frame (``packed``: what each cue's ``pack`` gave); returns the estimates
@@ -381,6 +404,8 @@ class Tracker:
             c0 = time.perf_counter()
             self.calls.call("cues", rec.name, "prepare_frame", cue.prepare_frame, data)
             self.cue_timings[rec.name] += time.perf_counter() - c0
+        if self.proposals is not None:
+            self.proposals.prepare_frame(sils, [b.joints(e) for b, e in zip(self.bodies, self.estimates)])
         scales = self._recovery_scales()
         k0 = self.timings["kernels"]
         t1 = time.perf_counter()
