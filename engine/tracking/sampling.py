@@ -18,7 +18,11 @@ and each later layer B:
    otherwise to a random free slot.
 
 With more than two layers, steps 3-7 repeat per later layer, the trunk growing by each.
-Fitness is kept in the log domain: ``log f = -(beta C)^2``.
+Fitness is kept in the log domain: ``log f = -(beta C)^2``. When the proposal drew some
+particles from another distribution than the dynamics (the image proposals of
+:mod:`stratapose.tracking.proposals`), it returns their log importance weights, which are
+added to the log fitness in every resampling step (2, 5 and 6); the fitness carried to the
+estimate and the confidence stay the cues' own.
 """
 
 from __future__ import annotations
