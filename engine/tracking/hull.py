@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from stratapose.cameras.lens import project_camera_coords
 from stratapose.errors import InputError
 
 __all__ = ["FloorFrame", "floor_frame", "Hull", "carve", "Blob", "blobs"]
@@ -155,7 +156,8 @@ def carve(rig, silhouettes: Sequence[np.ndarray], up: str, *, cell: float = 0.05
 
     Below 4 cm cells the hull is first carved at four times the cell size, and only the fine
     cells in or next to a kept coarse cell are tested (a hull thinner than a coarse cell
-    everywhere may be missed).
+    everywhere may be missed). A cell missed by more than ``misses`` cameras is not projected
+    into the later cameras (the same hull, fewer projections: most of the volume is empty).
     """
     if len(silhouettes) != len(rig):
         raise InputError(f"carve: {len(silhouettes)} silhouettes for {len(rig)} cameras")
@@ -184,18 +186,22 @@ def carve(rig, silhouettes: Sequence[np.ndarray], up: str, *, cell: float = 0.05
     X = floor.to_world(A.ravel()[idx], B.ravel()[idx], H.ravel()[idx])
     missed = np.zeros(len(X), np.int32)
     seen = np.zeros(len(X), np.int32)
+    alive = np.arange(len(X))  # cells not yet missed by more than ``allowed`` cameras
     for cam, sil in zip(rig, sils):
         w, hgt = cam.size
-        for s in range(0, len(X), chunk):
-            x = X[s:s + chunk]
-            uv = cam.project(x)
+        K = cam.K
+        for s in range(0, len(alive), chunk):
+            cells = alive[s:s + chunk]
+            xc = cam.to_camera(X[cells])  # once for the depth and the pixel
+            uv = project_camera_coords(xc, K[0, 0], K[1, 1], K[0, 2], K[1, 2], cam.dist)
             pu, pv = uv[:, 0] + 0.5, uv[:, 1] + 0.5
-            ok = (cam.depth(x) > 0) & (pu >= 0) & (pu < w) & (pv >= 0) & (pv < hgt)
+            ok = (xc[:, 2] > 0) & (pu >= 0) & (pu < w) & (pv >= 0) & (pv < hgt)
             iu = np.clip(pu, 0, w - 1).astype(np.int64)
             iv = np.clip(pv, 0, hgt - 1).astype(np.int64)
             inside = sil[iv, iu]
-            missed[s:s + chunk] += ok & ~inside
-            seen[s:s + chunk] += ok
+            missed[cells] += ok & ~inside
+            seen[cells] += ok
+        alive = alive[missed[alive] <= allowed]  # a cell missed too often can never be kept
     occ = np.zeros(na * nb * nh, bool)
     occ[idx] = (missed <= allowed) & (seen - missed >= need)
     occ = occ.reshape(na, nb, nh)
