@@ -48,24 +48,29 @@ class OcclusionMaps:
             elif self.occlusion:
                 self._occluder_surface(body)
 
-    def maps(self, estimates: Sequence[np.ndarray]) -> tuple[list | None, np.ndarray | None, np.ndarray | None]:
+    def maps(self, estimates: Sequence[np.ndarray], present: np.ndarray | None = None
+             ) -> tuple[list | None, np.ndarray | None, np.ndarray | None]:
         """``(occluders, occluder_pack, body_maps)`` of the previous estimates (P,) per person;
-        None where that map is off."""
+        None where that map is off. ``present`` (people,) bool: a person not present (reported
+        absent) has no surface in any map (None: everyone is present)."""
         occ = occ_pack = body = None
         if self.self_occlusion:  # body maps of every person's previous estimate, and from them
-            body = self._body_maps(estimates)  # the occluder maps
+            body = self._body_maps(estimates, present)  # the occluder maps
             if self.occlusion:
                 occ, occ_pack = occluders_from_body(body, self.rig)
         elif self.occlusion:  # the occluder maps alone: one splat of each whole body (cheaper)
-            occ, occ_pack = self._occluders(estimates)
+            occ, occ_pack = self._occluders(estimates, present)
         return occ, occ_pack, body
 
-    def _occluders(self, estimates) -> tuple[list, np.ndarray]:
+    def _occluders(self, estimates, present=None) -> tuple[list, np.ndarray]:
         """Per person, per camera depth maps of the other people's previous estimates, and
         the same maps packed (people, sum over cameras of h w) float32 (the maps are views of
         it; one persistent buffer, see ``depth.OccluderBuffer``)."""
         pts = []
-        for body, est in zip(self.bodies, estimates):
+        for p, (body, est) in enumerate(zip(self.bodies, estimates)):
+            if present is not None and not present[p]:
+                pts.append(np.zeros((0, 3)))
+                continue
             R, t = body.segment_frames(est[None])
             points, g = self._occluder_surface(body)
             pts.append(np.einsum("mij,mj->mi", R[0, g], points) + t[0, g])
@@ -93,12 +98,16 @@ class OcclusionMaps:
                                [splat_spacing(s.points) for s in surf])
         return cache[id(body)]
 
-    def _body_maps(self, estimates) -> np.ndarray:
+    def _body_maps(self, estimates, present=None) -> np.ndarray:
         """Body maps (people, n_pix) uint32 of every person's previous estimate (depth.body_maps)."""
         parts, spacing = [], []
-        for body, est in zip(self.bodies, estimates):
+        for q, (body, est) in enumerate(zip(self.bodies, estimates)):
             R, t = body.segment_frames(est[None])
             pts, segs, sp = self._body_surface(body)
+            if present is not None and not present[q]:
+                parts.append([np.zeros((0, 3)) for _ in pts])
+                spacing.append(sp)
+                continue
             parts.append([np.einsum("mij,mj->mi", R[0, g], p) + t[0, g] for p, g in zip(pts, segs)])
             spacing.append(sp)
         return body_maps(self.rig, parts, spacing)

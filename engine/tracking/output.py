@@ -31,12 +31,17 @@ def frame_line(frame: int, people: dict[str, dict[str, Any]], layout: BodyLayout
     Parameters
     ----------
     people
-        id -> {"joints": (J, 3), "params": (P,), "confidence": (parts,), "lost": [part, ...]}.
+        id -> {"joints": (J, 3), "params": (P,), "confidence": (parts,), "lost": [part, ...]}, or
+        {"absent": True} for a person the tracker reports absent (written as such: no joints,
+        params, confidence or lost).
     layout
         The body model's layout (joint and part names).
     """
     obj = {"frame": int(frame), "people": {}}
     for pid, est in people.items():
+        if est.get("absent") is True:
+            obj["people"][pid] = {"absent": True}
+            continue
         joints = np.asarray(est["joints"], float)
         params = np.asarray(est["params"], float)
         conf = np.asarray(est["confidence"], float)
