@@ -25,7 +25,8 @@ import numpy as np
 
 from stratapose.tracking.hull import Blob, Hull
 
-__all__ = ["BANDS", "cone", "person_signature", "load_signature", "blob_signatures", "colour_costs"]
+__all__ = ["BANDS", "cone", "person_signature", "load_signature", "blob_signatures", "colour_costs",
+           "blob_colour_costs"]
 
 #: (lower, upper) fractions of a blob's height: the torso band and the leg band.
 BANDS = ((0.55, 0.75), (0.15, 0.40))
@@ -119,3 +120,12 @@ def colour_costs(people: Sequence[np.ndarray | None], found: Sequence[np.ndarray
             if both.any():
                 out[p, b] = float(np.linalg.norm(a[both] - c[both], axis=1).mean())
     return out
+
+
+def blob_colour_costs(rig, images: Sequence[np.ndarray], silhouettes: Sequence[np.ndarray], hull: Hull,
+                      found: Sequence[Blob], people: Sequence[np.ndarray | None]) -> np.ndarray:
+    """(P, B) colour distances (:func:`colour_costs`) of the signatures ``people`` to the blobs
+    ``found`` of ``hull``, sampled from the BGR ``images`` (per camera, rig order)."""
+    from stratapose.colour.hsv import to_hsv
+
+    return colour_costs(people, blob_signatures(rig, [to_hsv(im) for im in images], silhouettes, hull, found))

@@ -94,18 +94,26 @@ def find_people(rig, silhouettes, up: str, cell: float = 0.05) -> list[Blob]:
 
 
 def match_blobs(people: list[tuple[str, float]], found: list[Blob], colour: np.ndarray | None = None,
-                weight: float = 1.0) -> dict[str, Blob]:
+                weight: float = 1.0, *, partial: bool = False, tolerance: float = np.inf) -> dict[str, Blob]:
     """Person id -> blob: the assignment minimising the summed |height difference| (metres)
     plus ``weight`` times the colour distances ``colour`` (people, blobs) when given
     (:mod:`stratapose.tracking.blob_colour`); exhaustive for up to 8 people.
 
+    With ``partial`` (re-acquisition) a person may stay without a blob, and a pairing whose
+    height difference exceeds ``tolerance`` is not made: the assignment matches as many
+    people as it can, then has the least cost; the people left without a blob are not in the
+    answer (no error).
+
     Raises
     ------
     InputError
-        When there are fewer blobs than people, naming the people left without one.
+        When there are fewer blobs than people (not ``partial``), naming the people left
+        without one.
     """
     import itertools
 
+    if partial:
+        return _match_partial(people, found, colour, weight, tolerance)
     if len(found) < len(people):
         order = sorted(people, key=lambda p: -p[1])
         missing = [pid for pid, _ in order[len(found):]]
@@ -122,6 +130,42 @@ def match_blobs(people: list[tuple[str, float]], found: list[Blob], colour: np.n
         if cost < best_cost - 1e-12:
             best, best_cost = perm, cost
     return {pid: found[j] for (pid, _), j in zip(people, best)}
+
+
+def _match_partial(people, found: list[Blob], colour, weight: float, tolerance: float) -> dict:
+    """:func:`match_blobs` with ``partial``: every person gets a distinct blob within
+    ``tolerance`` of their height or none; most matches first, then the least cost (ties:
+    the first found in order). Exhaustive up to 6 people, greedy by cost beyond."""
+    def cost(i: int, j: int) -> float:
+        c = abs(found[j].height - people[i][1])
+        return c + (weight * float(colour[i, j]) if colour is not None else 0.0)
+
+    options = [[j for j in range(len(found)) if abs(found[j].height - h) <= tolerance] for _, h in people]
+    if len(people) > 6:
+        pairs = sorted((cost(i, j), i, j) for i in range(len(people)) for j in options[i])
+        taken_i, taken_j, out = set(), set(), {}
+        for _, i, j in pairs:
+            if i not in taken_i and j not in taken_j:
+                taken_i.add(i)
+                taken_j.add(j)
+                out[people[i][0]] = found[j]
+        return out
+    best: list = [(-1, np.inf), {}]
+
+    def visit(i: int, used: frozenset, chosen: dict, n: int, total: float) -> None:
+        if i == len(people):
+            if n > best[0][0] or (n == best[0][0] and total < best[0][1] - 1e-12):
+                best[0], best[1] = (n, total), dict(chosen)
+            return
+        for j in options[i]:
+            if j not in used:
+                chosen[i] = j
+                visit(i + 1, used | {j}, chosen, n + 1, total + cost(i, j))
+                del chosen[i]
+        visit(i + 1, used, chosen, n, total)
+
+    visit(0, frozenset(), {}, 0, 0.0)
+    return {people[i][0]: found[j] for i, j in best[1].items()}
 
 
 def standing_joints(person, centre: np.ndarray, heading: np.ndarray, floor) -> np.ndarray:
@@ -269,13 +313,14 @@ def search_registry(strict: bool = False):
 
 def search_config(cfg: dict[str, Any], settings: InitSettings) -> dict[str, Any]:
     """The tracker config of the search: the run's, with the silhouette cues only, the search's
-    particle count and no velocities."""
+    particle count, no velocities and no recovery or re-acquisition."""
     out = copy.deepcopy(cfg)
     out["tracker"]["particles"] = int(settings.particles)
     out["tracker"]["cues"] = ([c for c in out["tracker"]["cues"] if c != "colour"] or ["overlap", "edge-dt"]) \
         + ["init-anatomy"]
     out["weights"]["init-anatomy"] = float(settings.anatomy_weight)
     out["tracker"]["lost_patience"] = 10 ** 6  # no recovery widening during the search
+    out["tracker"]["reacquire_patience"] = 0  # nor re-acquisition: the search is one
     dyn = out["tracker"]["dynamics"]
     if dyn == "paper":
         out["dynamics"].setdefault("paper", {})
@@ -289,8 +334,7 @@ def _colour_costs(scene, images, sils, hull, found: list[Blob]) -> np.ndarray | 
     scene folder, else None."""
     from pathlib import Path
 
-    from stratapose.colour.hsv import to_hsv
-    from stratapose.tracking.blob_colour import blob_signatures, colour_costs, load_signature
+    from stratapose.tracking.blob_colour import blob_colour_costs, load_signature
 
     folder = getattr(scene, "folder", None)
     if folder is None or len(found) < 2:
@@ -298,10 +342,9 @@ def _colour_costs(scene, images, sils, hull, found: list[Blob]) -> np.ndarray | 
     people = [load_signature(Path(folder) / "people" / f"{sp.id}.colour.npz") for sp in scene.people]
     if all(p is None for p in people):
         return None
-    sigs = blob_signatures(scene.rig, [to_hsv(im) for im in images], sils, hull, found)
     log.info("init: blobs matched by height and by the colour models of %s",
              ", ".join(sp.id for sp, p in zip(scene.people, people) if p is not None))
-    return colour_costs(people, sigs)
+    return blob_colour_costs(scene.rig, images, sils, hull, found, people)
 
 
 def search_start_pose(scene, cfg: dict[str, Any], *, frame: int | None = None, seed: int = 0,
