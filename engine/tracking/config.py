@@ -18,6 +18,10 @@ README)::
     lost_widen = 3.0              # for lost_patience frames in a row has lost_fraction of its
     lost_patience = 3             # particles propagated with lost_widen times the dynamics
     lost_fraction = 0.25          # noise until it is found again
+    reacquire_patience = 5        # a person whose torso stays below lost_fitness this many
+                                  # frames in a row is searched for again in the visual hull
+                                  # of the frame, and reported absent when no free blob of the
+                                  # hull fits them (stratapose.tracking.reacquire); 0: never
     flag_rule = "relative"        # the reported lost flag (stratapose.tracking.lost); paper:
                                   # "absolute" (confidence below lost_fitness)
     flag_warmup = 5               # frames after the init frame that set each part's levels
@@ -70,6 +74,7 @@ DEFAULTS: dict[str, Any] = {
         "lost_widen": 3.0,
         "lost_patience": 3,
         "lost_fraction": 0.25,
+        "reacquire_patience": 5,
         "flag_rule": "relative",
         "flag_warmup": 5,
         "flag_smoothing": 0.3,
@@ -171,6 +176,9 @@ def validate(cfg: dict[str, Any], source: str = "config") -> dict[str, Any]:
             problems.append(f"{source}: tracker.lost_fitness must be in [0, 1], got {t['lost_fitness']}")
         if not (isinstance(t["lost_patience"], int) and t["lost_patience"] >= 1):
             problems.append(f"{source}: tracker.lost_patience must be an integer >= 1, got {t['lost_patience']!r}")
+        if not (isinstance(t["reacquire_patience"], int) and t["reacquire_patience"] >= 0):
+            problems.append(f"{source}: tracker.reacquire_patience must be an integer >= 0 (0: no "
+                            f"re-acquisition), got {t['reacquire_patience']!r}")
         if not 0 <= t["lost_fraction"] <= 1:
             problems.append(f"{source}: tracker.lost_fraction must be in [0, 1], got {t['lost_fraction']}")
         if t["lost_widen"] < 1:

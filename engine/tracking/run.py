@@ -309,6 +309,9 @@ def _track(tracker, out: Path, frames: range, ident: dict, old: dict, previous_r
         n = record["runs"][-1]["frames_tracked"]
         record["timings_s"] = {k: round(v, 4) for k, v in tracker.timings.items()}
         record["cue_timings_s"] = {k: round(v, 4) for k, v in tracker.cue_timings.items()}
+        if tracker.reacquire is not None:  # this run's searches (a resumed run counts its own)
+            record["reacquire"] = {k: round(v, 4) if isinstance(v, float) else v
+                                   for k, v in tracker.reacquire.stats.items()}
         record["runs"][-1]["seconds"] = round(elapsed, 3)
         record["runs"][-1]["fps"] = round(n / elapsed, 3) if elapsed > 0 else None
         record["complete"] = n == len(todo)

@@ -38,7 +38,7 @@ from stratapose.scene.segmentation.silhouettes import Silhouettes
 
 log = logging.getLogger(__name__)
 
-STAGES = ("decode", "segmentation", "maps", "kernels", "sampling", "output")
+STAGES = ("decode", "segmentation", "maps", "kernels", "sampling", "reacquire", "output")
 EDGE_CUES = ("edge", "edge-dt")
 
 
@@ -133,6 +133,13 @@ class Tracker:
         #: The reported ``lost`` flag (its own rule, :mod:`stratapose.tracking.lost`); ``lost`` and
         #: ``lost_run`` above are the recovery trigger only.
         self.flag = LostFlag(t, (len(self.persons), n_parts))
+        #: Per person: reported absent (not sampled, no occluder; ``{"absent": true}``).
+        self.absent = np.zeros(len(self.persons), bool)
+        self.reacquire = None
+        if int(t["reacquire_patience"]) > 0:
+            from stratapose.tracking.reacquire import Reacquisition
+
+            self.reacquire = Reacquisition(self)
         self.cues: list[Any] = []
         self.occlusion_maps = OcclusionMaps(scene.rig, self.bodies, self.occlusion, self.self_occlusion)
         self.colour_models: list = []
@@ -231,6 +238,8 @@ class Tracker:
     # -- state for resume ---------------------------------------------------------------
     def state(self) -> dict[str, np.ndarray]:
         out = {"lost": self.lost.copy(), "lost_run": self.lost_run.copy(), **self.flag.state()}
+        if self.reacquire is not None:
+            out.update(absent=self.absent.copy(), **self.reacquire.state())
         for pid, s, e in zip(self.ids, self.sets, self.estimates):
             for k, v in s.checkpoint().items():
                 out[f"{pid}/{k}"] = v
@@ -249,6 +258,9 @@ class Tracker:
             arrays = {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}
             self.sets.append(ParticleSet.from_checkpoint(arrays))
         self.estimates = [np.array(state[f"{pid}/estimate"], float) for pid in self.ids]
+        self.absent = np.array(state.get("absent", np.zeros(len(self.ids), bool)), bool)
+        if self.reacquire is not None:
+            self.reacquire.restore(state)
         self.rng.bit_generator.state = rng_state
 
     # -- per frame ------------------------------------------------------------------------
@@ -370,7 +382,7 @@ class Tracker:
         """Track one frame (``packed``: what each cue's ``pack`` gave); returns the estimates
         per person id."""
         t0 = time.perf_counter()
-        occ, occ_pack, body = self.occlusion_maps.maps(self.estimates)
+        occ, occ_pack, body = self.occlusion_maps.maps(self.estimates, ~self.absent if self.absent.any() else None)
         self.timings["maps"] += time.perf_counter() - t0
         if self.device is not None:
             self.device.stage(sils)
@@ -385,17 +397,24 @@ class Tracker:
         k0 = self.timings["kernels"]
         t1 = time.perf_counter()
         layout = self.layout
-        outcome = sample_frame(
-            self.sets, self._evaluate, self, layout.layers, [layout.part_params(p) for p in range(layout.n_parts)],
-            self.resampler, self.rng, compromise_mode=self.cfg["tracker"]["compromise"], scales=scales,
-            state_parts=self.state_parts, weight_exponent=float(self.cfg["tracker"]["weight_exponent"]),
-        )
+        if self.absent.any():  # the absent are not sampled (stratapose.tracking.subset)
+            from stratapose.tracking.subset import sample_subset
+
+            outcome = sample_subset(self._sample, self.sets, self._evaluate, self, np.flatnonzero(~self.absent),
+                                    self.estimates, scales)
+        else:
+            outcome = self._sample(self.sets, self._evaluate, self, scales)
         self.timings["sampling"] += (time.perf_counter() - t1) - (self.timings["kernels"] - k0)
         self.sets = outcome.sets
         lost_f = float(self.cfg["tracker"]["lost_fitness"])
         self.lost = outcome.confidence < lost_f
         self.lost_run = np.where(self.lost, self.lost_run + 1, 0)
-        flagged = self.flag.update(outcome.confidence, self._spreads() if self.flag.needs_spread else None)
+        confidence = outcome.confidence
+        if self.reacquire is not None:  # after sampling: search for the lost, look for the absent
+            k0, t1 = self.timings["kernels"], time.perf_counter()
+            confidence = self.reacquire.step(frame, images, sils, confidence)
+            self.timings["reacquire"] += (time.perf_counter() - t1) - (self.timings["kernels"] - k0)
+        flagged = self.flag.update(confidence, self._spreads() if self.flag.needs_spread else None)
         result = {}
         self.estimates = []
         J = layout.n_joints
@@ -406,16 +425,29 @@ class Tracker:
                                                          body.constrain, est[None], None)[0],
                                          (layout.n_params,))
             self.estimates.append(est)
+            if self.absent[p]:
+                result[pid] = {"absent": True}
+                continue
             joints = self.calls.check_array("body_models", body.name, "joints",
                                             self.calls.call("body_models", body.name, "joints", body.joints, est), (J, 3))
             result[pid] = {
                 "joints": joints,
                 "params": est,
-                "confidence": outcome.confidence[p],
+                "confidence": confidence[p],
                 "lost": [layout.parts[k] for k in range(layout.n_parts) if flagged[p, k]],
             }
         self.calls.observe("stratapose_frame_end", frame=frame, estimates=result)
         return result
+
+    def _sample(self, sets, evaluate, proposal, scales):
+        """The fixed driver on ``sets`` with this run's layers, resampler and settings
+        (:func:`stratapose.tracking.sampling.sample_frame`)."""
+        layout = self.layout
+        return sample_frame(
+            sets, evaluate, proposal, layout.layers, [layout.part_params(p) for p in range(layout.n_parts)],
+            self.resampler, self.rng, compromise_mode=self.cfg["tracker"]["compromise"], scales=scales,
+            state_parts=self.state_parts, weight_exponent=float(self.cfg["tracker"]["weight_exponent"]),
+        )
 
     def _spreads(self) -> np.ndarray:
         """(people, parts) spread in mm of each part across its particles (the lost flag's
