@@ -38,6 +38,18 @@ Choices where the conventions are silent:
   the four joints with the tracked left joints compared to the true right
   ones and vice versa is less than half the ordinary mean error.
   ``lr_swap_frames`` lists frames where the arms or the legs (or both) swap.
+- Absent people (conventions: a ``poses.jsonl`` entry ``{"absent": true}`` has no joints; the
+  truth marks a person seen by no camera the same way). A frame is *truth-absent* for a
+  person when the truth has no joint of them there. A frame the tracker reports the person
+  absent is not measured (no joint error: it adds nothing to ``mean_mm``, the joints,
+  ``worst_frames``, ``frames_over_150mm``, PCK or jitter), but every part with a truth joint
+  in that frame counts as lost there (in ``lost_parts`` and ``longest_lost_run``): the
+  person was there and the tracker did not follow them. A frame where both say absent is
+  not lost; a frame where only the truth says absent (the tracker still reports a pose) has
+  nothing to compare and is not lost either. ``extra`` counts them per person:
+  ``absent_frames`` (tracker absent), ``absent_when_present`` (tracker absent, truth
+  present), ``present_when_absent`` (tracker present, truth absent) and
+  ``truth_absent_frames``.
 - JSON figures in mm and mm/s^2 are rounded to 1e-6 (PCK fractions are not);
   a figure that cannot be computed is ``null``.
 """
@@ -202,6 +214,8 @@ class PersonEvaluation:
     swaps : (F, 2) bool, arms / legs swapped left-right.
     jitter, truth_jitter : mm/s^2 (NaN without three consecutive evaluated frames).
     tracker_lost : part -> number of evaluated frames the tracker flagged the part lost.
+    absent : (F,) bool, frames the tracker reports the person absent.
+    truth_present : (F,) bool, frames with at least one truth joint of the person.
     """
 
     id: str
@@ -214,6 +228,17 @@ class PersonEvaluation:
     jitter: float
     truth_jitter: float
     tracker_lost: dict[str, int]
+    absent: np.ndarray | None = None
+    truth_present: np.ndarray | None = None
+
+    @property
+    def absent_counts(self) -> dict[str, int]:
+        """``absent_frames``, ``absent_when_present``, ``present_when_absent``,
+        ``truth_absent_frames`` (module docstring)."""
+        absent = np.zeros(self.frames.size, bool) if self.absent is None else self.absent
+        present = np.ones(self.frames.size, bool) if self.truth_present is None else self.truth_present
+        return {"absent_frames": int(absent.sum()), "absent_when_present": int((absent & present).sum()),
+                "present_when_absent": int((~absent & ~present).sum()), "truth_absent_frames": int((~present).sum())}
 
     @property
     def mean_mm(self) -> float:
@@ -234,23 +259,33 @@ class PersonEvaluation:
 
 
 def evaluate_person(person_id: str, frames: np.ndarray, tracked: np.ndarray, truth: np.ndarray,
-                    fps: float, tracker_lost: dict[str, int] | None = None) -> PersonEvaluation:
+                    fps: float, tracker_lost: dict[str, int] | None = None,
+                    absent: np.ndarray | None = None) -> PersonEvaluation:
     """Metrics of one person.
 
     Parameters
     ----------
     frames : (F,) int, increasing, the evaluated frames (init frame already removed).
-    tracked : (F, 15, 3) metres, finite.
+    tracked : (F, 15, 3) metres, finite except in the frames ``absent``.
     truth : (F, 15, 3) metres, NaN where missing.
     fps : scene frame rate.
+    absent : (F,) bool, frames the tracker reports the person absent (default none): not
+        measured, and every part with a truth joint there is lost.
     """
+    frames = np.asarray(frames)
+    absent = np.zeros(frames.size, bool) if absent is None else np.asarray(absent, bool)
+    tracked = np.where(absent[:, None, None], np.nan, np.asarray(tracked, float))
+    truth = np.asarray(truth, float)
     errors = joint_errors_mm(tracked, truth)
     parts = part_errors_mm(errors)
+    has_truth = np.tensordot((~np.isnan(truth).any(axis=-1)).astype(float), PART_MASK.T, axes=1) > 0  # (F, 5)
+    lost = (parts > LOST_MM) | (absent[:, None] & has_truth)
     return PersonEvaluation(
-        id=person_id, frames=np.asarray(frames), joint_errors=errors, frame_errors=frame_errors_mm(errors),
-        part_errors=parts, lost=parts > LOST_MM, swaps=lr_swaps(tracked, truth),
+        id=person_id, frames=frames, joint_errors=errors, frame_errors=frame_errors_mm(errors),
+        part_errors=parts, lost=lost, swaps=lr_swaps(tracked, truth),
         jitter=jitter_mm_s2(tracked, frames, fps), truth_jitter=jitter_mm_s2(truth, frames, fps),
         tracker_lost=dict(tracker_lost or {part: 0 for part in PARTS}),
+        absent=absent, truth_present=has_truth.any(axis=1),
     )
 
 

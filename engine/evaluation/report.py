@@ -82,6 +82,7 @@ class Evaluation:
                 "lr_swaps": {name: [int(f) for f in p.frames[p.swaps[:, c]]] for c, name in enumerate(SWAP_PAIRS)},
                 "tracker_flagged_lost": p.tracker_lost,
                 "frames_evaluated": int(np.count_nonzero(~np.isnan(p.frame_errors))),
+                **p.absent_counts,
             }
         return {
             "overall_mm": _mm(self.overall_mm),
@@ -105,7 +106,8 @@ def _problems_error(problems: Sequence[str], limit: int = 20) -> InputError:
 
 
 def _read_poses(path: Path, person_ids: Sequence[str]) -> list[dict]:
-    """``poses.jsonl`` frame objects; every person with all 15 joints, else an error naming the line."""
+    """``poses.jsonl`` frame objects; every person with all 15 joints or reported absent
+    (``{"absent": true}``, no joints), else an error naming the line."""
     objects = read_frame_objects(path, person_ids)   # bad JSON, unknown people/joints: SceneError with lines
     if not objects:
         raise InputError(f"{path}: no frames (expected one frame object per line)")
@@ -118,6 +120,8 @@ def _read_poses(path: Path, person_ids: Sequence[str]) -> list[dict]:
                 problems.append(f"{path}: line {no}: people.{pid}: missing (the scene's person {pid!r} "
                                 f"must be in every tracked frame)")
                 continue
+            if entry.get("absent") is True and "joints" not in entry:
+                continue  # reported absent (conventions, Tracker output)
             missing = [name for name in JOINTS if entry["joints"].get(name) is None]
             if missing:
                 problems.append(f"{path}: line {no}: people.{pid}.joints: missing or null: {', '.join(missing)} "
@@ -187,12 +191,13 @@ def evaluate_run(out: str | Path, scene_folder: str | Path, truth: str | Path | 
         if np.isnan(true).all():
             raise InputError(f"{truth_path}: no truth joint of person {pid!r} in any evaluated frame "
                              f"({frames[0]}-{frames[-1]})")
+        absent = np.array([by_frame[f]["people"][pid].get("absent") is True for f in frames])
         flags = [by_frame[f]["people"][pid].get("lost") for f in frames]
         flags = [lost if isinstance(lost, list) else [] for lost in flags]
         seen = (p for lost in flags for p in lost if isinstance(p, str))
         named = list(dict.fromkeys([*PARTS, *model_parts.get(pid, ()), *seen]))  # e.g. neck-25's head
         flagged = {part: sum(part in lost for lost in flags) for part in named}
-        results.append(evaluate_person(pid, frames, tracked, true, scene.fps, flagged))
+        results.append(evaluate_person(pid, frames, tracked, true, scene.fps, flagged, absent))
     return Evaluation(people=tuple(results), poses_path=poses_path, truth_path=truth_path,
                       init_frame=scene.init_frame, fps=scene.fps, without_truth=without)
 
