@@ -82,10 +82,13 @@ class PersonPose:
 
 @dataclass(frozen=True)
 class FrameResult:
-    """The estimates of one frame: ``frame`` and ``people`` (id -> :class:`PersonPose`)."""
+    """The estimates of one frame: ``frame``, ``people`` (id -> :class:`PersonPose`) and
+    ``absent``, the ids the tracker reports absent in this frame (out of the volume, not
+    found: not in ``people``; ``{"absent": true}`` in ``poses.jsonl``)."""
 
     frame: int
     people: dict[str, PersonPose]
+    absent: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -230,7 +233,8 @@ class Tracker:
             yield FrameResult(f, {pid: PersonPose(np.array(e["params"], float), np.array(e["joints"], float),
                                                   {p: float(c) for p, c in zip(layout.parts, e["confidence"])},
                                                   tuple(e["lost"]))
-                                  for pid, e in est.items()})
+                                  for pid, e in est.items() if e.get("absent") is not True},
+                              tuple(pid for pid, e in est.items() if e.get("absent") is True))
 
     def checkpoint(self) -> Checkpoint:
         """The state after the last tracked frame."""

@@ -2,7 +2,11 @@
 
 Cases (as ``bench kernels``): light = one person walking, 3 cameras, 500
 particles; heavy = two people bumping, 5 cameras, 1000 particles per person;
-640x480. Each repeat builds a fresh tracker on the same scene, tracks the same
+640x480. ``recovery`` (not in ``all``) = one person walking out of the volume and
+back (``synth --motion exit``), 5 cameras, 500 particles, 230 frames at 25 fps
+tracked whole (``--frames`` does not apply): the person is lost, reported absent
+for about 70 frames and re-acquired (the searches' count and seconds are in the
+record's ``reacquire``). Each repeat builds a fresh tracker on the same scene, tracks the same
 frames and times them (set-up — colour model, kernel build, first frame keying
 — is reported separately); the record gives the median and spread of frames
 per second and the per-stage seconds per frame of the median run (the stages
@@ -30,14 +34,17 @@ class TrackCase:
     cameras: int
     particles: int
     size: tuple[int, int] = (640, 480)
+    motion_name: str | None = None  # default: walk for one person, bump for two
+    num_frames: int | None = None  # frames of the scene, all tracked (default: --frames)
 
     @property
     def motion(self) -> str:
-        return default_motion(self.people)
+        return self.motion_name or default_motion(self.people)
 
 
 LIGHT = TrackCase("light", 1, 3, 500)
 HEAVY = TrackCase("heavy", 2, 5, 1000)
+RECOVERY = TrackCase("recovery", 1, 5, 500, motion_name="exit", num_frames=230)
 
 
 def make_scene(case: TrackCase, folder: Path, frames: int, seed: int) -> Path:
@@ -65,9 +72,10 @@ def time_tracking(scene_path: Path, cfg: dict, frames: int, backend: str, device
     tracker.run(todo, lambda f, e: None)
     t2 = time.perf_counter()
     n = len(todo)
+    reacquire = dict(tracker.reacquire.stats) if tracker.reacquire is not None else None
     return {"fps": n / (t2 - t1), "setup_s": t1 - t0, "frames": n, "backend": tracker.backend.name,
             "device": getattr(tracker.backend, "device", "cpu (numpy)"),
-            "stages_ms_per_frame": {k: 1000.0 * tracker.timings[k] / n for k in STAGES}}
+            "stages_ms_per_frame": {k: 1000.0 * tracker.timings[k] / n for k in STAGES}, "reacquire": reacquire}
 
 
 def run_track_bench(cases: list[TrackCase], frames: int = 30, repeats: int = 3, backend: str = "auto",
@@ -80,13 +88,15 @@ def run_track_bench(cases: list[TrackCase], frames: int = 30, repeats: int = 3, 
     records = []
     with tempfile.TemporaryDirectory(prefix="stratapose-bench-") as tmp:
         for case in cases:
-            log(f"{case.name}: synthesising {case.people} person(s), {case.cameras} cameras, {frames} frames")
-            scene = make_scene(case, Path(tmp), frames, seed)
+            n_frames = case.num_frames or frames
+            log(f"{case.name}: synthesising {case.people} person(s), {case.cameras} cameras, {n_frames} frames"
+                f"{f', motion {case.motion}' if case.motion_name else ''}")
+            scene = make_scene(case, Path(tmp), n_frames, seed)
             cfg = load_config(config, preset=preset)
             cfg["tracker"]["particles"] = case.particles
             runs = []
             for r in range(repeats):
-                runs.append(time_tracking(scene, cfg, frames, backend, device, threads, seed))
+                runs.append(time_tracking(scene, cfg, n_frames, backend, device, threads, seed))
                 log(f"{case.name}: run {r + 1}/{repeats}: {runs[-1]['fps']:.2f} frames/s")
             fps = sorted(x["fps"] for x in runs)
             median = statistics.median(fps)
@@ -98,13 +108,15 @@ def run_track_bench(cases: list[TrackCase], frames: int = 30, repeats: int = 3, 
             q = statistics.quantiles(fps, n=4) if len(fps) > 1 else [fps[0]] * 3
             records.append({
                 "case": case.name, "people": case.people, "cameras": case.cameras, "particles": case.particles,
-                "width": case.size[0], "height": case.size[1], "frames": frames, "repeats": repeats,
+                "width": case.size[0], "height": case.size[1], "frames": n_frames, "repeats": repeats,
+                "motion": case.motion,
                 "cues": cfg["tracker"]["cues"], "occlusion": cfg["tracker"]["occlusion"],
                 "backend": runs[0]["backend"], "device": runs[0]["device"],
                 "median_fps": median, "p25_fps": q[0], "p75_fps": q[2],
                 "median_ms_per_frame": 1000.0 / median, "setup_s": mid["setup_s"],
                 "stages_ms_per_frame": mid["stages_ms_per_frame"],
                 "numpy_fps": ref, "speedup_vs_numpy": (median / ref) if ref else None,
+                "reacquire": mid["reacquire"],
             })
     return records
 
@@ -121,6 +133,11 @@ def format_records(records: list[dict[str, Any]]) -> str:
         st = r["stages_ms_per_frame"]
         lines.append("  ms per frame: " + ", ".join(f"{k} {v:.1f}" for k, v in st.items())
                      + "  (decode, segmentation and per-frame packing run in a background thread)")
+        rq = r.get("reacquire")
+        if rq and (rq["carves"] or rq["searches"]):
+            lines.append(f"  re-acquisition (median run): {rq['carves']} hulls carved in {rq['carve_s']:.1f} s, "
+                         f"{rq['searches']} searches in {rq['search_s']:.1f} s, {rq['found']} kept, reported absent "
+                         f"{rq['absent']} time(s)")
         if r["numpy_fps"]:
             lines.append(f"  NumPy backend: {r['numpy_fps']:.3f} frames/s; speed-up {r['speedup_vs_numpy']:.1f}x")
     return "\n".join(lines)

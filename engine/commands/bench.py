@@ -57,8 +57,11 @@ def register(sub) -> argparse.ArgumentParser:
         description=("Frames per second of whole-frame tracking (decode, segmentation, maps, kernels, "
                      "sampling) for the light (1 person walking, 3 cameras, 500 particles) and heavy (2 "
                      "people bumping, 5 cameras, 1000 particles each) cases at 640x480, median of repeated "
-                     "runs, with the per-stage breakdown and a NumPy-backend baseline in the same process."))
-    tr.add_argument("--case", choices=("light", "heavy", "all"), default="all", help="cases to run (all)")
+                     "runs, with the per-stage breakdown and a NumPy-backend baseline in the same process. "
+                     "--case recovery: one person walking out of the volume and back (synth --motion exit, "
+                     "5 cameras, 500 particles, all 230 frames), re-acquisition included."))
+    tr.add_argument("--case", choices=("light", "heavy", "all", "recovery"), default="all",
+                    help="cases to run (all: light and heavy; recovery on its own)")
     tr.add_argument("--frames", type=int, default=30, metavar="N", help="frames tracked per run (30)")
     tr.add_argument("--repeats", type=int, default=3, metavar="N", help="timed runs per case (3)")
     tr.add_argument("--backend", choices=("auto", "opencl", "numpy"), default="auto")
@@ -202,11 +205,11 @@ def _run_longrun(args: argparse.Namespace) -> int:
 
 
 def _run_track(args: argparse.Namespace) -> int:
-    from stratapose.bench.track import HEAVY, LIGHT, format_records, run_track_bench
+    from stratapose.bench.track import HEAVY, LIGHT, RECOVERY, format_records, run_track_bench
 
     if args.frames < 2 or args.repeats < 1 or args.reference_frames < 0:
         raise InputError("--frames must be >= 2, --repeats >= 1, --reference-frames >= 0")
-    cases = {"light": [LIGHT], "heavy": [HEAVY], "all": [LIGHT, HEAVY]}[args.case]
+    cases = {"light": [LIGHT], "heavy": [HEAVY], "all": [LIGHT, HEAVY], "recovery": [RECOVERY]}[args.case]
     records = run_track_bench(cases, frames=args.frames, repeats=args.repeats, backend=args.backend,
                               device=args.device, threads=args.threads, seed=args.seed,
                               reference_frames=args.reference_frames, preset=args.preset, config=args.config,

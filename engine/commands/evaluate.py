@@ -22,7 +22,9 @@ def register(sub) -> argparse.ArgumentParser:
         description="Compare OUT/poses.jsonl with the scene's groundtruth.jsonl (or --truth FILE): "
                     "mean joint error in mm per person and joint, worst frames, parts lost (mean error "
                     "of the part's joints over 150 mm, judged from the truth), PCK at 50 and 100 mm, "
-                    "jitter (mean joint acceleration) and left/right swaps. The init frame is excluded.",
+                    "jitter (mean joint acceleration) and left/right swaps. The init frame is excluded. A frame "
+                    "where the tracker reports a person absent while the truth has them counts every part "
+                    "lost; the absent frames are counted per person.",
     )
     p.add_argument("out", metavar="OUT", help="tracker output folder holding poses.jsonl")
     p.add_argument("scene", metavar="SCENE", help="the scene folder that was tracked")
@@ -64,6 +66,12 @@ def format_table(result: dict) -> str:
     lines.append(row("jitter (mm/s^2)", [_f(people[i]["jitter_mm_s2"], "{:.0f}") for i in ids]))
     lines.append(row("truth jitter (mm/s^2)", [_f(extra["people"][i]["truth_jitter_mm_s2"], "{:.0f}") for i in ids]))
     lines.append(row("left/right swap frames", [str(len(people[i]["lr_swap_frames"])) for i in ids]))
+    ex = extra["people"]
+    if any(ex[i].get("absent_frames") or ex[i].get("truth_absent_frames") for i in ids):
+        lines.append(row("frames absent (tracker)", [str(ex[i]["absent_frames"]) for i in ids]))
+        lines.append(row("  of them truth present", [str(ex[i]["absent_when_present"]) for i in ids]))
+        lines.append(row("frames absent (truth)", [str(ex[i]["truth_absent_frames"]) for i in ids]))
+        lines.append(row("  of them tracked", [str(ex[i]["present_when_absent"]) for i in ids]))
     lines.append("")
     lines.append(row("joint error (mm)", ids))
     for name in JOINTS:

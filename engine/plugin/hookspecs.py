@@ -122,8 +122,9 @@ class StrataposeSpecs:
 
         :param frame: The scene frame number just tracked.
         :param estimates: Person id -> ``{"params": (P,), "joints": (J, 3), "confidence":
-            (parts,), "lost": [part, ...]}``; read-only copies (writing raises ValueError,
-            reported as a PluginError naming the plugin).
+            (parts,), "lost": [part, ...]}``, or ``{"absent": True}`` for a person reported
+            absent in this frame; read-only copies (writing raises ValueError, reported as a
+            PluginError naming the plugin).
 
         Example::
 

@@ -6,8 +6,11 @@ Called by the tracker once per frame, after sampling (:meth:`Reacquisition.step`
 Trigger
     A present person whose torso (every part of the body model's root layer) has had a
     confidence below ``tracker.lost_fitness`` for ``tracker.reacquire_patience`` frames in a
-    row (the tracker's recovery counter ``lost_run``), and every absent person every
-    :data:`CHECK_EVERY` frames. On any other frame nothing here runs.
+    row (the tracker's recovery counter ``lost_run``); every absent person, all together,
+    every :data:`CHECK_EVERY` frames; and a person :data:`CONFIRM_AFTER` frames after being
+    brought back (a second look: found at the edge of the views, seen by two or three
+    cameras and partly hidden, the first search may have them facing the wrong way). On any
+    other frame nothing here runs but the bookkeeping of a few counters.
 
 Search
     The silhouettes of the frame are carved into a visual hull (:func:`~stratapose.tracking.hull.carve`,
@@ -21,22 +24,28 @@ Search
     exists (the run's, or ``people/<id>.colour.npz``), by colour
     (:func:`~stratapose.tracking.init_search.match_blobs`). On its blob a person's particles
     are drawn from ``stratapose init``'s wide prior and the frame is sampled again and again
-    for that person alone, the others held at their estimate, the noise annealed from
-    ``start_scale`` to ``end_scale`` times the dynamics' (:class:`ReacquireSettings`), with
-    the run's cues plus the init search's anatomy prior; then the pose found and its
-    front-back twin are refined and the better kept (as ``init`` does). The dynamics state
-    (velocities) is zero throughout and after. The new particle set replaces the person's
-    when its torso confidence reaches ``lost_fitness``, or, for a person still present,
-    when it beats the confidence of the set it replaces.
+    for that person alone, the others held at their estimate (:mod:`stratapose.tracking.subset`),
+    the noise annealed from ``start_scale`` to ``end_scale`` times the dynamics'
+    (:class:`ReacquireSettings`), with the run's cues plus the init search's anatomy prior;
+    then the pose found and its front-back twin are each refined and their limbs searched
+    again from the prior with the torso held, and the better of the two is kept (as ``init``
+    does). The dynamics state (velocities) is zero throughout and after.
+
+Keeping a search
+    The new particle set replaces the person's when its torso confidence reaches the
+    person's threshold: ``lost_fitness``, or lower for a person whose torso reads lower from
+    the start (``flag_confidence_drop`` below the mean log confidence of the run's frames
+    2 .. ``flag_warmup`` + 1; small images and real footage read lower everywhere). For a
+    person still present it is also kept when its torso beats the set it replaces, and a
+    second look is kept when the whole body fits better (summed log confidence).
 
 Absent rule
     A present person searched for with no blob left for them is reported absent from this
     frame on (``{"absent": true}`` in ``poses.jsonl``; not sampled, not an occluder of the
     others), except when their pelvis is on a blob another person claims (two people merged
-    in the hull): they keep being tracked. An absent person whose search finds them is
-    present again from that frame. A present person whose search fails is searched for
-    again after ``reacquire_patience`` frames, doubling up to 16 times that while it keeps
-    failing.
+    in the hull): they keep being tracked. An absent person whose search is kept is present
+    again from that frame. A present person whose search fails is searched for again after
+    ``reacquire_patience`` frames, doubling up to 16 times that while it keeps failing.
 """
 
 from __future__ import annotations
@@ -109,6 +118,10 @@ class ReacquireSettings:
     anatomy_weight: float = 0.5
 
 
+#: The search settings of a run (one place, so that a test can make the search shorter).
+DEFAULT_SETTINGS = ReacquireSettings()
+
+
 def _pelvis_index(layout) -> int | None:
     return layout.joints.index("pelvis") if "pelvis" in layout.joints else None
 
@@ -120,7 +133,7 @@ class Reacquisition:
     def __init__(self, tracker, settings: ReacquireSettings | None = None) -> None:
         t = tracker.cfg["tracker"]
         self.tracker = tracker
-        self.settings = settings or ReacquireSettings()
+        self.settings = settings or DEFAULT_SETTINGS
         self.patience = int(t["reacquire_patience"])
         self.accept = float(t["lost_fitness"])
         self.floor = floor_frame(getattr(tracker.scene, "up", "+z"))
@@ -128,21 +141,37 @@ class Reacquisition:
         self.wait = np.zeros(people, np.int64)  # frames before the next search of a person
         self.fails = np.zeros(people, np.int64)  # a present person's failed searches in a row
         self.confirm = np.zeros(people, np.int64)  # frames to the second look after a return (0: none)
+        self.warmup = int(t["flag_warmup"])
+        self.drop = float(t["flag_confidence_drop"])
+        self.seen = np.zeros(people, np.int64)  # frames tracked (for the torso's own level)
+        self.level = np.zeros(people)  # mean log torso confidence of frames 2 .. warmup + 1
         self.root = list(tracker.layout.layers[0])
         self.stats = {"carves": 0, "carve_s": 0.0, "searches": 0, "search_s": 0.0, "found": 0, "absent": 0}
         self._anatomy = None
+        self._hull = None  # the hull of the last carve (its blobs' colours are sampled from it)
 
     # -- checkpoint -------------------------------------------------------------------------
     def state(self) -> dict[str, np.ndarray]:
         return {"reacquire_wait": self.wait.copy(), "reacquire_fails": self.fails.copy(),
-                "reacquire_confirm": self.confirm.copy()}
+                "reacquire_confirm": self.confirm.copy(), "reacquire_seen": self.seen.copy(),
+                "reacquire_level": self.level.copy()}
 
     def restore(self, state: dict[str, np.ndarray]) -> None:
         people = len(self.tracker.ids)
         self.wait = np.array(state.get("reacquire_wait", np.zeros(people)), np.int64)
         self.fails = np.array(state.get("reacquire_fails", np.zeros(people)), np.int64)
         self.confirm = np.array(state.get("reacquire_confirm", np.zeros(people)), np.int64)
+        self.seen = np.array(state.get("reacquire_seen", np.zeros(people)), np.int64)
+        self.level = np.array(state.get("reacquire_level", np.zeros(people)), float)
 
+    def threshold(self, p: int) -> float:
+        """The torso confidence a search must reach to bring back an absent person:
+        ``lost_fitness``, or less for a person whose torso reads lower from the start (a fall
+        of ``flag_confidence_drop`` in log confidence below its mean over the frames
+        2 .. ``flag_warmup`` + 1 of the run)."""
+        if self.seen[p] <= self.warmup:
+            return self.accept
+        return min(self.accept, float(np.exp(self.level[p] - self.drop)))
     # -- per frame --------------------------------------------------------------------------
     def step(self, frame: int, images, sils, confidence: np.ndarray) -> np.ndarray:
         """After sampling: search for the people lost for ``reacquire_patience`` frames, the
@@ -153,6 +182,10 @@ class Reacquisition:
         tr = self.tracker
         people = len(tr.ids)
         absent = tr.absent.copy()
+        torso_now = np.asarray(confidence, float)[:, self.root].min(axis=1)
+        warm = ~absent & (self.seen >= 1) & (self.seen <= self.warmup)
+        self.level = np.where(warm, self.level + np.log(np.maximum(torso_now, 1e-9)) / self.warmup, self.level)
+        self.seen = np.where(absent, self.seen, self.seen + 1)
         self.wait = np.maximum(self.wait - 1, 0)
         confirm = [p for p in range(people) if self.confirm[p] == 1 and not absent[p]]
         self.confirm = np.maximum(self.confirm - 1, 0)
@@ -182,7 +215,7 @@ class Reacquisition:
                 if p in confirm:  # a second look: kept when the whole body fits better
                     ok = _score(conf) > _score(confidence[p])
                 else:
-                    ok = torso >= self.accept or (not absent[p] and torso > before)
+                    ok = torso >= self.threshold(p) or (not absent[p] and torso > before)
                 log.info("frame %d: %s searched for on the blob at %s (%.2f m)%s: torso confidence %.3f, %s",
                          frame, tr.ids[p], np.round(blob.floor_xy, 2).tolist(), blob.height,
                          " (second look)" if p in confirm else "", torso, "kept" if ok else "not kept")
@@ -194,7 +227,7 @@ class Reacquisition:
                     self.stats["found"] += 1
                     if absent[p]:
                         self.confirm[p] = CONFIRM_AFTER  # found at the edge of the views: look again
-                    if torso >= self.accept:
+                    if torso >= self.threshold(p):
                         tr.lost_run[p] = 0
                         tr.lost[p] = False
                         self.fails[p] = 0
