@@ -258,6 +258,57 @@ def test_frames_without_truth_are_skipped_and_reported(scene2, tmp_path, capsys)
     assert "alice" in text and "bob" in text and "30.0" in text
 
 
+def test_absent_frames_of_the_tracker_and_the_truth_are_counted(scene2, tmp_path, capsys):
+    """Conventions: a tracker line may report a person ``{"absent": true}`` (no joints).
+    Where the truth has the person, every part counts lost there; where both say absent,
+    nothing is lost; where only the truth says absent, nothing is compared."""
+    truth = read_truth(scene2 / "groundtruth.jsonl")
+    tracker_absent = {"alice": {2, 3, 4}, "bob": {5, 6, 7}}
+    truth_absent = {"alice": {3, 4, 5}, "bob": set()}
+    off = {"alice": 0.0, "bob": 0.030}
+    rng = np.random.default_rng(3)
+    lines, truth_lines = [], []
+    for f in sorted(truth):
+        people, true_people = {}, {}
+        for pid, x in truth[f].items():
+            if f in tracker_absent[pid]:
+                people[pid] = {"absent": True}
+            else:
+                y = x + offsets(rng, off[pid])
+                people[pid] = {"joints": {n: [float(v) for v in y[i]] for i, n in enumerate(JOINTS)},
+                               "params": [0.0] * 22, "confidence": {p: 0.5 for p in PARTS}, "lost": []}
+            true_people[pid] = {"absent": True} if f in truth_absent[pid] else {
+                "joints": {n: [float(v) for v in x[i]] for i, n in enumerate(JOINTS)}}
+        lines.append(json.dumps({"frame": f, "people": people}))
+        truth_lines.append(json.dumps({"frame": f, "people": true_people}))
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "poses.jsonl").write_text("\n".join(lines) + "\n")
+    (tmp_path / "truth.jsonl").write_text("\n".join(truth_lines) + "\n")
+    result = evaluate_json(capsys, out, scene2, "--truth", str(tmp_path / "truth.jsonl"))
+    alice, bob = result["people"]["alice"], result["people"]["bob"]
+    # alice: frame 2 tracker absent, truth present -> lost; 3, 4 both absent; 5 truth absent only
+    assert alice["lost_parts"] == {p: [2] for p in PARTS}
+    assert alice["longest_lost_run"] == 1
+    assert alice["mean_mm"] == 0.0 and alice["frames_over_150mm"] == 0
+    assert result["extra"]["people"]["alice"]["frames_evaluated"] == 3  # frames 1, 6, 7 measured
+    assert {k: result["extra"]["people"]["alice"][k] for k in
+            ("absent_frames", "absent_when_present", "present_when_absent", "truth_absent_frames")} == {
+        "absent_frames": 3, "absent_when_present": 1, "present_when_absent": 1, "truth_absent_frames": 3}
+    # bob: absent for the last three frames while the truth has him: a lost run of 3 for every part,
+    # but not measured (his error stays that of the frames tracked, which are none over 150 mm)
+    assert bob["lost_parts"] == {p: [5, 6, 7] for p in PARTS}
+    assert bob["longest_lost_run"] == 3
+    assert bob["mean_mm"] == 30.0 and bob["frames_over_150mm"] == 0
+    assert bob["worst_frames"] and all(f < 5 for f, _ in bob["worst_frames"])
+    assert result["extra"]["people"]["bob"]["absent_when_present"] == 3
+    assert result["extra"]["people"]["bob"]["present_when_absent"] == 0
+    capsys.readouterr()
+    assert main(["evaluate", str(out), str(scene2), "--truth", str(tmp_path / "truth.jsonl")]) == 0
+    text = capsys.readouterr().out
+    assert "frames absent (tracker)" in text and "of them truth present" in text
+
+
 # --------------------------------------------------------------------------------------------
 # bad input: exit 2, the file named
 # --------------------------------------------------------------------------------------------

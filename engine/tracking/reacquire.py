@@ -34,8 +34,9 @@ Search
 Keeping a search
     The new particle set replaces the person's when its torso confidence reaches the
     person's threshold: ``lost_fitness``, or lower for a person whose torso reads lower from
-    the start (``flag_confidence_drop`` below the mean log confidence of the run's frames
-    2 .. ``flag_warmup`` + 1; small images and real footage read lower everywhere). For a
+    the start (half of ``flag_confidence_drop`` below the mean log confidence of the run's
+    frames 2 .. ``flag_warmup`` + 1; small images and real footage read lower everywhere).
+    A search on someone else's blob fits badly, so the threshold also guards identity. For a
     person still present it is also kept when its torso beats the set it replaces, and a
     second look is kept when the whole body fits better (summed log confidence).
 
@@ -78,8 +79,9 @@ MIN_VIEWS = 2
 MIN_PIXELS = 50
 #: A blob this close (m, on the floor) to a present person's pelvis is theirs.
 CLAIM_RADIUS = 0.5
-#: The largest |person height - blob height| (m) of a match.
-HEIGHT_TOLERANCE = 0.3
+#: The largest |person height - blob height| (m) of a match (loose: a person coming in through
+#: the edge of the views reads short in the hull; who is who is then the colours' call).
+HEIGHT_TOLERANCE = 0.5
 #: An absent person is looked for every this many frames.
 CHECK_EVERY = 2
 #: A present person's failed searches back off to at most this many times the patience.
@@ -166,12 +168,12 @@ class Reacquisition:
 
     def threshold(self, p: int) -> float:
         """The torso confidence a search must reach to bring back an absent person:
-        ``lost_fitness``, or less for a person whose torso reads lower from the start (a fall
-        of ``flag_confidence_drop`` in log confidence below its mean over the frames
+        ``lost_fitness``, or less for a person whose torso reads lower from the start (half of
+        ``flag_confidence_drop`` in log confidence below its mean over the frames
         2 .. ``flag_warmup`` + 1 of the run)."""
         if self.seen[p] <= self.warmup:
             return self.accept
-        return min(self.accept, float(np.exp(self.level[p] - self.drop)))
+        return min(self.accept, float(np.exp(self.level[p] - 0.5 * self.drop)))
     # -- per frame --------------------------------------------------------------------------
     def step(self, frame: int, images, sils, confidence: np.ndarray) -> np.ndarray:
         """After sampling: search for the people lost for ``reacquire_patience`` frames, the
