@@ -296,6 +296,10 @@ def track_poses(scene, cfg: dict[str, Any], last: int, seed: int, **backend: Any
     if last > f0:
         with Tracker(scene, cfg, seed=seed, **backend) as tracker:
             for res in tracker.track(range(f0 + 1, last + 1)):
+                if res.absent:  # lost and not found in the hull (re-acquisition): no pose to fit
+                    raise InputError(f"model: the tracker lost {', '.join(res.absent)} at frame {res.frame} (reported "
+                                     f"absent) on the way from init.json's frame {f0} to the fit frames; choose "
+                                     f"another --frame, or check init.json and the silhouettes")
                 out[res.frame] = {pid: p.joints[:15] for pid, p in res.people.items()}
     return out
 
