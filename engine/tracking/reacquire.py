@@ -7,10 +7,10 @@ Trigger
     A present person whose torso (every part of the body model's root layer) has had a
     confidence below ``tracker.lost_fitness`` for ``tracker.reacquire_patience`` frames in a
     row (the tracker's recovery counter ``lost_run``); every absent person, all together,
-    every :data:`CHECK_EVERY` frames; and a person :data:`CONFIRM_AFTER` frames after being
-    brought back (a second look: found at the edge of the views, seen by two or three
-    cameras and partly hidden, the first search may have them facing the wrong way). On any
-    other frame nothing here runs but the bookkeeping of a few counters.
+    every :data:`CHECK_EVERY` frames; and a person brought back, :data:`LOOKS` frames after
+    (10 frames, then 10 more: found at the edge of the views, seen by two or three cameras
+    and partly hidden, the first search may have them facing the wrong way or a leg astray).
+    On any other frame nothing here runs but the bookkeeping of a few counters.
 
 Search
     The silhouettes of the frame are carved into a visual hull (:func:`~stratapose.tracking.hull.carve`,
@@ -68,7 +68,7 @@ from stratapose.tracking.sampling import LayerFitness
 log = logging.getLogger(__name__)
 
 __all__ = ["ReacquireSettings", "Reacquisition", "CELL", "REACH", "MIN_VIEWS", "MIN_PIXELS", "CLAIM_RADIUS",
-           "HEIGHT_TOLERANCE", "CHECK_EVERY"]
+           "HEIGHT_TOLERANCE", "CHECK_EVERY", "LOOKS"]
 
 #: Hull cell (m); below 4 cm the hull is carved at four times this first, then refined.
 CELL = 0.035
@@ -86,8 +86,9 @@ HEIGHT_TOLERANCE = 0.5
 CHECK_EVERY = 2
 #: A present person's failed searches back off to at most this many times the patience.
 MAX_BACKOFF = 16
-#: Frames after a return to the volume at which the person is searched for a second time.
-CONFIRM_AFTER = 10
+#: After a return to the volume the person is searched for again this many frames later, then
+#: this many after that look, and so on (each look kept only when the whole body fits better).
+LOOKS = (10, 10)
 
 
 def _score(confidence: np.ndarray) -> float:
@@ -142,7 +143,8 @@ class Reacquisition:
         people = len(tracker.ids)
         self.wait = np.zeros(people, np.int64)  # frames before the next search of a person
         self.fails = np.zeros(people, np.int64)  # a present person's failed searches in a row
-        self.confirm = np.zeros(people, np.int64)  # frames to the second look after a return (0: none)
+        self.confirm = np.zeros(people, np.int64)  # frames to the next look after a return (0: none)
+        self.looks = np.zeros(people, np.int64)  # looks taken since the return
         self.warmup = int(t["flag_warmup"])
         self.drop = float(t["flag_confidence_drop"])
         self.seen = np.zeros(people, np.int64)  # frames tracked (for the torso's own level)
@@ -155,7 +157,8 @@ class Reacquisition:
     # -- checkpoint -------------------------------------------------------------------------
     def state(self) -> dict[str, np.ndarray]:
         return {"reacquire_wait": self.wait.copy(), "reacquire_fails": self.fails.copy(),
-                "reacquire_confirm": self.confirm.copy(), "reacquire_seen": self.seen.copy(),
+                "reacquire_confirm": self.confirm.copy(), "reacquire_looks": self.looks.copy(),
+                "reacquire_seen": self.seen.copy(),
                 "reacquire_level": self.level.copy()}
 
     def restore(self, state: dict[str, np.ndarray]) -> None:
@@ -163,6 +166,7 @@ class Reacquisition:
         self.wait = np.array(state.get("reacquire_wait", np.zeros(people)), np.int64)
         self.fails = np.array(state.get("reacquire_fails", np.zeros(people)), np.int64)
         self.confirm = np.array(state.get("reacquire_confirm", np.zeros(people)), np.int64)
+        self.looks = np.array(state.get("reacquire_looks", np.zeros(people)), np.int64)
         self.seen = np.array(state.get("reacquire_seen", np.zeros(people)), np.int64)
         self.level = np.array(state.get("reacquire_level", np.zeros(people)), float)
 
@@ -191,6 +195,9 @@ class Reacquisition:
         self.wait = np.maximum(self.wait - 1, 0)
         confirm = [p for p in range(people) if self.confirm[p] == 1 and not absent[p]]
         self.confirm = np.maximum(self.confirm - 1, 0)
+        for p in confirm:  # the next look after this one
+            self.looks[p] += 1
+            self.confirm[p] = LOOKS[self.looks[p]] if self.looks[p] < len(LOOKS) else 0
         for p in np.flatnonzero(~absent & (tr.lost_run[:, self.root].min(axis=1) == 0)):
             self.fails[p] = 0  # the torso was found again: searches start from the patience
         lost = [p for p in range(people) if not absent[p] and self.wait[p] == 0
@@ -214,13 +221,14 @@ class Reacquisition:
             if blob is not None:
                 new, conf = self._search(p, blob, frame)
                 torso, before = float(conf[self.root].min()), float(confidence[p, self.root].min())
-                if p in confirm:  # a second look: kept when the whole body fits better
+                if p in confirm:  # another look: kept when the whole body fits better
                     ok = _score(conf) > _score(confidence[p])
                 else:
                     ok = torso >= self.threshold(p) or (not absent[p] and torso > before)
                 log.info("frame %d: %s searched for on the blob at %s (%.2f m)%s: torso confidence %.3f, %s",
                          frame, tr.ids[p], np.round(blob.floor_xy, 2).tolist(), blob.height,
-                         " (second look)" if p in confirm else "", torso, "kept" if ok else "not kept")
+                         f" (look {self.looks[p]} after the return)" if p in confirm else "", torso,
+                         "kept" if ok else "not kept")
                 if ok:
                     new.state = {k: np.zeros_like(v) for k, v in new.state.items()}  # velocities zeroed
                     tr.sets[p] = new
@@ -228,7 +236,8 @@ class Reacquisition:
                     confidence[p] = conf
                     self.stats["found"] += 1
                     if absent[p]:
-                        self.confirm[p] = CONFIRM_AFTER  # found at the edge of the views: look again
+                        self.confirm[p] = LOOKS[0]  # found at the edge of the views: look again later
+                        self.looks[p] = 0
                     if torso >= self.threshold(p):
                         tr.lost_run[p] = 0
                         tr.lost[p] = False
