@@ -8,7 +8,7 @@ Trigger
     confidence below ``tracker.lost_fitness`` for ``tracker.reacquire_patience`` frames in a
     row (the tracker's recovery counter ``lost_run``); every absent person, all together,
     every :data:`CHECK_EVERY` frames; and a person brought back, :data:`LOOKS` frames after
-    (10 frames, then 10 more: found at the edge of the views, seen by two or three cameras
+    (10 frames, then 20 more: found at the edge of the views, seen by two or three cameras
     and partly hidden, the first search may have them facing the wrong way or a leg astray).
     On any other frame nothing here runs but the bookkeeping of a few counters.
 
@@ -88,7 +88,7 @@ CHECK_EVERY = 2
 MAX_BACKOFF = 16
 #: After a return to the volume the person is searched for again this many frames later, then
 #: this many after that look, and so on (each look kept only when the whole body fits better).
-LOOKS = (10, 10)
+LOOKS = (10, 20)
 
 
 def _score(confidence: np.ndarray) -> float:
