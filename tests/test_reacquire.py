@@ -242,6 +242,29 @@ def test_people_gone_from_the_frame_are_absent_and_found_again_with_their_identi
         assert all(set(absent) <= set(frames) for frames in result["people"][pid]["lost_parts"].values())
 
 
+def test_a_person_still_seen_where_estimated_counts_as_in_view(gone):
+    """The absent rule's guard (Reacquisition._in_view), on the scene's own masks and truth."""
+    from types import SimpleNamespace
+
+    import stratapose
+    from stratapose.body.layout import PAPER22_LAYOUT
+    from stratapose.tracking.reacquire import Reacquisition
+
+    scene_path, _ = gone
+    scene = stratapose.load_scene(scene_path)
+    fake = SimpleNamespace(cfg=stratapose.load_config(), scene=scene, ids=["alice", "bob"], layout=PAPER22_LAYOUT)
+    rq = Reacquisition(fake)
+    truth = _truth(scene_path)
+    names = list(truth[2]["people"]["alice"]["joints"])
+    joints = np.array([truth[2]["people"]["alice"]["joints"][n] for n in names])
+    masks = [cv2.imread(str(scene_path / "masks" / cam.name / "000002.png"), cv2.IMREAD_UNCHANGED)
+             for cam in scene.rig]
+    assert rq._in_view(joints, [(m == 1).astype(np.uint8) for m in masks])
+    assert not rq._in_view(joints, [np.zeros_like(m) for m in masks])
+    far = joints + np.array([6.0, 6.0, 0.0])  # estimated where nobody is (outside every view)
+    assert not rq._in_view(far, [(m > 0).astype(np.uint8) for m in masks])
+
+
 def test_reacquire_patience_0_keeps_everyone_tracked(gone, tmp_path):
     scene, config = gone
     off = tmp_path / "off.toml"

@@ -44,7 +44,10 @@ Absent rule
     A present person searched for with no blob left for them is reported absent from this
     frame on (``{"absent": true}`` in ``poses.jsonl``; not sampled, not an occluder of the
     others), except when their pelvis is on a blob another person claims (two people merged
-    in the hull): they keep being tracked. An absent person whose search is kept is present
+    in the hull), or when the silhouettes still show someone where they are estimated (in
+    :data:`MIN_VIEWS` cameras the box of their projected joints is at least
+    :data:`IN_VIEW_FILL` silhouette: the hull of poor masks may not close on a person who is
+    there): they keep being tracked. An absent person whose search is kept is present
     again from that frame. A present person whose search fails is searched for again after
     ``reacquire_patience`` frames, doubling up to 16 times that while it keeps failing.
 """
@@ -79,6 +82,9 @@ MIN_VIEWS = 2
 MIN_PIXELS = 50
 #: A blob this close (m, on the floor) to a present person's pelvis is theirs.
 CLAIM_RADIUS = 0.5
+#: The share of the box of a person's projected joints that silhouette pixels must fill in a
+#: view for the person to count as still seen there (:meth:`Reacquisition._in_view`).
+IN_VIEW_FILL = 0.1
 #: The largest |person height - blob height| (m) of a match (loose: a person coming in through
 #: the edge of the views reads short in the hull; who is who is then the colours' call).
 HEIGHT_TOLERANCE = 0.5
@@ -211,7 +217,8 @@ class Reacquisition:
         confidence = np.array(confidence, float, copy=True)
         seekers = sorted(lost + due + confirm)
         found = self._blobs(sils)
-        pelvis = self._pelvis_floor()
+        joints = self._joints()
+        pelvis = self._pelvis_floor(joints)
         claimers = [q for q in range(people) if not absent[q] and q not in seekers]
         claimed = [any(np.hypot(*(b.floor_xy - pelvis[q])) <= CLAIM_RADIUS for q in claimers) for b in found]
         free = [b for b, c in zip(found, claimed) if not c]
@@ -249,7 +256,8 @@ class Reacquisition:
                 self.wait[p] = CHECK_EVERY
             elif p in confirm:
                 continue
-            elif blob is None and not self._on_claimed(pelvis[p], found, claimed):
+            elif blob is None and not self._on_claimed(pelvis[p], found, claimed) \
+                    and not self._in_view(joints[p], sils):
                 tr.absent[p] = True
                 self.wait[np.flatnonzero(tr.absent)] = CHECK_EVERY  # the absent are looked for together
                 self.fails[p] = 0
@@ -286,20 +294,41 @@ class Reacquisition:
         self.stats["carve_s"] += time.perf_counter() - t0
         return out
 
-    def _pelvis_floor(self) -> np.ndarray:
-        """(people, 2) floor coordinates of each person's estimated pelvis (the torso origin for
-        a body model without one), from their current particle sets."""
+    def _joints(self) -> list[np.ndarray]:
+        """Each person's joints (J, 3) of the mean of their current particle set."""
         tr = self.tracker
-        k = _pelvis_index(tr.layout)
-        out = np.zeros((len(tr.ids), 2))
-        for p, (body, s) in enumerate(zip(tr.bodies, tr.sets)):
-            x = body.constrain(mean_pose(tr.layout, s)[None], None)[0]
-            if k is not None:
-                point = np.asarray(body.joints(x), float)[k]
-            else:
-                point = np.asarray(body.segment_frames(x[None])[1], float)[0, 0]
-            out[p] = self.floor.to_floor(point)[:2]
-        return out
+        return [np.asarray(body.joints(body.constrain(mean_pose(tr.layout, s)[None], None)[0]), float)
+                for body, s in zip(tr.bodies, tr.sets)]
+
+    def _pelvis_floor(self, joints: list[np.ndarray]) -> np.ndarray:
+        """(people, 2) floor coordinates of each person's pelvis (the mean joint for a body
+        model without one)."""
+        k = _pelvis_index(self.tracker.layout)
+        return np.stack([self.floor.to_floor(j[k] if k is not None else j.mean(axis=0))[:2] for j in joints])
+
+    def _in_view(self, joints: np.ndarray, sils) -> bool:
+        """Whether the silhouettes still show someone where the person is estimated: in at
+        least :data:`MIN_VIEWS` cameras the box of the projected joints (widened by a fifth)
+        holds :data:`MIN_PIXELS` silhouette pixels and :data:`IN_VIEW_FILL` of its area. A
+        person whose hull blob is missing but who is still seen there (masks with holes, a
+        hull that does not close on real footage) is not reported absent."""
+        views = 0
+        for cam, sil in zip(self.tracker.scene.rig, sils):
+            front = cam.depth(joints) > 0
+            if not front.any():
+                continue
+            uv = cam.project(joints[front])
+            lo, hi = uv.min(axis=0), uv.max(axis=0)
+            pad = 0.1 * (hi - lo) + 2.0
+            h, w = np.asarray(sil).shape[:2]
+            u0, v0 = (int(np.clip(np.floor(x), 0, m)) for x, m in zip(lo - pad, (w, h)))
+            u1, v1 = (int(np.clip(np.ceil(x), 0, m)) for x, m in zip(hi + pad, (w, h)))
+            if u1 <= u0 or v1 <= v0:
+                continue
+            count = int(np.count_nonzero(np.asarray(sil)[v0:v1, u0:u1]))
+            if count >= MIN_PIXELS and count >= IN_VIEW_FILL * (u1 - u0) * (v1 - v0):
+                views += 1
+        return views >= min(MIN_VIEWS, len(sils))
 
     def _match(self, seekers: list[int], free: list[Blob], images, sils) -> dict[int, Blob]:
         """Seeker -> blob by height and colour (:func:`match_blobs`, partial)."""
