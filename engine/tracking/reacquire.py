@@ -184,11 +184,12 @@ class Reacquisition:
         if self.seen[p] <= self.warmup:
             return self.accept
         return min(self.accept, float(np.exp(self.level[p] - 0.5 * self.drop)))
+
     # -- per frame --------------------------------------------------------------------------
     def step(self, frame: int, images, sils, confidence: np.ndarray) -> np.ndarray:
         """After sampling: search for the people lost for ``reacquire_patience`` frames, the
-        absent people due a look and the people due a second look after being found
-        (module docstring); may replace their particle sets and change ``tracker.absent``.
+        absent people due a look and the people due another look after coming back (module
+        docstring); may replace their particle sets and change ``tracker.absent``.
         Returns the confidence (people, parts) with each person found replaced by their
         search's and 0 for the absent."""
         tr = self.tracker
