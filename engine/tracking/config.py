@@ -22,6 +22,9 @@ README)::
                                   # frames in a row is searched for again in the visual hull
                                   # of the frame, and reported absent when no free blob of the
                                   # hull fits them (stratapose.tracking.reacquire); 0: never
+    limb_search_patience = 0      # a limb below lost_fitness this many frames in a row is
+                                  # searched for again on the frame, the torso held
+                                  # (stratapose.tracking.limb_search); 0: never
     flag_rule = "relative"        # the reported lost flag (stratapose.tracking.lost); paper:
                                   # "absolute" (confidence below lost_fitness)
     flag_warmup = 5               # frames after the init frame that set each part's levels
@@ -75,6 +78,7 @@ DEFAULTS: dict[str, Any] = {
         "lost_patience": 3,
         "lost_fraction": 0.25,
         "reacquire_patience": 5,
+        "limb_search_patience": 0,
         "flag_rule": "relative",
         "flag_warmup": 5,
         "flag_smoothing": 0.3,
@@ -176,6 +180,9 @@ def validate(cfg: dict[str, Any], source: str = "config") -> dict[str, Any]:
             problems.append(f"{source}: tracker.lost_fitness must be in [0, 1], got {t['lost_fitness']}")
         if not (isinstance(t["lost_patience"], int) and t["lost_patience"] >= 1):
             problems.append(f"{source}: tracker.lost_patience must be an integer >= 1, got {t['lost_patience']!r}")
+        if not (isinstance(t["limb_search_patience"], int) and t["limb_search_patience"] >= 0):
+            problems.append(f"{source}: tracker.limb_search_patience must be an integer >= 0 (0: no limb "
+                            f"re-search), got {t['limb_search_patience']!r}")
         if not (isinstance(t["reacquire_patience"], int) and t["reacquire_patience"] >= 0):
             problems.append(f"{source}: tracker.reacquire_patience must be an integer >= 0 (0: no "
                             f"re-acquisition), got {t['reacquire_patience']!r}")

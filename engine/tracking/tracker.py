@@ -140,6 +140,11 @@ class Tracker:
             from stratapose.tracking.reacquire import Reacquisition
 
             self.reacquire = Reacquisition(self)
+        self.limb_search = None
+        if int(t["limb_search_patience"]) > 0:
+            from stratapose.tracking.limb_search import LimbSearch
+
+            self.limb_search = LimbSearch(self)
         self.cues: list[Any] = []
         self.occlusion_maps = OcclusionMaps(scene.rig, self.bodies, self.occlusion, self.self_occlusion)
         self.colour_models: list = []
@@ -240,6 +245,8 @@ class Tracker:
         out = {"lost": self.lost.copy(), "lost_run": self.lost_run.copy(), **self.flag.state()}
         if self.reacquire is not None:
             out.update(absent=self.absent.copy(), **self.reacquire.state())
+        if self.limb_search is not None:
+            out.update(self.limb_search.state())
         for pid, s, e in zip(self.ids, self.sets, self.estimates):
             for k, v in s.checkpoint().items():
                 out[f"{pid}/{k}"] = v
@@ -261,6 +268,8 @@ class Tracker:
         self.absent = np.array(state.get("absent", np.zeros(len(self.ids), bool)), bool)
         if self.reacquire is not None:
             self.reacquire.restore(state)
+        if self.limb_search is not None:
+            self.limb_search.restore(state)
         self.rng.bit_generator.state = rng_state
 
     # -- per frame ------------------------------------------------------------------------
@@ -413,6 +422,10 @@ class Tracker:
         if self.reacquire is not None:  # after sampling: search for the lost, look for the absent
             k0, t1 = self.timings["kernels"], time.perf_counter()
             confidence = self.reacquire.step(frame, images, sils, confidence)
+            self.timings["reacquire"] += (time.perf_counter() - t1) - (self.timings["kernels"] - k0)
+        if self.limb_search is not None:  # then the limbs lost for limb_search_patience frames
+            k0, t1 = self.timings["kernels"], time.perf_counter()
+            confidence = self.limb_search.step(frame, confidence)
             self.timings["reacquire"] += (time.perf_counter() - t1) - (self.timings["kernels"] - k0)
         flagged = self.flag.update(confidence, self._spreads() if self.flag.needs_spread else None)
         result = {}
