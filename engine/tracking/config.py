@@ -25,6 +25,8 @@ README)::
     limb_search_patience = 0      # a limb below lost_fitness this many frames in a row is
                                   # searched for again on the frame, the torso held
                                   # (stratapose.tracking.limb_search); 0: never
+    limb_search_margin = 3.0      # ... and taken where its summed log confidence over 3
+                                  # samplings of the frame beats the current limb's by this
     flag_rule = "relative"        # the reported lost flag (stratapose.tracking.lost); paper:
                                   # "absolute" (confidence below lost_fitness)
     flag_warmup = 5               # frames after the init frame that set each part's levels
@@ -79,6 +81,7 @@ DEFAULTS: dict[str, Any] = {
         "lost_fraction": 0.25,
         "reacquire_patience": 5,
         "limb_search_patience": 0,
+        "limb_search_margin": 3.0,
         "flag_rule": "relative",
         "flag_warmup": 5,
         "flag_smoothing": 0.3,
@@ -183,6 +186,8 @@ def validate(cfg: dict[str, Any], source: str = "config") -> dict[str, Any]:
         if not (isinstance(t["limb_search_patience"], int) and t["limb_search_patience"] >= 0):
             problems.append(f"{source}: tracker.limb_search_patience must be an integer >= 0 (0: no limb "
                             f"re-search), got {t['limb_search_patience']!r}")
+        if not t["limb_search_margin"] >= 0:
+            problems.append(f"{source}: tracker.limb_search_margin must be >= 0, got {t['limb_search_margin']}")
         if not (isinstance(t["reacquire_patience"], int) and t["reacquire_patience"] >= 0):
             problems.append(f"{source}: tracker.reacquire_patience must be an integer >= 0 (0: no "
                             f"re-acquisition), got {t['reacquire_patience']!r}")

@@ -22,7 +22,8 @@ Search (of one person, the others held at their estimates, :mod:`stratapose.trac
        to ``end_scale`` (the torso's noise at ``end_scale`` throughout), with the run's cues
        plus the init search's anatomy prior (knees forward, elbows back); scored as in 1.
     3. Each lost limb is taken from the restart where its score beats the current one by
-       ``margin`` (in summed log confidence); every other part keeps the particles of the
+       ``tracker.limb_search_margin`` (in summed log confidence over the ``scored`` steps: 3
+       is a confidence e times higher at each); every other part keeps the particles of the
        set of step 1. The velocities of a limb taken restart at zero. When no limb is taken
        the person's particle set stays as sampling left it.
 
@@ -59,7 +60,6 @@ class LimbSearchSettings:
     scored: int = 3
     start_scale: float = 4.0
     end_scale: float = 0.5
-    margin: float = 0.5
 
 
 DEFAULT_SETTINGS = LimbSearchSettings()
@@ -73,6 +73,7 @@ class LimbSearch:
         self.tracker = tracker
         self.settings = settings or DEFAULT_SETTINGS
         self.patience = int(tracker.cfg["tracker"]["limb_search_patience"])
+        self.margin = float(tracker.cfg["tracker"]["limb_search_margin"])
         shape = (len(tracker.ids), tracker.layout.n_parts)
         self.wait = np.zeros(shape, np.int64)
         self.fails = np.zeros(shape, np.int64)  # searches of a part since it was last above lost_fitness
@@ -170,7 +171,7 @@ class LimbSearch:
             zero = {k: np.zeros_like(v) for k, v in current.state.items()}
             new, new_conf, new_score = anneal(ParticleSet(body.constrain(x, None), current.fitness.copy(), zero),
                                               schedule)
-            better = [part for part in parts if new_score[part] > score[part] + s.margin]
+            better = [part for part in parts if new_score[part] > score[part] + self.margin]
             for part in better:  # take the limb (its particles, fitness and zeroed state)
                 pc = list(layout.part_params(part))
                 current.params[:, pc] = new.params[:, pc]
