@@ -121,7 +121,7 @@ DEFAULTS: dict[str, Any] = {
 PRESETS: dict[str, dict[str, Any]] = {
     "default": {},
     "paper": {"tracker": {"cues": ["overlap", "edge", "colour"], "occlusion": False, "weight_exponent": 1.0,
-                          "flag_rule": "absolute"},
+                          "flag_rule": "absolute", "reacquire_patience": 0},
               "beta": {"torso": 3.5, "l_arm": 3.5, "r_arm": 3.5, "l_leg": 3.5, "r_leg": 3.5, "default": 3.5},
               "dynamics": {"paper": {"torso_velocity_damping": 0.0, "torso_translation_sd": 0.04}}},
 }
