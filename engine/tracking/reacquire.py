@@ -5,8 +5,11 @@ Called by the tracker once per frame, after sampling (:meth:`Reacquisition.step`
 
 Trigger
     A present person whose torso (every part of the body model's root layer) has had a
-    confidence below ``tracker.lost_fitness`` for ``tracker.reacquire_patience`` frames in a
-    row (the tracker's recovery counter ``lost_run``); every absent person, all together,
+    confidence below the person's threshold (:meth:`Reacquisition.threshold`:
+    ``tracker.lost_fitness``, or lower for a torso that reads lower from the start) for
+    ``tracker.reacquire_patience`` frames in a row (in the ``tracker.flag_warmup`` frames that
+    set that level, below ``lost_fitness`` e^(-2 ``flag_confidence_drop``), a torso all but
+    gone: small images read low from the start); every absent person, all together,
     every :data:`CHECK_EVERY` frames; and a person brought back, :data:`LOOKS` frames after
     (10 frames, then 20 more: found at the edge of the views, seen by two or three cameras
     and partly hidden, the first search may have them facing the wrong way or a leg astray).
@@ -155,6 +158,7 @@ class Reacquisition:
         self.drop = float(t["flag_confidence_drop"])
         self.seen = np.zeros(people, np.int64)  # frames tracked (for the torso's own level)
         self.level = np.zeros(people)  # mean log torso confidence of frames 2 .. warmup + 1
+        self.low_run = np.zeros(people, np.int64)  # frames in a row the torso read below the threshold
         self.root = list(tracker.layout.layers[0])
         self.stats = {"carves": 0, "carve_s": 0.0, "searches": 0, "search_s": 0.0, "found": 0, "absent": 0}
         self._anatomy = None
@@ -165,7 +169,7 @@ class Reacquisition:
         return {"reacquire_wait": self.wait.copy(), "reacquire_fails": self.fails.copy(),
                 "reacquire_confirm": self.confirm.copy(), "reacquire_looks": self.looks.copy(),
                 "reacquire_seen": self.seen.copy(),
-                "reacquire_level": self.level.copy()}
+                "reacquire_level": self.level.copy(), "reacquire_low_run": self.low_run.copy()}
 
     def restore(self, state: dict[str, np.ndarray]) -> None:
         people = len(self.tracker.ids)
@@ -175,6 +179,7 @@ class Reacquisition:
         self.looks = np.array(state.get("reacquire_looks", np.zeros(people)), np.int64)
         self.seen = np.array(state.get("reacquire_seen", np.zeros(people)), np.int64)
         self.level = np.array(state.get("reacquire_level", np.zeros(people)), float)
+        self.low_run = np.array(state.get("reacquire_low_run", np.zeros(people)), np.int64)
 
     def threshold(self, p: int) -> float:
         """The torso confidence a search must reach to bring back an absent person:
@@ -205,10 +210,15 @@ class Reacquisition:
         for p in confirm:  # the next look after this one
             self.looks[p] += 1
             self.confirm[p] = LOOKS[self.looks[p]] if self.looks[p] < len(LOOKS) else 0
-        for p in np.flatnonzero(~absent & (tr.lost_run[:, self.root].min(axis=1) == 0)):
+        # the first frames set the torso's own level (tracking starts from init.json): there only a
+        # torso all but gone (below lost_fitness e^(-2 flag_confidence_drop)) counts
+        early = self.accept * np.exp(-2.0 * self.drop)
+        low = np.array([torso_now[p] < (self.threshold(p) if self.seen[p] > self.warmup else early)
+                        for p in range(people)], bool)
+        self.low_run = np.where(~absent & low, self.low_run + 1, 0)
+        for p in np.flatnonzero(~absent & (self.low_run == 0)):
             self.fails[p] = 0  # the torso was found again: searches start from the patience
-        lost = [p for p in range(people) if not absent[p] and self.wait[p] == 0
-                and tr.lost_run[p, self.root].min() >= self.patience]
+        lost = [p for p in range(people) if not absent[p] and self.wait[p] == 0 and self.low_run[p] >= self.patience]
         due = [p for p in range(people) if absent[p]]
         if all(self.wait[p] > 0 for p in due):  # every absent person is looked for together
             due = []
@@ -248,6 +258,7 @@ class Reacquisition:
                         self.looks[p] = 0
                     if torso >= self.threshold(p):
                         tr.lost_run[p] = 0
+                        self.low_run[p] = 0
                         tr.lost[p] = False
                         self.fails[p] = 0
                     else:
