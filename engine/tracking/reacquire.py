@@ -5,11 +5,10 @@ Called by the tracker once per frame, after sampling (:meth:`Reacquisition.step`
 
 Trigger
     A present person whose torso (every part of the body model's root layer) has had a
-    confidence below the person's threshold (:meth:`Reacquisition.threshold`:
-    ``tracker.lost_fitness``, or lower for a torso that reads lower from the start) for
-    ``tracker.reacquire_patience`` frames in a row (in the ``tracker.flag_warmup`` frames that
-    set that level, below ``lost_fitness`` e^(-2 ``flag_confidence_drop``), a torso all but
-    gone: small images read low from the start); every absent person, all together,
+    confidence below ``tracker.lost_fitness`` for ``tracker.reacquire_patience`` frames in a
+    row (in the first ``tracker.flag_warmup`` frames, where tracking starts from a known pose,
+    only a torso all but gone counts: below ``lost_fitness`` e^(-2 ``flag_confidence_drop``),
+    since small images read low from the start); every absent person, all together,
     every :data:`CHECK_EVERY` frames; and a person brought back, :data:`LOOKS` frames after
     (10 frames, then 20 more: found at the edge of the views, seen by two or three cameras
     and partly hidden, the first search may have them facing the wrong way or a leg astray).
@@ -213,7 +212,7 @@ class Reacquisition:
         # the first frames set the torso's own level (tracking starts from init.json): there only a
         # torso all but gone (below lost_fitness e^(-2 flag_confidence_drop)) counts
         early = self.accept * np.exp(-2.0 * self.drop)
-        low = np.array([torso_now[p] < (self.threshold(p) if self.seen[p] > self.warmup else early)
+        low = np.array([torso_now[p] < (self.accept if self.seen[p] > self.warmup else early)
                         for p in range(people)], bool)
         self.low_run = np.where(~absent & low, self.low_run + 1, 0)
         for p in np.flatnonzero(~absent & (self.low_run == 0)):
