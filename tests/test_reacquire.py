@@ -2,10 +2,11 @@
 visual hull, reported absent while no blob is left for them and brought back when one is;
 sampling a subset of the people (tracking/subset.py); partial blob matching.
 
-The tracking tests use a two-person walk (12 frames, 3 cameras, 160x120, 40 particles)
-whose images of frames 4-7 are painted over with the backdrop colour where the people are
-(the keyer then sees no one: they are gone from the volume and come back at frame 8); the
-truth still has them, so "where they are" is judged from it. The search is made shorter for these tests
+The tracking tests use a two-person walk (16 frames, 3 cameras, 160x120, 40 particles)
+whose images of frames 7-10 are painted over with the backdrop colour where the people are
+(the keyer then sees no one: they are gone from the volume and come back at frame 11; the
+trigger counts from frame 6, after the lost flag's warm-up); the truth still has them, so
+"where they are" is judged from it. The search is made shorter for these tests
 (``reacquire.DEFAULT_SETTINGS``). The slow tests track ``synth --motion exit`` takes.
 """
 
@@ -28,7 +29,7 @@ from stratapose.tracking.resampling import get_resampler
 from stratapose.tracking.sampling import LayerFitness, sample_frame
 from stratapose.tracking.subset import sample_subset
 
-BLANK = range(4, 8)  # frames in which nobody is seen
+BLANK = range(7, 11)  # frames in which nobody is seen
 PATIENCE = 2
 SHORT = dict(iterations=10, refine=4, limb_restarts=1, restart=6)
 
@@ -185,7 +186,7 @@ def short_search():
 def gone(tmp_path_factory):
     folder = tmp_path_factory.mktemp("reacquire")
     scene = folder / "scene"
-    assert main(["synth", str(scene), "--people", "2", "--num-frames", "12", "--cameras", "3", "--size", "160x120",
+    assert main(["synth", str(scene), "--people", "2", "--num-frames", "16", "--cameras", "3", "--size", "160x120",
                  "--no-progress"]) == 0
     _paint_out(scene, BLANK)
     config = folder / "tracker.toml"

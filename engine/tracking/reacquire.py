@@ -5,8 +5,11 @@ Called by the tracker once per frame, after sampling (:meth:`Reacquisition.step`
 
 Trigger
     A present person whose torso (every part of the body model's root layer) has had a
-    confidence below ``tracker.lost_fitness`` for ``tracker.reacquire_patience`` frames in a
-    row (the tracker's recovery counter ``lost_run``); every absent person, all together,
+    confidence below ``tracker.lost_fitness`` (the tracker's recovery trigger, ``lost_run``)
+    and below their own threshold (:meth:`Reacquisition.threshold`: lower than
+    ``lost_fitness`` for a person whose torso reads lower from the start, as on small images
+    and real footage) for ``tracker.reacquire_patience`` frames in a row, counted from the
+    end of the ``flag_warmup`` frames after the init frame; every absent person, all together,
     every :data:`CHECK_EVERY` frames; and a person brought back, :data:`LOOKS` frames after
     (10 frames, then 20 more: found at the edge of the views, seen by two or three cameras
     and partly hidden, the first search may have them facing the wrong way or a leg astray).
@@ -32,13 +35,13 @@ Search
     does). The dynamics state (velocities) is zero throughout and after.
 
 Keeping a search
-    The new particle set replaces the person's when its torso confidence reaches the
+    For an absent person, the new particle set is kept when its torso confidence reaches the
     person's threshold: ``lost_fitness``, or lower for a person whose torso reads lower from
     the start (half of ``flag_confidence_drop`` below the mean log confidence of the run's
     frames 2 .. ``flag_warmup`` + 1; small images and real footage read lower everywhere).
     A search on someone else's blob fits badly, so the threshold also guards identity. For a
-    person still present it is also kept when its torso beats the set it replaces, and a
-    second look is kept when the whole body fits better (summed log confidence).
+    person still present (lost, or a look after a return) it replaces their set only when
+    the whole body fits better (summed log confidence over the parts).
 
 Absent rule
     A present person searched for with no blob left for them is reported absent from this
@@ -155,6 +158,7 @@ class Reacquisition:
         self.drop = float(t["flag_confidence_drop"])
         self.seen = np.zeros(people, np.int64)  # frames tracked (for the torso's own level)
         self.level = np.zeros(people)  # mean log torso confidence of frames 2 .. warmup + 1
+        self.run = np.zeros(people, np.int64)  # frames in a row the torso is under threshold()
         self.root = list(tracker.layout.layers[0])
         self.stats = {"carves": 0, "carve_s": 0.0, "searches": 0, "search_s": 0.0, "found": 0, "absent": 0}
         self._anatomy = None
@@ -164,7 +168,7 @@ class Reacquisition:
     def state(self) -> dict[str, np.ndarray]:
         return {"reacquire_wait": self.wait.copy(), "reacquire_fails": self.fails.copy(),
                 "reacquire_confirm": self.confirm.copy(), "reacquire_looks": self.looks.copy(),
-                "reacquire_seen": self.seen.copy(),
+                "reacquire_seen": self.seen.copy(), "reacquire_run": self.run.copy(),
                 "reacquire_level": self.level.copy()}
 
     def restore(self, state: dict[str, np.ndarray]) -> None:
@@ -175,12 +179,13 @@ class Reacquisition:
         self.looks = np.array(state.get("reacquire_looks", np.zeros(people)), np.int64)
         self.seen = np.array(state.get("reacquire_seen", np.zeros(people)), np.int64)
         self.level = np.array(state.get("reacquire_level", np.zeros(people)), float)
+        self.run = np.array(state.get("reacquire_run", np.zeros(people)), np.int64)
 
     def threshold(self, p: int) -> float:
-        """The torso confidence a search must reach to bring back an absent person:
-        ``lost_fitness``, or less for a person whose torso reads lower from the start (half of
-        ``flag_confidence_drop`` in log confidence below its mean over the frames
-        2 .. ``flag_warmup`` + 1 of the run)."""
+        """The torso confidence under which person ``p`` counts as lost, and which a search
+        must reach to bring them back: ``lost_fitness``, or less for a person whose torso
+        reads lower from the start (half of ``flag_confidence_drop`` in log confidence below
+        its mean over the frames 2 .. ``flag_warmup`` + 1 of the run)."""
         if self.seen[p] <= self.warmup:
             return self.accept
         return min(self.accept, float(np.exp(self.level[p] - 0.5 * self.drop)))
@@ -199,16 +204,18 @@ class Reacquisition:
         warm = ~absent & (self.seen >= 1) & (self.seen <= self.warmup)
         self.level = np.where(warm, self.level + np.log(np.maximum(torso_now, 1e-9)) / self.warmup, self.level)
         self.seen = np.where(absent, self.seen, self.seen + 1)
+        under = np.array([torso_now[p] < self.threshold(p) for p in range(people)])
+        counted = ~absent & (self.seen > self.warmup + 1)  # not while the levels are being set
+        self.run = np.where(counted & under & (tr.lost_run[:, self.root].min(axis=1) > 0), self.run + 1, 0)
         self.wait = np.maximum(self.wait - 1, 0)
         confirm = [p for p in range(people) if self.confirm[p] == 1 and not absent[p]]
         self.confirm = np.maximum(self.confirm - 1, 0)
         for p in confirm:  # the next look after this one
             self.looks[p] += 1
             self.confirm[p] = LOOKS[self.looks[p]] if self.looks[p] < len(LOOKS) else 0
-        for p in np.flatnonzero(~absent & (tr.lost_run[:, self.root].min(axis=1) == 0)):
+        for p in np.flatnonzero(~absent & (self.run == 0)):
             self.fails[p] = 0  # the torso was found again: searches start from the patience
-        lost = [p for p in range(people) if not absent[p] and self.wait[p] == 0
-                and tr.lost_run[p, self.root].min() >= self.patience]
+        lost = [p for p in range(people) if not absent[p] and self.wait[p] == 0 and self.run[p] >= self.patience]
         due = [p for p in range(people) if absent[p]]
         if all(self.wait[p] > 0 for p in due):  # every absent person is looked for together
             due = []
@@ -228,11 +235,11 @@ class Reacquisition:
             blob = matched.get(p)
             if blob is not None:
                 new, conf = self._search(p, blob, frame)
-                torso, before = float(conf[self.root].min()), float(confidence[p, self.root].min())
-                if p in confirm:  # another look: kept when the whole body fits better
+                torso = float(conf[self.root].min())
+                if absent[p]:  # a return: the torso must be found
+                    ok = torso >= self.threshold(p)
+                else:  # still present (lost, or another look): kept when the whole body fits better
                     ok = _score(conf) > _score(confidence[p])
-                else:
-                    ok = torso >= self.threshold(p) or (not absent[p] and torso > before)
                 log.info("frame %d: %s searched for on the blob at %s (%.2f m)%s: torso confidence %.3f, %s",
                          frame, tr.ids[p], np.round(blob.floor_xy, 2).tolist(), blob.height,
                          f" (look {self.looks[p]} after the return)" if p in confirm else "", torso,
@@ -249,6 +256,7 @@ class Reacquisition:
                     if torso >= self.threshold(p):
                         tr.lost_run[p] = 0
                         tr.lost[p] = False
+                        self.run[p] = 0
                         self.fails[p] = 0
                     else:
                         self._back_off(p)
@@ -268,6 +276,7 @@ class Reacquisition:
             else:
                 self._back_off(p)
         confidence[tr.absent] = 0.0
+        self.run[tr.absent] = 0
         tr.lost_run[tr.absent] = 0  # no recovery widening (and no draws) for the absent
         tr.lost[tr.absent] = False
         return confidence
