@@ -22,6 +22,7 @@ import pytest
 
 from stratapose.cli import main
 from stratapose.errors import InputError
+from stratapose.tracking.config import DEFAULTS
 from stratapose.tracking.hull import Blob
 from stratapose.tracking.init_search import match_blobs
 from stratapose.tracking.particles import ParticleSet
@@ -325,8 +326,10 @@ def test_exit_take_absent_while_out_and_found_within_10_frames_of_coming_back(tm
     for pid in ids:
         out_of_view = [f for f, obj in truth.items() if obj["people"][pid].get("absent")]
         gone_from, back = out_of_view[0], out_of_view[-1] + 1
-        # absent while out of every view (the torso is lost a few frames before the truth says so)
-        assert all(lines[f]["people"][pid] == {"absent": True} for f in out_of_view)
+        # absent while out of every view: from at most reacquire_patience frames after the truth
+        # (the torso has to be lost that long first) to the end of the span
+        patience = DEFAULTS["tracker"]["reacquire_patience"]
+        assert all(lines[f]["people"][pid] == {"absent": True} for f in out_of_view if f >= gone_from + patience)
         assert not any(lines[f]["people"][pid].get("absent") for f in range(0, gone_from - 10))
         # picked up within 10 frames of being seen again: the tracked pelvis within 150 mm of the
         # truth, and the person (not someone else) there

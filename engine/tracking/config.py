@@ -18,10 +18,10 @@ README)::
     lost_widen = 3.0              # for lost_patience frames in a row has lost_fraction of its
     lost_patience = 3             # particles propagated with lost_widen times the dynamics
     lost_fraction = 0.25          # noise until it is found again
-    reacquire_patience = 5        # a person whose torso stays below lost_fitness (and its own
-                                  # level) this many frames in a row is searched for again in
-                                  # the visual hull of the frame, and reported absent when no
-                                  # free blob fits them (stratapose.tracking.reacquire); 0: never
+    reacquire_patience = 5        # a person whose torso stays below lost_fitness this many
+                                  # frames in a row is searched for again in the visual hull
+                                  # of the frame, and reported absent when no free blob of the
+                                  # hull fits them (stratapose.tracking.reacquire); 0: never
     flag_rule = "relative"        # the reported lost flag (stratapose.tracking.lost); paper:
                                   # "absolute" (confidence below lost_fitness)
     flag_warmup = 5               # frames after the init frame that set each part's levels

@@ -5,11 +5,10 @@ Called by the tracker once per frame, after sampling (:meth:`Reacquisition.step`
 
 Trigger
     A present person whose torso (every part of the body model's root layer) has had a
-    confidence below ``tracker.lost_fitness`` (the tracker's recovery trigger, ``lost_run``)
-    and below their own threshold (:meth:`Reacquisition.threshold`: lower than
-    ``lost_fitness`` for a person whose torso reads lower from the start, as on small images
-    and real footage) for ``tracker.reacquire_patience`` frames in a row, counted from the
-    end of the ``flag_warmup`` frames after the init frame; every absent person, all together,
+    confidence below ``tracker.lost_fitness`` (the tracker's recovery trigger) for
+    ``tracker.reacquire_patience`` frames in a row, counted from the end of the
+    ``flag_warmup`` frames after the init frame (the pose is right there: it comes from
+    ``init.json``); every absent person, all together,
     every :data:`CHECK_EVERY` frames; and a person brought back, :data:`LOOKS` frames after
     (10 frames, then 20 more: found at the edge of the views, seen by two or three cameras
     and partly hidden, the first search may have them facing the wrong way or a leg astray).
@@ -32,7 +31,9 @@ Search
     (:class:`ReacquireSettings`), with the run's cues plus the init search's anatomy prior;
     then the pose found and its front-back twin are each refined and their limbs searched
     again from the prior with the torso held, and the better of the two is kept (as ``init``
-    does). The dynamics state (velocities) is zero throughout and after.
+    does). The dynamics state (velocities) is zero throughout and after. The search draws
+    from its own generator, seeded from the run's seed, the frame and the person, never from
+    the run's: a search that is not kept leaves the run exactly as it would have been.
 
 Keeping a search
     For an absent person, the new particle set is kept when its torso confidence reaches the
@@ -40,8 +41,11 @@ Keeping a search
     the start (half of ``flag_confidence_drop`` below the mean log confidence of the run's
     frames 2 .. ``flag_warmup`` + 1; small images and real footage read lower everywhere).
     A search on someone else's blob fits badly, so the threshold also guards identity. For a
-    person still present (lost, or a look after a return) it replaces their set only when
-    the whole body fits better (summed log confidence over the parts).
+    person still present (lost, or a look after a return) it replaces their set only when it
+    fits clearly better: its torso at least twice as confident, or the whole body better
+    (summed log confidence over the parts) with the torso at least half as confident. (Where
+    the torso reads low all along, as on small images and real footage, the trigger fires
+    again and again; the searches cost time, backing off, but change nothing unless better.)
 
 Absent rule
     A present person searched for with no blob left for them is reported absent from this
@@ -105,6 +109,14 @@ def _score(confidence: np.ndarray) -> float:
     return float(np.log(np.maximum(np.asarray(confidence, float), 1e-9)).sum())
 
 
+def _better(new: np.ndarray, old: np.ndarray, root: list[int]) -> bool:
+    """Whether a search's confidence ``new`` (parts,) beats a present person's ``old``: the
+    torso at least twice as confident (found again), or the whole body fitting better with
+    the torso at least half as confident."""
+    t_new, t_old = float(np.min(new[root])), float(np.min(old[root]))
+    return t_new >= 2.0 * t_old or (_score(new) > _score(old) and t_new >= 0.5 * t_old)
+
+
 @dataclass(frozen=True)
 class ReacquireSettings:
     """The short start-pose search of a re-acquisition (the tracker's particle count).
@@ -158,7 +170,7 @@ class Reacquisition:
         self.drop = float(t["flag_confidence_drop"])
         self.seen = np.zeros(people, np.int64)  # frames tracked (for the torso's own level)
         self.level = np.zeros(people)  # mean log torso confidence of frames 2 .. warmup + 1
-        self.run = np.zeros(people, np.int64)  # frames in a row the torso is under threshold()
+        self.run = np.zeros(people, np.int64)  # frames in a row the torso is under lost_fitness
         self.root = list(tracker.layout.layers[0])
         self.stats = {"carves": 0, "carve_s": 0.0, "searches": 0, "search_s": 0.0, "found": 0, "absent": 0}
         self._anatomy = None
@@ -182,10 +194,10 @@ class Reacquisition:
         self.run = np.array(state.get("reacquire_run", np.zeros(people)), np.int64)
 
     def threshold(self, p: int) -> float:
-        """The torso confidence under which person ``p`` counts as lost, and which a search
-        must reach to bring them back: ``lost_fitness``, or less for a person whose torso
-        reads lower from the start (half of ``flag_confidence_drop`` in log confidence below
-        its mean over the frames 2 .. ``flag_warmup`` + 1 of the run)."""
+        """The torso confidence a search must reach to bring person ``p`` back:
+        ``lost_fitness``, or less for a person whose torso reads lower from the start (half of
+        ``flag_confidence_drop`` in log confidence below its mean over the frames
+        2 .. ``flag_warmup`` + 1 of the run)."""
         if self.seen[p] <= self.warmup:
             return self.accept
         return min(self.accept, float(np.exp(self.level[p] - 0.5 * self.drop)))
@@ -204,9 +216,8 @@ class Reacquisition:
         warm = ~absent & (self.seen >= 1) & (self.seen <= self.warmup)
         self.level = np.where(warm, self.level + np.log(np.maximum(torso_now, 1e-9)) / self.warmup, self.level)
         self.seen = np.where(absent, self.seen, self.seen + 1)
-        under = np.array([torso_now[p] < self.threshold(p) for p in range(people)])
-        counted = ~absent & (self.seen > self.warmup + 1)  # not while the levels are being set
-        self.run = np.where(counted & under & (tr.lost_run[:, self.root].min(axis=1) > 0), self.run + 1, 0)
+        counted = ~absent & (self.seen > self.warmup + 1)  # not in the first frames: the pose is right there
+        self.run = np.where(counted & (torso_now < self.accept), self.run + 1, 0)
         self.wait = np.maximum(self.wait - 1, 0)
         confirm = [p for p in range(people) if self.confirm[p] == 1 and not absent[p]]
         self.confirm = np.maximum(self.confirm - 1, 0)
@@ -238,8 +249,8 @@ class Reacquisition:
                 torso = float(conf[self.root].min())
                 if absent[p]:  # a return: the torso must be found
                     ok = torso >= self.threshold(p)
-                else:  # still present (lost, or another look): kept when the whole body fits better
-                    ok = _score(conf) > _score(confidence[p])
+                else:  # still present (lost, or another look): kept when it fits clearly better
+                    ok = _better(conf, confidence[p], self.root)
                 log.info("frame %d: %s searched for on the blob at %s (%.2f m)%s: torso confidence %.3f, %s",
                          frame, tr.ids[p], np.round(blob.floor_xy, 2).tolist(), blob.height,
                          f" (look {self.looks[p]} after the return)" if p in confirm else "", torso,
@@ -427,6 +438,9 @@ class Reacquisition:
         evaluate = self._evaluator(p)
         prior = InitSettings(particles=n)
         zero = {k: np.zeros((n,) + tuple(v)) for k, v in tr.state_shapes.items()}
+        # the search's own generator, from the run's seed, the frame and the person: the run's
+        # stream is not drawn from, so a search that is not kept changes nothing
+        rng = np.random.default_rng([tr.seed, int(frame), int(p)])
 
         def anneal(ps: ParticleSet, scales, scored: int = 0) -> tuple[ParticleSet, np.ndarray, np.ndarray]:
             """``ps`` sampled on the frame once per noise scale (a float or (parts,)); the last
@@ -441,7 +455,7 @@ class Reacquisition:
                 sets[p] = ps
                 noise = [None] * len(sets)
                 noise[p] = np.broadcast_to(np.asarray(scale, float), (n, n_parts)).copy()
-                out = sample_subset(tr._sample, sets, evaluate, tr, [p], held, noise)
+                out = sample_subset(lambda *a: tr._sample(*a, rng=rng), sets, evaluate, tr, [p], held, noise)
                 ps, conf = out.sets[p], out.confidence[p]
                 if k >= len(scales) - scored:
                     score += np.log(np.maximum(conf, 1e-9))
@@ -450,7 +464,7 @@ class Reacquisition:
         def estimate(ps: ParticleSet) -> np.ndarray:
             return body.constrain(mean_pose(layout, ps)[None], None)[0]
 
-        start = ParticleSet(body.constrain(_prior_params(tr, p, body.person, blob, self.floor, tr.rng, prior), None),
+        start = ParticleSet(body.constrain(_prior_params(tr, p, body.person, blob, self.floor, rng, prior), None),
                             np.ones((n, n_parts)), dict(zero))
         ps, _, _ = anneal(start, np.geomspace(s.start_scale, s.end_scale, s.iterations))
         twin_joints = mirror_labels(np.asarray(body.joints(estimate(ps)), float)[:15])
@@ -467,7 +481,7 @@ class Reacquisition:
             restart only where its score improved)."""
             ps, conf, score = anneal(ps, refine, min(3, s.refine))
             for _ in range(s.limb_restarts):
-                draw = _prior_params(tr, p, body.person, blob, self.floor, tr.rng, prior)
+                draw = _prior_params(tr, p, body.person, blob, self.floor, rng, prior)
                 x = ps.params.copy()
                 x[:, cols] = draw[:, cols]
                 new, new_conf, new_score = anneal(ParticleSet(body.constrain(x, None), ps.fitness.copy(), dict(zero)),

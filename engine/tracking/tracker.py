@@ -82,6 +82,7 @@ class Tracker:
         self.calls = PluginCalls(self.registry)
         self.n = int(t["particles"])
         self.rng = np.random.default_rng(seed)
+        self.seed = int(seed)  # the run's seed (re-acquisition derives its searches' generators from it)
         self.resampler = get_resampler(t["resampler"])
         names = tuple(t["cues"])
         if len(set(names)) != len(names):
@@ -439,13 +440,14 @@ class Tracker:
         self.calls.observe("stratapose_frame_end", frame=frame, estimates=result)
         return result
 
-    def _sample(self, sets, evaluate, proposal, scales):
+    def _sample(self, sets, evaluate, proposal, scales, rng: np.random.Generator | None = None):
         """The fixed driver on ``sets`` with this run's layers, resampler and settings
-        (:func:`stratapose.tracking.sampling.sample_frame`)."""
+        (:func:`stratapose.tracking.sampling.sample_frame`); ``rng`` defaults to the run's."""
         layout = self.layout
         return sample_frame(
             sets, evaluate, proposal, layout.layers, [layout.part_params(p) for p in range(layout.n_parts)],
-            self.resampler, self.rng, compromise_mode=self.cfg["tracker"]["compromise"], scales=scales,
+            self.resampler, self.rng if rng is None else rng, compromise_mode=self.cfg["tracker"]["compromise"],
+            scales=scales,
             state_parts=self.state_parts, weight_exponent=float(self.cfg["tracker"]["weight_exponent"]),
         )
 
