@@ -1,6 +1,7 @@
 """Re-acquisition (tracking/reacquire.py): a person lost in the frame is searched for in the
 visual hull, reported absent while no blob is left for them and brought back when one is;
-sampling a subset of the people (tracking/subset.py); partial blob matching.
+sampling a subset of the people (tracking/subset.py); partial blob matching; the absent
+rule's in-view guard.
 
 The tracking tests use a two-person walk (16 frames, 3 cameras, 160x120, 40 particles)
 whose images of frames 7-10 are painted over with the backdrop colour where the people are
@@ -305,14 +306,16 @@ def test_resume_across_the_absent_span_gives_the_same_poses(gone, short_search, 
 
 
 # --------------------------------------------------------------------------------------------
-# slow: synth --motion exit (10 fps, 91 frames: out of every view for about 3 s)
+# slow: synth --motion exit (25 fps, 226 frames at 320x240: out of every view for about 3 s)
+# (at 10 fps the walk in covers 0.2 m a frame, more than the tracker follows at the edge of
+# the views with a few cameras seeing part of the person; the search is not what fails there)
 # --------------------------------------------------------------------------------------------
 def _exit_take(tmp_path: Path, people: int) -> tuple[Path, Path]:
     scene = tmp_path / "exit"
-    assert main(["synth", str(scene), "--motion", "exit", "--people", str(people), "--fps", "10", "--num-frames",
-                 "91", "--size", "160x120", "--no-progress"]) == 0
+    assert main(["synth", str(scene), "--motion", "exit", "--people", str(people), "--num-frames", "226",
+                 "--size", "320x240", "--no-progress"]) == 0
     out = tmp_path / "out"
-    assert main(["track", str(scene), "-o", str(out), "--particles", "100", "--no-progress"]) == 0
+    assert main(["track", str(scene), "-o", str(out), "--particles", "150", "--no-progress"]) == 0
     return scene, out
 
 
