@@ -1,11 +1,13 @@
 """Re-acquisition (tracking/reacquire.py): a person lost in the frame is searched for in the
 visual hull, reported absent while no blob is left for them and brought back when one is;
-sampling a subset of the people (tracking/subset.py); partial blob matching.
+sampling a subset of the people (tracking/subset.py); partial blob matching; the absent
+rule's in-view guard.
 
-The tracking tests use a two-person walk (12 frames, 3 cameras, 160x120, 40 particles)
-whose images of frames 4-7 are painted over with the backdrop colour where the people are
-(the keyer then sees no one: they are gone from the volume and come back at frame 8); the
-truth still has them, so "where they are" is judged from it. The search is made shorter for these tests
+The tracking tests use a two-person walk (16 frames, 3 cameras, 160x120, 40 particles)
+whose images of frames 7-10 are painted over with the backdrop colour where the people are
+(the keyer then sees no one: they are gone from the volume and come back at frame 11; the
+trigger counts from frame 6, after the lost flag's warm-up); the truth still has them, so
+"where they are" is judged from it. The search is made shorter for these tests
 (``reacquire.DEFAULT_SETTINGS``). The slow tests track ``synth --motion exit`` takes.
 """
 
@@ -21,6 +23,7 @@ import pytest
 
 from stratapose.cli import main
 from stratapose.errors import InputError
+from stratapose.tracking.config import DEFAULTS
 from stratapose.tracking.hull import Blob
 from stratapose.tracking.init_search import match_blobs
 from stratapose.tracking.particles import ParticleSet
@@ -28,7 +31,7 @@ from stratapose.tracking.resampling import get_resampler
 from stratapose.tracking.sampling import LayerFitness, sample_frame
 from stratapose.tracking.subset import sample_subset
 
-BLANK = range(4, 8)  # frames in which nobody is seen
+BLANK = range(7, 11)  # frames in which nobody is seen
 PATIENCE = 2
 SHORT = dict(iterations=10, refine=4, limb_restarts=1, restart=6)
 
@@ -185,7 +188,7 @@ def short_search():
 def gone(tmp_path_factory):
     folder = tmp_path_factory.mktemp("reacquire")
     scene = folder / "scene"
-    assert main(["synth", str(scene), "--people", "2", "--num-frames", "12", "--cameras", "3", "--size", "160x120",
+    assert main(["synth", str(scene), "--people", "2", "--num-frames", "16", "--cameras", "3", "--size", "160x120",
                  "--no-progress"]) == 0
     _paint_out(scene, BLANK)
     config = folder / "tracker.toml"
@@ -303,14 +306,16 @@ def test_resume_across_the_absent_span_gives_the_same_poses(gone, short_search, 
 
 
 # --------------------------------------------------------------------------------------------
-# slow: synth --motion exit (10 fps, 91 frames: out of every view for about 3 s)
+# slow: synth --motion exit (25 fps, 226 frames at 320x240: out of every view for about 3 s)
+# (at 10 fps the walk in covers 0.2 m a frame, more than the tracker follows at the edge of
+# the views with a few cameras seeing part of the person; the search is not what fails there)
 # --------------------------------------------------------------------------------------------
 def _exit_take(tmp_path: Path, people: int) -> tuple[Path, Path]:
     scene = tmp_path / "exit"
-    assert main(["synth", str(scene), "--motion", "exit", "--people", str(people), "--fps", "10", "--num-frames",
-                 "91", "--size", "160x120", "--no-progress"]) == 0
+    assert main(["synth", str(scene), "--motion", "exit", "--people", str(people), "--num-frames", "226",
+                 "--size", "320x240", "--no-progress"]) == 0
     out = tmp_path / "out"
-    assert main(["track", str(scene), "-o", str(out), "--particles", "100", "--no-progress"]) == 0
+    assert main(["track", str(scene), "-o", str(out), "--particles", "150", "--no-progress"]) == 0
     return scene, out
 
 
@@ -324,8 +329,10 @@ def test_exit_take_absent_while_out_and_found_within_10_frames_of_coming_back(tm
     for pid in ids:
         out_of_view = [f for f, obj in truth.items() if obj["people"][pid].get("absent")]
         gone_from, back = out_of_view[0], out_of_view[-1] + 1
-        # absent while out of every view (the torso is lost a few frames before the truth says so)
-        assert all(lines[f]["people"][pid] == {"absent": True} for f in out_of_view)
+        # absent while out of every view: from at most reacquire_patience frames after the truth
+        # (the torso has to be lost that long first) to the end of the span
+        patience = DEFAULTS["tracker"]["reacquire_patience"]
+        assert all(lines[f]["people"][pid] == {"absent": True} for f in out_of_view if f >= gone_from + patience)
         assert not any(lines[f]["people"][pid].get("absent") for f in range(0, gone_from - 10))
         # picked up within 10 frames of being seen again: the tracked pelvis within 150 mm of the
         # truth, and the person (not someone else) there

@@ -5,10 +5,10 @@ Called by the tracker once per frame, after sampling (:meth:`Reacquisition.step`
 
 Trigger
     A present person whose torso (every part of the body model's root layer) has had a
-    confidence below ``tracker.lost_fitness`` for ``tracker.reacquire_patience`` frames in a
-    row (in the first ``tracker.flag_warmup`` frames, where tracking starts from a known pose,
-    only a torso all but gone counts: below ``lost_fitness`` e^(-2 ``flag_confidence_drop``),
-    since small images read low from the start); every absent person, all together,
+    confidence below ``tracker.lost_fitness`` (the tracker's recovery trigger) for
+    ``tracker.reacquire_patience`` frames in a row, counted from the end of the
+    ``flag_warmup`` frames after the init frame (the pose is right there: it comes from
+    ``init.json``); every absent person, all together,
     every :data:`CHECK_EVERY` frames; and a person brought back, :data:`LOOKS` frames after
     (10 frames, then 20 more: found at the edge of the views, seen by two or three cameras
     and partly hidden, the first search may have them facing the wrong way or a leg astray).
@@ -31,16 +31,21 @@ Search
     (:class:`ReacquireSettings`), with the run's cues plus the init search's anatomy prior;
     then the pose found and its front-back twin are each refined and their limbs searched
     again from the prior with the torso held, and the better of the two is kept (as ``init``
-    does). The dynamics state (velocities) is zero throughout and after.
+    does). The dynamics state (velocities) is zero throughout and after. The search draws
+    from its own generator, seeded from the run's seed, the frame and the person, never from
+    the run's: a search that is not kept leaves the run exactly as it would have been.
 
 Keeping a search
-    The new particle set replaces the person's when its torso confidence reaches the
+    For an absent person, the new particle set is kept when its torso confidence reaches the
     person's threshold: ``lost_fitness``, or lower for a person whose torso reads lower from
     the start (half of ``flag_confidence_drop`` below the mean log confidence of the run's
     frames 2 .. ``flag_warmup`` + 1; small images and real footage read lower everywhere).
     A search on someone else's blob fits badly, so the threshold also guards identity. For a
-    person still present it is also kept when its torso beats the set it replaces, and a
-    second look is kept when the whole body fits better (summed log confidence).
+    person still present (lost, or a look after a return) it replaces their set only when it
+    fits clearly better: its torso at least twice as confident, or the whole body better
+    (summed log confidence over the parts) with the torso at least half as confident. (Where
+    the torso reads low all along, as on small images and real footage, the trigger fires
+    again and again; the searches cost time, backing off, but change nothing unless better.)
 
 Absent rule
     A present person searched for with no blob left for them is reported absent from this
@@ -104,6 +109,14 @@ def _score(confidence: np.ndarray) -> float:
     return float(np.log(np.maximum(np.asarray(confidence, float), 1e-9)).sum())
 
 
+def _better(new: np.ndarray, old: np.ndarray, root: list[int]) -> bool:
+    """Whether a search's confidence ``new`` (parts,) beats a present person's ``old``: the
+    torso at least twice as confident (found again), or the whole body fitting better with
+    the torso at least half as confident."""
+    t_new, t_old = float(np.min(new[root])), float(np.min(old[root]))
+    return t_new >= 2.0 * t_old or (_score(new) > _score(old) and t_new >= 0.5 * t_old)
+
+
 @dataclass(frozen=True)
 class ReacquireSettings:
     """The short start-pose search of a re-acquisition (the tracker's particle count).
@@ -157,7 +170,7 @@ class Reacquisition:
         self.drop = float(t["flag_confidence_drop"])
         self.seen = np.zeros(people, np.int64)  # frames tracked (for the torso's own level)
         self.level = np.zeros(people)  # mean log torso confidence of frames 2 .. warmup + 1
-        self.low_run = np.zeros(people, np.int64)  # frames in a row the torso read below the threshold
+        self.run = np.zeros(people, np.int64)  # frames in a row the torso is under lost_fitness
         self.root = list(tracker.layout.layers[0])
         self.stats = {"carves": 0, "carve_s": 0.0, "searches": 0, "search_s": 0.0, "found": 0, "absent": 0}
         self._anatomy = None
@@ -167,8 +180,8 @@ class Reacquisition:
     def state(self) -> dict[str, np.ndarray]:
         return {"reacquire_wait": self.wait.copy(), "reacquire_fails": self.fails.copy(),
                 "reacquire_confirm": self.confirm.copy(), "reacquire_looks": self.looks.copy(),
-                "reacquire_seen": self.seen.copy(),
-                "reacquire_level": self.level.copy(), "reacquire_low_run": self.low_run.copy()}
+                "reacquire_seen": self.seen.copy(), "reacquire_run": self.run.copy(),
+                "reacquire_level": self.level.copy()}
 
     def restore(self, state: dict[str, np.ndarray]) -> None:
         people = len(self.tracker.ids)
@@ -178,10 +191,10 @@ class Reacquisition:
         self.looks = np.array(state.get("reacquire_looks", np.zeros(people)), np.int64)
         self.seen = np.array(state.get("reacquire_seen", np.zeros(people)), np.int64)
         self.level = np.array(state.get("reacquire_level", np.zeros(people)), float)
-        self.low_run = np.array(state.get("reacquire_low_run", np.zeros(people)), np.int64)
+        self.run = np.array(state.get("reacquire_run", np.zeros(people)), np.int64)
 
     def threshold(self, p: int) -> float:
-        """The torso confidence a search must reach to bring back an absent person:
+        """The torso confidence a search must reach to bring person ``p`` back:
         ``lost_fitness``, or less for a person whose torso reads lower from the start (half of
         ``flag_confidence_drop`` in log confidence below its mean over the frames
         2 .. ``flag_warmup`` + 1 of the run)."""
@@ -203,21 +216,17 @@ class Reacquisition:
         warm = ~absent & (self.seen >= 1) & (self.seen <= self.warmup)
         self.level = np.where(warm, self.level + np.log(np.maximum(torso_now, 1e-9)) / self.warmup, self.level)
         self.seen = np.where(absent, self.seen, self.seen + 1)
+        counted = ~absent & (self.seen > self.warmup + 1)  # not in the first frames: the pose is right there
+        self.run = np.where(counted & (torso_now < self.accept), self.run + 1, 0)
         self.wait = np.maximum(self.wait - 1, 0)
         confirm = [p for p in range(people) if self.confirm[p] == 1 and not absent[p]]
         self.confirm = np.maximum(self.confirm - 1, 0)
         for p in confirm:  # the next look after this one
             self.looks[p] += 1
             self.confirm[p] = LOOKS[self.looks[p]] if self.looks[p] < len(LOOKS) else 0
-        # the first frames set the torso's own level (tracking starts from init.json): there only a
-        # torso all but gone (below lost_fitness e^(-2 flag_confidence_drop)) counts
-        early = self.accept * np.exp(-2.0 * self.drop)
-        low = np.array([torso_now[p] < (self.accept if self.seen[p] > self.warmup else early)
-                        for p in range(people)], bool)
-        self.low_run = np.where(~absent & low, self.low_run + 1, 0)
-        for p in np.flatnonzero(~absent & (self.low_run == 0)):
+        for p in np.flatnonzero(~absent & (self.run == 0)):
             self.fails[p] = 0  # the torso was found again: searches start from the patience
-        lost = [p for p in range(people) if not absent[p] and self.wait[p] == 0 and self.low_run[p] >= self.patience]
+        lost = [p for p in range(people) if not absent[p] and self.wait[p] == 0 and self.run[p] >= self.patience]
         due = [p for p in range(people) if absent[p]]
         if all(self.wait[p] > 0 for p in due):  # every absent person is looked for together
             due = []
@@ -237,11 +246,11 @@ class Reacquisition:
             blob = matched.get(p)
             if blob is not None:
                 new, conf = self._search(p, blob, frame)
-                torso, before = float(conf[self.root].min()), float(confidence[p, self.root].min())
-                if p in confirm:  # another look: kept when the whole body fits better
-                    ok = _score(conf) > _score(confidence[p])
-                else:
-                    ok = torso >= self.threshold(p) or (not absent[p] and torso > before)
+                torso = float(conf[self.root].min())
+                if absent[p]:  # a return: the torso must be found
+                    ok = torso >= self.threshold(p)
+                else:  # still present (lost, or another look): kept when it fits clearly better
+                    ok = _better(conf, confidence[p], self.root)
                 log.info("frame %d: %s searched for on the blob at %s (%.2f m)%s: torso confidence %.3f, %s",
                          frame, tr.ids[p], np.round(blob.floor_xy, 2).tolist(), blob.height,
                          f" (look {self.looks[p]} after the return)" if p in confirm else "", torso,
@@ -257,8 +266,8 @@ class Reacquisition:
                         self.looks[p] = 0
                     if torso >= self.threshold(p):
                         tr.lost_run[p] = 0
-                        self.low_run[p] = 0
                         tr.lost[p] = False
+                        self.run[p] = 0
                         self.fails[p] = 0
                     else:
                         self._back_off(p)
@@ -278,6 +287,7 @@ class Reacquisition:
             else:
                 self._back_off(p)
         confidence[tr.absent] = 0.0
+        self.run[tr.absent] = 0
         tr.lost_run[tr.absent] = 0  # no recovery widening (and no draws) for the absent
         tr.lost[tr.absent] = False
         return confidence
@@ -428,6 +438,9 @@ class Reacquisition:
         evaluate = self._evaluator(p)
         prior = InitSettings(particles=n)
         zero = {k: np.zeros((n,) + tuple(v)) for k, v in tr.state_shapes.items()}
+        # the search's own generator, from the run's seed, the frame and the person: the run's
+        # stream is not drawn from, so a search that is not kept changes nothing
+        rng = np.random.default_rng([tr.seed, int(frame), int(p)])
 
         def anneal(ps: ParticleSet, scales, scored: int = 0) -> tuple[ParticleSet, np.ndarray, np.ndarray]:
             """``ps`` sampled on the frame once per noise scale (a float or (parts,)); the last
@@ -442,7 +455,7 @@ class Reacquisition:
                 sets[p] = ps
                 noise = [None] * len(sets)
                 noise[p] = np.broadcast_to(np.asarray(scale, float), (n, n_parts)).copy()
-                out = sample_subset(tr._sample, sets, evaluate, tr, [p], held, noise)
+                out = sample_subset(lambda *a: tr._sample(*a, rng=rng), sets, evaluate, tr, [p], held, noise)
                 ps, conf = out.sets[p], out.confidence[p]
                 if k >= len(scales) - scored:
                     score += np.log(np.maximum(conf, 1e-9))
@@ -451,7 +464,7 @@ class Reacquisition:
         def estimate(ps: ParticleSet) -> np.ndarray:
             return body.constrain(mean_pose(layout, ps)[None], None)[0]
 
-        start = ParticleSet(body.constrain(_prior_params(tr, p, body.person, blob, self.floor, tr.rng, prior), None),
+        start = ParticleSet(body.constrain(_prior_params(tr, p, body.person, blob, self.floor, rng, prior), None),
                             np.ones((n, n_parts)), dict(zero))
         ps, _, _ = anneal(start, np.geomspace(s.start_scale, s.end_scale, s.iterations))
         twin_joints = mirror_labels(np.asarray(body.joints(estimate(ps)), float)[:15])
@@ -468,7 +481,7 @@ class Reacquisition:
             restart only where its score improved)."""
             ps, conf, score = anneal(ps, refine, min(3, s.refine))
             for _ in range(s.limb_restarts):
-                draw = _prior_params(tr, p, body.person, blob, self.floor, tr.rng, prior)
+                draw = _prior_params(tr, p, body.person, blob, self.floor, rng, prior)
                 x = ps.params.copy()
                 x[:, cols] = draw[:, cols]
                 new, new_conf, new_score = anneal(ParticleSet(body.constrain(x, None), ps.fitness.copy(), dict(zero)),
