@@ -19,7 +19,7 @@ lost part's). State: one velocity per translation and position group
 
 Fast motion (stratapose's additions, on hands and feet, the ``position`` groups):
 
-- ``adaptive_noise`` k (per part; default 0, off): the noise sd per
+- ``adaptive_noise`` k (per part; default 1 for the feet, 0 for the hands): the noise sd per
   axis of a part becomes ``max(sd, k |v_mean|)``, ``v_mean`` the mean velocity (metres per
   frame) of that person's particles of the part -- the part's recent motion as the filter
   saw it. A foot that swung 10 cm last frame spreads its hypotheses about 7 cm (damping 0.7)
@@ -27,9 +27,13 @@ Fast motion (stratapose's additions, on hands and feet, the ``position`` groups)
   not made noisier. The mean over particles, not each particle's own velocity, because a
   particle's velocity is mostly its own last noise draw (standing still, a particle's
   ``|v|`` is typically 2-3 cm per frame, the mean's under 1 cm).
-- ``still_fraction`` f (default 0): each particle's hand or foot drops its velocity with
-  probability f this frame (a constant-position hypothesis beside the constant-velocity
-  one), for a sudden stop or reversal.
+- ``still_fraction`` f (per part; default 0): each particle's hand or foot drops its
+  velocity with probability f this frame (a constant-position hypothesis beside the
+  constant-velocity one), for a sudden stop or reversal.
+
+Both are per frame whatever the frame rate (``v`` is per frame, ``sd`` scaled by
+``25 / fps``), and the per-part ``scale`` multiplies the adapted sd. Why the feet only, and
+what was measured: docs/motion.md, *Dynamics for fast motion*.
 
 With ``adaptive_noise = 0`` and ``still_fraction = 0`` the model and its random numbers are
 exactly those of the plain model.
@@ -51,11 +55,13 @@ from stratapose.plugin.hookspecs import hookimpl
 from stratapose.plugin.protocols import StateSpec
 from stratapose.plugin.records import DynamicsRecord
 
-__all__ = ["PaperDynamics", "make_paper_dynamics", "LIMB_DEFAULT_SD", "ADAPTIVE_DEFAULT"]
+__all__ = ["PaperDynamics", "make_paper_dynamics", "LIMB_DEFAULT_SD", "ADAPTIVE_DEFAULT", "STILL_DEFAULT"]
 
 LIMB_DEFAULT_SD = {"l_arm": 0.03, "r_arm": 0.03, "l_leg": 0.03, "r_leg": 0.03}
 #: ``adaptive_noise`` per part with a position group (0 for a part not listed).
-ADAPTIVE_DEFAULT = {"l_arm": 0.0, "r_arm": 0.0, "l_leg": 0.0, "r_leg": 0.0}
+ADAPTIVE_DEFAULT = {"l_arm": 0.0, "r_arm": 0.0, "l_leg": 1.0, "r_leg": 1.0}
+#: ``still_fraction`` per part with a position group (0 for a part not listed).
+STILL_DEFAULT = {"l_arm": 0.0, "r_arm": 0.0, "l_leg": 0.0, "r_leg": 0.0}
 #: Rotation noise of a part other than the root (radians per frame at 25 fps).
 PART_ROTATION_DEFAULT_SD = 0.08
 _KNOWN = ("torso_translation_sd", "torso_rotation_sd", "limb_sd", "rotation_sd", "swivel_sd", "velocity_damping",
@@ -96,10 +102,12 @@ class PaperDynamics:
     adaptive_noise : float or dict
         Per part with a position group, the gain k of ``max(sd, k |v_mean|)`` (see the module
         docstring); a number sets every such part, a table the parts it names (the others
-        keep :data:`ADAPTIVE_DEFAULT`, 0).
-    still_fraction : float
-        In [0, 1]: the share of particles whose hands and feet drop their velocity each
-        frame (0).
+        keep :data:`ADAPTIVE_DEFAULT`: 1 for the feet, 0 for the hands; ``--preset paper``
+        gives 0).
+    still_fraction : float or dict
+        In [0, 1], per part with a position group: the share of particles whose hand or foot
+        drops its velocity each frame; a number or a table as ``adaptive_noise`` (the others
+        keep :data:`STILL_DEFAULT`, 0).
     fps : float
         The scene's frame rate.
     layout : BodyLayout
@@ -114,7 +122,7 @@ class PaperDynamics:
     velocity_damping: float = 0.7
     torso_velocity_damping: float = 0.8
     adaptive_noise: float | dict[str, float] = field(default_factory=dict)
-    still_fraction: float = 0.0
+    still_fraction: float | dict[str, float] = field(default_factory=dict)
     fps: float = 25.0
     layout: BodyLayout = PAPER22_LAYOUT
     name: str = "paper"
@@ -122,7 +130,7 @@ class PaperDynamics:
     def __post_init__(self) -> None:
         for key in ("torso_translation_sd", "torso_rotation_sd", "swivel_sd"):
             setattr(self, key, _number(key, getattr(self, key)))
-        for key in ("velocity_damping", "torso_velocity_damping", "still_fraction"):
+        for key in ("velocity_damping", "torso_velocity_damping"):
             setattr(self, key, _number(key, getattr(self, key), 0.0, 1.0))
         if not (isinstance(self.fps, (int, float)) and self.fps > 0):
             raise InputError(f"[dynamics.paper]: fps must be > 0, got {self.fps}")
@@ -140,24 +148,28 @@ class PaperDynamics:
             full = {p: float(LIMB_DEFAULT_SD.get(p, default)) if key == "limb_sd" else default for p in parts}
             full.update({p: _number(f"{key}.{p}", v) for p, v in table.items()})
             setattr(self, key, full)
-        self.adaptive_noise = self._adaptive_table(self.adaptive_noise, pos_parts)
+        self.adaptive_noise = self._part_table("adaptive_noise", self.adaptive_noise, pos_parts, ADAPTIVE_DEFAULT)
+        self.still_fraction = self._part_table("still_fraction", self.still_fraction, pos_parts, STILL_DEFAULT, 1.0)
 
-    def _adaptive_table(self, value: Any, parts: list[str]) -> dict[str, float]:
-        """``adaptive_noise`` as {part: gain} over the parts with a position group."""
+    def _part_table(self, key: str, value: Any, parts: list[str], defaults: dict[str, float],
+                    hi: float | None = None) -> dict[str, float]:
+        """A number (every part) or a table of part = number (the others keep ``defaults``)
+        as {part: value} over ``parts``, each in [0, hi]."""
         if isinstance(value, dict):
             unknown = set(value) - set(parts)
             if unknown:
-                raise InputError(f"[dynamics.paper] adaptive_noise: unknown parts {sorted(unknown)} for body model "
+                raise InputError(f"[dynamics.paper] {key}: unknown parts {sorted(unknown)} for body model "
                                  f"{self.layout.name!r}; expected some of {parts}")
-            full = {p: float(ADAPTIVE_DEFAULT.get(p, 0.0)) for p in parts}
-            full.update({p: _number(f"adaptive_noise.{p}", v) for p, v in value.items()})
+            full = {p: float(defaults.get(p, 0.0)) for p in parts}
+            full.update({p: _number(f"{key}.{p}", v, 0.0, hi) for p, v in value.items()})
             return full
         try:
-            k = _number("adaptive_noise", value)
+            x = _number(key, value, 0.0, hi)
         except InputError:
-            raise InputError(f"[dynamics.paper] adaptive_noise: expected a number >= 0 or a table of part = number, "
+            want = f"a number in [0, {hi:g}]" if hi is not None else "a number >= 0"
+            raise InputError(f"[dynamics.paper] {key}: expected {want} or a table of part = number, "
                              f"got {value!r}") from None
-        return {p: k for p in parts}
+        return {p: x for p in parts}
 
     @property
     def _time_scale(self) -> float:
@@ -212,15 +224,17 @@ class PaperDynamics:
                     sl = slice(i0, i0 + 3)
                     v = state[f"velocity:{g.name}"]
                     k_adapt = self.adaptive_noise[self.layout.parts[part]]
-                    if k_adapt == 0.0 and self.still_fraction == 0.0:  # the plain model
+                    still = self.still_fraction[self.layout.parts[part]]
+                    if k_adapt == 0.0 and still == 0.0:  # the plain model
                         out[:, sl] += v + rng.standard_normal((n, 3)) * (sd * ts * sc[:, None])
                     else:
-                        out[:, sl] += self._limb_step(v, sd * ts, sc, k_adapt, rng)
+                        out[:, sl] += self._limb_step(v, sd * ts, sc, k_adapt, still, rng)
                 else:
                     out[:, i0] += rng.standard_normal(n) * (sd * ts * sc)
         return out
 
-    def _limb_step(self, v: np.ndarray, sd: float, sc: np.ndarray, k_adapt: float,
+    @staticmethod
+    def _limb_step(v: np.ndarray, sd: float, sc: np.ndarray, k_adapt: float, still: float,
                    rng: np.random.Generator) -> np.ndarray:
         """A hand's or foot's displacement (N, 3) with the adaptive noise and the still share.
 
@@ -230,13 +244,14 @@ class PaperDynamics:
         sd : the part's noise sd per axis at the scene's frame rate.
         sc : (N,) the per-particle scale of the part.
         k_adapt : the part's ``adaptive_noise`` gain.
-        rng : the run's generator: first N uniforms when ``still_fraction > 0``, then (N, 3)
-            normals, as the plain model.
+        still : the part's ``still_fraction``.
+        rng : the run's generator: first N uniforms when ``still > 0``, then (N, 3) normals,
+            as the plain model.
         """
         n = v.shape[0]
         step = v
-        if self.still_fraction > 0.0:
-            keep = rng.random(n) >= self.still_fraction
+        if still > 0.0:
+            keep = rng.random(n) >= still
             step = v * keep[:, None]
         sd_part = max(sd, k_adapt * float(np.linalg.norm(v.mean(axis=0)))) if n else sd
         return step + rng.standard_normal((n, 3)) * (sd_part * sc[:, None])

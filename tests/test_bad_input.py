@@ -80,7 +80,7 @@ CASES = {
     "adaptive-noise-negative": (_config("[dynamics.paper]\nadaptive_noise = { l_leg = -1.0 }\n"), 2,
                                 ["[dynamics.paper] adaptive_noise.l_leg", "-1.0"]),
     "still-fraction-over-1": (_config("[dynamics.paper]\nstill_fraction = 2\n"), 2,
-                              ["[dynamics.paper] still_fraction", "[0.0, 1.0]", "2"]),
+                              ["[dynamics.paper] still_fraction", "[0, 1]", "2"]),
     "k-hue-word": (_config('[cue.colour]\nk_hue = "wide"\n'), 2, ["t.toml", "[cue.colour] k_hue", "'wide'"]),
     "unknown-cue": (_config('[tracker]\ncues = ["overlap", "nosuch"]\n'), 2,
                     ["t.toml", "tracker.cues", "'nosuch'"]),

@@ -42,6 +42,8 @@ def _state(n: int, velocities: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     ({"still_fraction": -0.1}, "still_fraction"),
     ({"still_fraction": "half"}, "still_fraction"),
     ({"still_fraction": float("inf")}, "still_fraction"),
+    ({"still_fraction": {"l_arm": 1.01}}, "still_fraction.l_arm"),
+    ({"still_fraction": {"torso": 0.1}}, "still_fraction: unknown parts ['torso']"),
 ])
 def test_bad_values_are_input_errors_naming_the_key(settings, key):
     with pytest.raises(InputError) as e:
@@ -49,12 +51,15 @@ def test_bad_values_are_input_errors_naming_the_key(settings, key):
     assert f"[dynamics.paper] {key}" in str(e.value)
 
 
-def test_good_values_are_read_as_per_part_gains():
-    assert make_paper_dynamics({"adaptive_noise": 0.5}).adaptive_noise == {p: 0.5 for p in LIMBS}
-    d = make_paper_dynamics({"adaptive_noise": {"r_arm": 2}, "still_fraction": 1})
-    assert d.adaptive_noise["r_arm"] == 2.0 and d.still_fraction == 1.0
-    default = make_paper_dynamics({}).adaptive_noise
-    assert {p: d.adaptive_noise[p] for p in LIMBS if p != "r_arm"} == {p: default[p] for p in LIMBS if p != "r_arm"}
+def test_good_values_are_read_as_per_part_values():
+    d = make_paper_dynamics({"adaptive_noise": 0.5, "still_fraction": 1})
+    assert d.adaptive_noise == {p: 0.5 for p in LIMBS} and d.still_fraction == {p: 1.0 for p in LIMBS}
+    default = make_paper_dynamics({})
+    d = make_paper_dynamics({"adaptive_noise": {"r_arm": 2}, "still_fraction": {"l_leg": 0.25}})
+    assert d.adaptive_noise["r_arm"] == 2.0 and d.still_fraction["l_leg"] == 0.25
+    for key, named in (("adaptive_noise", "r_arm"), ("still_fraction", "l_leg")):  # the others keep the defaults
+        got, want = getattr(d, key), getattr(default, key)
+        assert {p: got[p] for p in LIMBS if p != named} == {p: want[p] for p in LIMBS if p != named}
 
 
 def test_the_options_add_no_state():
@@ -126,6 +131,19 @@ def test_still_fraction_drops_the_velocity_of_that_share_of_particles():
     both = np.mean(dropped["l_arm"] & dropped["r_leg"])
     assert abs(both - f * f) < 4 * np.sqrt(f * f * (1 - f * f) / n), both
     np.testing.assert_array_equal(out[:, list(SWIVEL.values())], 0.0)
+
+
+def test_still_fraction_per_part():
+    """A table gives each hand and foot its own share; a part at 0 keeps its velocity."""
+    n = 40000
+    shares = {"l_arm": 0.1, "r_arm": 0.0, "l_leg": 0.5, "r_leg": 1.0}
+    v = np.array([0.03, 0.01, -0.02])
+    state = _state(n, {f"velocity:{p}.target": np.tile(v, (n, 1)) for p in LIMBS})
+    dyn = PaperDynamics(limb_sd={p: 0.0 for p in LIMBS}, adaptive_noise=0.0, still_fraction=shares)
+    out = dyn.propagate(1, np.zeros((n, 22)), state, np.random.default_rng(4), np.ones((n, 4)))
+    for p, f in shares.items():
+        still = np.all(out[:, TARGET[p]:TARGET[p] + 3] == 0.0, axis=1).mean()
+        assert abs(still - f) <= 4 * np.sqrt(f * (1 - f) / n), (p, still)
 
 
 def test_still_fraction_leaves_the_torso_its_velocity():

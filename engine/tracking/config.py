@@ -94,7 +94,8 @@ PRESETS: dict[str, dict[str, Any]] = {
     "paper": {"tracker": {"cues": ["overlap", "edge", "colour"], "occlusion": False, "weight_exponent": 1.0,
                           "flag_rule": "absolute"},
               "beta": {"torso": 3.5, "l_arm": 3.5, "r_arm": 3.5, "l_leg": 3.5, "r_leg": 3.5, "default": 3.5},
-              "dynamics": {"paper": {"torso_velocity_damping": 0.0, "torso_translation_sd": 0.04}}},
+              "dynamics": {"paper": {"torso_velocity_damping": 0.0, "torso_translation_sd": 0.04,
+                                     "adaptive_noise": 0.0}}},
 }
 
 _CHOICES = {
