@@ -49,8 +49,9 @@ def rest_positions_cm() -> dict[str, np.ndarray]:
     return pos
 
 
-def write_tiny_bvh(path: Path, frames: int = 240) -> Path:
-    """Write the take (``frames`` frames at ``SOURCE_FPS``) to ``path``."""
+def write_tiny_bvh(path: Path, frames: int = 240, root_path=None) -> Path:
+    """Write the take (``frames`` frames at ``SOURCE_FPS``) to ``path``; ``root_path`` (times s ->
+    (F, 3) cm, Y up) replaces :func:`root_path_cm`."""
     children: dict[str | None, list] = {}
     for j in _JOINTS:
         children.setdefault(j[1], []).append(j)
@@ -74,7 +75,7 @@ def write_tiny_bvh(path: Path, frames: int = 240) -> Path:
 
     block(_JOINTS[0], 0)
     t = np.arange(frames) / SOURCE_FPS
-    root = root_path_cm(t) + np.array(_JOINTS[0][2])
+    root = (root_path_cm if root_path is None else root_path)(t) + np.array(_JOINTS[0][2])
     n_rot = 3 * (len(_JOINTS) - 1)
     lines += ["MOTION", f"Frames: {frames}", f"Frame Time: {1.0 / SOURCE_FPS:.10f}"]
     for r in root:

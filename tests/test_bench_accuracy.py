@@ -75,3 +75,72 @@ def test_plan_cases_mixes_are_the_documented_ones(tmp_path):
     assert names[n + 3:] == [f"{stems[i]}+{stems[i + n // 3]}+{stems[i + 2 * (n // 3)]}" for i in range(2)]
     held = {c.name for c in cases if c.held_out}
     assert HELD_OUT[3] in held and all(HELD_OUT[3] in name for name in held)
+
+
+def _views_brute(scene):
+    """Per frame, the fewest cameras (over the people) seeing all of a person's joints: cv2.projectPoints."""
+    import tomllib
+
+    import cv2
+
+    cal = tomllib.loads((scene / "calibration.toml").read_text())
+    cams = [v for k, v in cal.items() if k.startswith("cam_")]
+    out = []
+    for line in (scene / "groundtruth.jsonl").read_text().splitlines():
+        least = len(cams)
+        for person in json.loads(line)["people"].values():
+            X = np.array(list(person["joints"].values()))
+            n = 0
+            for c in cams:
+                R, _ = cv2.Rodrigues(np.array(c["rotation"]))
+                z = (X @ R.T + np.array(c["translation"]))[:, 2]
+                uv, _ = cv2.projectPoints(X, np.array(c["rotation"]), np.array(c["translation"]),
+                                          np.array(c["matrix"]), np.array(c["distortions"]))
+                uv = uv.reshape(-1, 2) + 0.5
+                w, h = c["size"]
+                n += bool(np.all((uv[:, 0] >= 0) & (uv[:, 0] < w) & (uv[:, 1] >= 0) & (uv[:, 1] < h) & (z > 0)))
+            least = min(least, n)
+        out.append(least)
+    return np.array(out)
+
+
+def test_longest_run_against_brute_force():
+    from stratapose.bench.accuracy import longest_run
+
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        m = rng.random(rng.integers(0, 15)) < rng.random()
+        best = (0, 0)
+        for s in range(len(m)):
+            for e in range(s + 1, len(m) + 1):
+                if m[s:e].all() and e - s > best[1]:
+                    best = (s, e - s)
+        assert longest_run(m) == best
+
+
+def test_a_take_that_leaves_the_views_is_benchmarked_on_its_stretch_inside_them(tmp_path, capsys):
+    from stratapose.bench.accuracy import MIN_VIEWS, views_per_frame
+
+    takes = tmp_path / "takes"
+    takes.mkdir()
+    # a straight run along x at 6 m/s: 30 frames at 25 fps cover 7 m, out past the 4 m camera ring
+    write_tiny_bvh(takes / "far.bvh", frames=240,
+                   root_path=lambda t: np.stack([600.0 * t, np.zeros_like(t), np.zeros_like(t)], -1))
+    report_dir = tmp_path / "report"
+    assert main(["bench", "accuracy", str(takes), "--seeds", "1", "--frames", "30", "--particles", "30",
+                 "-o", str(report_dir), "--json"]) == 0
+    (row,) = json.loads(capsys.readouterr().out)["cases"]
+    scenes = {json.loads((s / "bench.json").read_text())["start_frame"]: s
+              for s in (report_dir / "work" / "scenes").iterdir()}
+    whole = _views_brute(scenes[0])
+    assert len(whole) == 30 and whole.min() < MIN_VIEWS  # the take does leave the views
+    inside = np.flatnonzero(whole >= MIN_VIEWS)
+    assert 2 <= len(inside) < 30
+    np.testing.assert_array_equal(views_per_frame(scenes[0]), whole)
+    # the tracked scene starts inside the first window and every frame of it is seen by enough cameras
+    assert row["start_frame"] >= inside[0] and row["start_frame"] + row["frames"] <= inside[-1] + 1
+    used = scenes[row["start_frame"]]
+    assert (_views_brute(used) >= MIN_VIEWS).all() and len(_views_brute(used)) == row["frames"]
+    assert str(used) in row["seeds"][0]["out"] or used.name in row["seeds"][0]["out"]
+    md = (report_dir / "accuracy.md").read_text()
+    assert f"| far | 1 | {row['frames']} from {row['start_frame']} |" in md

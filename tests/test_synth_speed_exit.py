@@ -100,3 +100,28 @@ def test_exit_take_leaves_every_view_and_comes_back(tmp_path):
 def test_exit_refuses_a_take_too_short_to_walk_out_and_back(tmp_path, capsys):
     assert main(["synth", str(tmp_path / "x"), "--motion", "exit", "--num-frames", "100", "--no-progress"]) == 2
     assert "--num-frames must be 226 to 376" in capsys.readouterr().err
+
+
+def test_start_frame_plays_the_take_from_there_placed_anew(tmp_path, capsys):
+    bvh = write_tiny_bvh(tmp_path / "tiny.bvh", frames=240)
+    full = _synth(tmp_path / "full", "--motion", str(bvh), "--num-frames", "30")
+    part = _synth(tmp_path / "part", "--motion", str(bvh), "--num-frames", "12", "--start-frame", "9")
+    a = np.array([[obj["people"]["alice"]["joints"][j] for j in JOINTS] for obj in _truth(full)])
+    b = np.array([[obj["people"]["alice"]["joints"][j] for j in JOINTS] for obj in _truth(part)])
+    assert b.shape == (12, len(JOINTS), 3)
+    # the same motion as the full take's frames 9..20, moved by one horizontal offset (placed anew)
+    shift = (b - a[9:21]).reshape(-1, 3)
+    np.testing.assert_allclose(shift, np.broadcast_to(shift[0], shift.shape), atol=1e-9)
+    assert abs(shift[0, 2]) < 1e-9 and np.linalg.norm(shift[0, :2]) > 1e-3
+    # its pelvis path is centred, as a take's is
+    lo, hi = b[:, 0, :2].min(0), b[:, 0, :2].max(0)
+    np.testing.assert_allclose(0.5 * (lo + hi), 0.0, atol=1e-9)
+    capsys.readouterr()
+    assert main(["synth", str(tmp_path / "x"), "--motion", str(bvh), "--start-frame", "-1", "--no-progress"]) == 2
+    assert "--start-frame must be a non-negative" in capsys.readouterr().err
+    assert main(["synth", str(tmp_path / "y"), "--motion", "walk", "--start-frame", "2", "--no-progress"]) == 2
+    assert "--start-frame applies to BVH takes" in capsys.readouterr().err
+    # 240 source frames at 120 fps hold 50 frames at 25 fps: 45 from frame 10 are too many
+    assert main(["synth", str(tmp_path / "z"), "--motion", str(bvh), "--start-frame", "10", "--num-frames", "45",
+                 "--no-progress"]) == 2
+    assert "from --start-frame 10" in capsys.readouterr().err

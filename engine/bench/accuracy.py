@@ -11,7 +11,12 @@ by file stem (then path):
 
 Every case is rendered with ``synth`` (5 cameras, 640x480, 25 fps, scene seed 0) over its
 first ``frames`` frames (250; a take with fewer frames at 25 fps gives all it has; a mix,
-its shortest take's) and tracked with the default config (or ``--config``) for seeds 0 ..
+its shortest take's). A take that leaves the capture volume (some frame where fewer than
+``MIN_VIEWS`` of the cameras see every joint of every person: a long BVH walk, centred, goes
+out past the cameras at both ends) is rendered again from the start of its longest run of
+frames that enough cameras see, over that run (``synth --start-frame``, the window placed as
+a take), up to ``WINDOW_TRIES`` times; the row's ``start_frame`` says where it begins in the
+take. The case is then tracked with the default config (or ``--config``) for seeds 0 ..
 ``seeds - 1`` (3). ``--model-error L,R,J`` renders the same takes with a mismatched tracking
 model (``synth --model-error``). ``--quick``: the takes named in ``QUICK_TAKES`` that DIR
 holds (else its first two), the first two-person mix of those, ``QUICK_FRAMES`` frames, one
@@ -50,7 +55,7 @@ import numpy as np
 from stratapose.errors import InputError
 
 __all__ = ["HELD_OUT", "QUICK_TAKES", "QUICK_FRAMES", "FRAMES", "FPS", "CAMERAS", "MIX2_COUNT", "MIX3_COUNT",
-           "Case", "find_takes", "plan_cases", "run_accuracy_bench", "summarise"]
+           "MIN_VIEWS", "WINDOW_TRIES", "Case", "views_per_frame", "longest_run", "find_takes", "plan_cases", "run_accuracy_bench", "summarise"]
 
 #: held out of every tuning (file stems): the Bandai kick, dance-short and bye, CMU 131_03
 HELD_OUT = ("dataset-1_kick_normal_001", "dataset-1_dance-short_normal_001", "dataset-1_bye_normal_001", "131_03")
@@ -62,6 +67,10 @@ FPS = 25.0
 CAMERAS = 5
 MIX2_COUNT = 3
 MIX3_COUNT = 2
+#: a frame is inside the capture volume when at least this many cameras see every joint of every person
+MIN_VIEWS = 4
+#: renders of a shorter window at most, for a take that leaves the volume
+WINDOW_TRIES = 3
 _MARKER = "bench.json"
 
 
@@ -164,25 +173,82 @@ class _Run:
     result: dict = field(default_factory=dict)
 
 
-def _render(case: Case, frames: int, model_error: str | None, work: Path, force: bool,
-            log: Callable[[str], None]) -> tuple[Path, int]:
-    frames = min([frames] + [_available_frames(t) for t in case.takes])
-    key = _digest("scene", [_file_digest(t) for t in case.takes], frames, FPS, CAMERAS, model_error)
+def views_per_frame(scene: Path) -> np.ndarray:
+    """(F,) int: per frame of ``scene``'s ``groundtruth.jsonl``, the fewest cameras (over the
+    people the truth has in that frame) in whose image every joint of the person lies, in
+    front of the camera. A frame with nobody in it counts every camera."""
+    from stratapose.cameras.calibration.load import load_calibration
+
+    rig = load_calibration(scene / "calibration.toml")
+    counts = []
+    with open(scene / "groundtruth.jsonl", encoding="utf-8") as fh:
+        for line in fh:
+            people = json.loads(line)["people"]
+            least = len(rig)
+            for person in people.values():
+                if "joints" not in person:
+                    continue
+                X = np.array(list(person["joints"].values()), dtype=np.float64)
+                seen = sum(bool(np.all(cam.in_image(cam.project(X)) & (cam.depth(X) > 0))) for cam in rig)
+                least = min(least, seen)
+            counts.append(least)
+    return np.array(counts, dtype=np.int64)
+
+
+def longest_run(mask: np.ndarray) -> tuple[int, int]:
+    """``(start, length)`` of the longest run of True in ``mask`` (the first such run; (0, 0) if none)."""
+    best, start = (0, 0), None
+    for i, m in enumerate(list(mask) + [False]):
+        if m and start is None:
+            start = i
+        elif not m and start is not None:
+            if i - start > best[1]:
+                best = (start, i - start)
+            start = None
+    return best
+
+
+def _render_window(case: Case, start: int, frames: int, model_error: str | None, work: Path, force: bool,
+                   log: Callable[[str], None]) -> Path:
+    parts: list[Any] = [[_file_digest(t) for t in case.takes], frames, FPS, CAMERAS, model_error]
+    if start:
+        parts.append(("start", start))
+    key = _digest("scene", *parts)
     folder = work / "scenes" / f"{case.name}-{key}"
     if not force and _cached(folder, key):
-        return folder, frames
+        return folder
     if folder.exists():
         shutil.rmtree(folder)
-    log(f"synth {case.name} ({case.people} people, {frames} frames)")
+    log(f"synth {case.name} ({case.people} people, {frames} frames" + (f" from frame {start})" if start else ")"))
     args = ["synth", str(folder), "--people", str(case.people), "--motion", ",".join(str(t) for t in case.takes),
             "--num-frames", str(frames), "--cameras", str(CAMERAS), "--fps", str(FPS), "--no-progress"]
+    if start:
+        args += ["--start-frame", str(start)]
     if model_error is not None:
         args += ["--model-error", model_error]
     if _quiet_main(args) != 0:
         raise InputError(f"bench accuracy: synth of {case.name} failed (see the messages above)")
     _mark(folder, key, {"case": case.name, "takes": [str(t) for t in case.takes], "frames": frames,
-                        "model_error": model_error})
-    return folder, frames
+                        "start_frame": start, "model_error": model_error})
+    return folder
+
+
+def _render(case: Case, frames: int, model_error: str | None, work: Path, force: bool,
+            log: Callable[[str], None]) -> tuple[Path, int, int]:
+    """The case's scene, its frame count and the take frame it starts at (module docstring)."""
+    frames = min([frames] + [_available_frames(t) for t in case.takes])
+    start = 0
+    folder = _render_window(case, start, frames, model_error, work, force, log)
+    for _ in range(WINDOW_TRIES):
+        inside = views_per_frame(folder) >= MIN_VIEWS
+        if inside.all():
+            break
+        s, n = longest_run(inside)
+        if n < 2:  # nothing to track inside the volume: keep the whole take
+            break
+        start, frames = start + s, n
+        folder = _render_window(case, start, frames, model_error, work, force, log)
+    return folder, frames, start
 
 
 def _track(case: Case, scene: Path, seed: int, config: Path | None, particles: int | None, work: Path,
@@ -233,7 +299,7 @@ def _median(values: list) -> float | None:
     return float(np.median(vals)) if vals else None
 
 
-def summarise(case: Case, frames: int, runs: list[_Run]) -> dict[str, Any]:
+def summarise(case: Case, frames: int, runs: list[_Run], start_frame: int = 0) -> dict[str, Any]:
     """A case's row: the median over seeds of each figure, and every seed's (``seeds``)."""
     per = [r.result for r in runs]
     joints: dict[str, list[float]] = {}
@@ -242,7 +308,7 @@ def summarise(case: Case, frames: int, runs: list[_Run]) -> dict[str, Any]:
     people = list(per[0]["people_mm"]) if per else []
     return {
         "case": case.name, "people": case.people, "takes": [str(t) for t in case.takes], "frames": frames,
-        "held_out": case.held_out,
+        "start_frame": start_frame, "held_out": case.held_out,
         "mean_mm": _median([r["mean_mm"] for r in per]),
         "worst_joint": max(joints, key=lambda j: (len(joints[j]), float(np.median(joints[j])))) if joints else None,
         "worst_joint_mm": _median([r["worst_joint_mm"] for r in per]),
@@ -296,12 +362,12 @@ def run_accuracy_bench(folder: str | Path, *, quick: bool = False, seeds: int | 
     cases = plan_cases(find_takes(folder), quick, singles_only)
     rows = []
     for case in cases:
-        scene, n = _render(case, frames, model_error, work, force, log)
+        scene, n, start = _render(case, frames, model_error, work, force, log)
         runs = []
         for seed in range(seeds):
             out = _track(case, scene, seed, config, particles, work, force, log)
             runs.append(_Run(seed, out, run_figures(out, scene)))
-        rows.append(summarise(case, n, runs))
+        rows.append(summarise(case, n, runs, start))
         log(f"{case.name}: {rows[-1]['mean_mm']:.1f} mm (median of {seeds} seed(s))")
     return {"folder": str(folder), "quick": quick, "singles_only": singles_only, "seeds": seeds, "frames": frames, "model_error": model_error,
             "config": None if config is None else str(config), "particles": particles, "cases": rows}

@@ -37,6 +37,8 @@ def _cell(row: dict, key: str) -> str:
         return f"{v:.1f}"
     if key == "longest_lost_run":
         return f"{v:g}"
+    if key == "frames" and row.get("start_frame"):
+        return f"{v} from {row['start_frame']}"
     return str(v)
 
 
@@ -47,7 +49,8 @@ def _sections(report: dict) -> list[tuple[str, list[dict]]]:
 
 
 def _title(report: dict) -> str:
-    bits = [f"{report['seeds']} seed(s)", f"first {report['frames']} frames at 25 fps, 5 cameras"]
+    bits = [f"{report['seeds']} seed(s)", f"first {report['frames']} frames at 25 fps, 5 cameras "
+            f"(a take that leaves the cameras' views: its longest stretch inside them, 'N from S')"]
     if report.get("model_error"):
         bits.append(f"model error {report['model_error']}")
     if report.get("quick"):

@@ -51,6 +51,11 @@ def register(sub) -> argparse.ArgumentParser:
              "retargeted joint positions are resampled in time by linear interpolation between the two "
              "nearest source frames, as for a change of --fps (default 1)",
     )
+    p.add_argument(
+        "--start-frame", type=int, default=0, metavar="S",
+        help="BVH takes: skip the first S frames (at --fps, after --speed) and place the take as if it "
+             "began there, e.g. to keep a long walk inside the cameras' views (default 0)",
+    )
     p.add_argument("--seed", type=int, default=0, metavar="S", help="random seed (default 0)")
     p.add_argument(
         "--model-error", default=None, metavar="L,R,J",
@@ -98,7 +103,8 @@ def check_args(args: argparse.Namespace) -> tuple[int, int]:
     from stratapose.synth.take import check_take
 
     error = parse_model_error(args.model_error) if args.model_error is not None else None
-    check_take(args.people, args.motion, error, args.placement, not args.no_init, args.height_only, args.speed)
+    check_take(args.people, args.motion, error, args.placement, not args.no_init, args.height_only, args.speed,
+               args.start_frame)
     return parse_size(args.size)
 
 
@@ -125,7 +131,7 @@ def run(args: argparse.Namespace) -> int:
     take = synthesise(args.out, people=args.people, cameras=args.cameras, num_frames=args.num_frames, fps=args.fps,
                       motion=args.motion, seed=args.seed, size=size, model_error=error, force=args.force,
                       progress=not args.no_progress, placement=args.placement, write_init=not args.no_init,
-                      height_only=args.height_only, speed=args.speed)
+                      height_only=args.height_only, speed=args.speed, start_frame=args.start_frame)
     summary = take.summary
     print(
         f"wrote scene {summary.folder} ({summary.num_frames} frames, {len(summary.cameras)} cameras "

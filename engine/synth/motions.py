@@ -68,35 +68,38 @@ class Motion:
         return np.stack([kinematics.inverse(self.joints[:, p], person) for p, person in enumerate(self.persons)], 1)
 
 
-def _bvh_joints(path: str | Path, num_frames: int, fps: float, speed: float = 1.0) -> np.ndarray:
-    """The first ``num_frames`` frames (F, 15, 3) of a BVH take, z up, at ``fps``, played ``speed``
-    times faster (``retarget.bvh_motion``), not yet placed."""
+def _bvh_joints(path: str | Path, num_frames: int, fps: float, speed: float = 1.0, start: int = 0) -> np.ndarray:
+    """Frames ``start .. start + num_frames - 1`` (F, 15, 3) of a BVH take, z up, at ``fps``,
+    played ``speed`` times faster (``retarget.bvh_motion``), not yet placed."""
     bvh = read_bvh(path)
     joints = bvh_motion(bvh, fps, up="+z", speed=speed)
-    if joints.shape[0] < num_frames:
+    if joints.shape[0] < start + num_frames:
         at = "" if speed == 1.0 else f" played at {speed:g}x"
+        want = f"the {num_frames} asked for" if start == 0 else f"the {num_frames} asked for from --start-frame {start}"
         raise InputError(
             f"{path}: {bvh.num_frames} frames at {bvh.fps:g} fps{at} give {joints.shape[0]} frames at {fps:g} fps, "
-            f"fewer than the {num_frames} asked for"
+            f"fewer than {want}"
         )
-    return joints[:num_frames]
+    return joints[start:start + num_frames]
 
 
 def from_bvh(path: str | Path, people: int, num_frames: int, fps: float,
-             placement: str | None = None, speed: float = 1.0) -> tuple[np.ndarray, list[Person]]:
+             placement: str | None = None, speed: float = 1.0, start: int = 0) -> tuple[np.ndarray, list[Person]]:
     """Joints (F, P, 15, 3) of one BVH take for every person, z up, resampled to ``fps``, on the floor.
 
     Without ``placement``: one person's pelvis path is centred on the origin; a second person
     is the same take scaled by 0.96 and the two are set 1.5 m apart across the direction of
     travel; three or four people stand on the default ``ring`` (:mod:`stratapose.synth.placement`).
     Person ``p`` is the take scaled by ``SCALES[p]`` (distinct, measured people). ``speed``
-    plays the take faster (``synth --speed``, :func:`~stratapose.synth.retarget.bvh_motion`).
+    plays the take faster (``synth --speed``, :func:`~stratapose.synth.retarget.bvh_motion`);
+    ``start`` skips that many frames (``synth --start-frame``): the rest is placed as a take.
     """
     if placement is None and people > 2:
         placement = "ring"
     if placement is not None:
-        return from_bvh_takes([path] * people, num_frames, fps, placement, scales=SCALES[:people], speed=speed)
-    joints = _bvh_joints(path, num_frames, fps, speed)
+        return from_bvh_takes([path] * people, num_frames, fps, placement, scales=SCALES[:people], speed=speed,
+                              start=start)
+    joints = _bvh_joints(path, num_frames, fps, speed, start)
     travel = joints[-1, 0, :2] - joints[0, 0, :2]
     norm = float(np.linalg.norm(travel))
     side = np.array([-travel[1], travel[0]]) / norm if norm > 0.3 else np.array([1.0, 0.0])
@@ -115,7 +118,8 @@ def from_bvh(path: str | Path, people: int, num_frames: int, fps: float,
 
 
 def from_bvh_takes(paths: Sequence[str | Path], num_frames: int, fps: float, placement: str | None = None,
-                   scales: Sequence[float] | None = None, speed: float = 1.0) -> tuple[np.ndarray, list[Person]]:
+                   scales: Sequence[float] | None = None, speed: float = 1.0,
+                   start: int = 0) -> tuple[np.ndarray, list[Person]]:
     """Joints (F, P, 15, 3) of one BVH take per person, each placed by ``placement``.
 
     Parameters
@@ -130,6 +134,8 @@ def from_bvh_takes(paths: Sequence[str | Path], num_frames: int, fps: float, pla
         Each take scaled about the file's origin before it is measured and placed (default 1).
     speed : float
         Every take played this many times faster (``synth --speed``; default 1).
+    start : int
+        Frames skipped at the start of every take (``synth --start-frame``; default 0).
 
     Returns
     -------
@@ -146,7 +152,7 @@ def from_bvh_takes(paths: Sequence[str | Path], num_frames: int, fps: float, pla
     takes, persons = [], []
     for p, path in enumerate(paths):
         if str(path) not in raw:
-            raw[str(path)] = _bvh_joints(path, num_frames, fps, speed)
+            raw[str(path)] = _bvh_joints(path, num_frames, fps, speed, start)
         j = raw[str(path)] * scales[p]
         person = person_from_joints(j, IDS[p])
         takes.append(place(j, "+z", (0.0, 0.0, 0.0), ankle=ankle_height(person.height)))
@@ -161,7 +167,7 @@ def from_bvh_takes(paths: Sequence[str | Path], num_frames: int, fps: float, pla
 
 def make_motion(name_or_path: str | Path | Sequence[str | Path], people: int, num_frames: int, fps: float,
                 rng: np.random.Generator, up: str = "+z", placement: str | None = None,
-                speed: float = 1.0) -> Motion:
+                speed: float = 1.0, start: int = 0) -> Motion:
     """A take of ``num_frames`` frames at ``fps``.
 
     Parameters
@@ -181,6 +187,9 @@ def make_motion(name_or_path: str | Path | Sequence[str | Path], people: int, nu
     speed : float
         BVH takes only: play the take this many times faster (``synth --speed``; joint
         positions interpolated linearly in time, :func:`~stratapose.synth.retarget.bvh_motion`).
+    start : int
+        BVH takes only: frames (at ``fps``, after ``speed``) skipped at the start; the rest is
+        placed as if the take began there (``synth --start-frame``).
 
     Returns
     -------
@@ -203,6 +212,8 @@ def make_motion(name_or_path: str | Path | Sequence[str | Path], people: int, nu
             raise InputError(f"--placement applies to BVH takes; {name} has its own layout (docs/motion.md)")
         if speed != 1.0:
             raise InputError(f"--speed applies to BVH takes; {name} has its own pace (docs/motion.md)")
+        if start != 0:
+            raise InputError(f"--start-frame applies to BVH takes; {name} starts where it starts (docs/motion.md)")
         params, persons = PROCEDURAL[name](people, num_frames, fps, rng)
         params = params.copy()
         params[..., 0:3] = params[..., 0:3] @ q.T
@@ -214,12 +225,12 @@ def make_motion(name_or_path: str | Path | Sequence[str | Path], people: int, nu
             what = "a .bvh file per person" if len(names) > 1 else "a .bvh file"
             raise InputError(f"--motion must be one of {', '.join(MOTIONS)} or {what}, got {n!r}")
     if len(names) == 1:
-        joints, persons = from_bvh(Path(names[0]), people, num_frames, fps, placement, speed)
+        joints, persons = from_bvh(Path(names[0]), people, num_frames, fps, placement, speed, start)
         return Motion(Path(names[0]).stem + _speed_tag(speed), joints @ q.T, None, persons, float(fps), up)
     if len(names) != people:
         raise InputError(f"--motion gives {len(names)} BVH files for --people {people}: give one file for "
                          f"everybody or one per person")
-    joints, persons = from_bvh_takes([Path(n) for n in names], num_frames, fps, placement, speed=speed)
+    joints, persons = from_bvh_takes([Path(n) for n in names], num_frames, fps, placement, speed=speed, start=start)
     return Motion("+".join(Path(n).stem for n in names) + _speed_tag(speed), joints @ q.T, None, persons, float(fps),
                   up)
 

@@ -29,7 +29,7 @@ class Take:
 
 def check_take(people: int, motion: str | Sequence[str], model_error: tuple[float, float, float] | None = None,
                placement: str | None = None, write_init: bool = True, height_only: bool = False,
-               speed: float = 1.0) -> tuple[str, ...]:
+               speed: float = 1.0, start_frame: int = 0) -> tuple[str, ...]:
     """Refuse a take that cannot be made, naming the flag; returns the motions (one, or one per person).
 
     Raises
@@ -39,7 +39,8 @@ def check_take(people: int, motion: str | Sequence[str], model_error: tuple[floa
         of BVH files whose count is not ``--people``, bump without two people; ``--placement``
         with a procedural motion or unreadable; ``--height-only`` with ``--model-error`` (both
         write the person files); ``--no-init`` with a ``--model-error`` whose J (noise on
-        init.json) is not 0; ``--speed`` not a positive number, or with a procedural motion.
+        init.json) is not 0; ``--speed`` not a positive number, or with a procedural motion;
+        ``--start-frame`` negative, or with a procedural motion.
     """
     if isinstance(people, bool) or int(people) != people or not 1 <= people <= MAX_PEOPLE:
         raise InputError(f"--people must be 1 to {MAX_PEOPLE}, got {people}")
@@ -62,6 +63,10 @@ def check_take(people: int, motion: str | Sequence[str], model_error: tuple[floa
         raise InputError(f"--speed must be a positive number (1.5 plays the take 1.5 times faster), got {speed!r}")
     if procedural and speed != 1.0:
         raise InputError(f"--speed applies to BVH takes; {motions[0]} has its own pace")
+    if isinstance(start_frame, bool) or int(start_frame) != start_frame or start_frame < 0:
+        raise InputError(f"--start-frame must be a non-negative whole number of frames, got {start_frame!r}")
+    if procedural and start_frame != 0:
+        raise InputError(f"--start-frame applies to BVH takes; {motions[0]} starts where it starts")
     if placement is not None:
         if procedural:
             raise InputError(f"--placement applies to BVH takes; {motions[0]} has its own layout")
@@ -79,7 +84,7 @@ def synthesise(out: str | Path, *, people: int = 1, cameras: int = 5, num_frames
                motion: str | Sequence[str] = "walk", seed: int = 0, size: tuple[int, int] = (640, 480),
                model_error: tuple[float, float, float] | None = None, force: bool = False,
                progress: bool = False, placement: str | None = None, write_init: bool = True,
-               height_only: bool = False, speed: float = 1.0) -> Take:
+               height_only: bool = False, speed: float = 1.0, start_frame: int = 0) -> Take:
     """Render a synthetic studio take into the scene folder ``out``.
 
     Parameters are those of ``stratapose synth`` (its flags check them, and so does
@@ -91,20 +96,22 @@ def synthesise(out: str | Path, *, people: int = 1, cameras: int = 5, num_frames
     (``--no-init``) writes no init.json; ``height_only`` (``--height-only``) writes person
     files holding only the height; ``speed`` (``--speed``) plays a BVH take that many times
     faster (joint positions interpolated linearly in time, see
-    :func:`stratapose.synth.retarget.bvh_motion`).
+    :func:`stratapose.synth.retarget.bvh_motion`); ``start_frame`` (``--start-frame``) skips
+    that many frames (at ``fps``, after ``speed``) of a BVH take, which is placed as if it
+    began there.
     """
     from stratapose.synth.motions import make_motion
     from stratapose.synth.studio import WALL_RADIUS, camera_ring
     from stratapose.synth.writer import PERSON_IDS, prepare_folder, write_scene
 
-    motions = check_take(people, motion, model_error, placement, write_init, height_only, speed)
+    motions = check_take(people, motion, model_error, placement, write_init, height_only, speed, start_frame)
     out = Path(out)
     prepare_folder(out, force)  # refuse early, before any work
     start = time.perf_counter()
     rng = np.random.default_rng(seed)
     rig = camera_ring(cameras, size=size, rng=rng)
     take = make_motion(motions if len(motions) > 1 else motions[0], people, num_frames, fps, rng, up="+z",
-                       placement=placement, speed=float(speed))
+                       placement=placement, speed=float(speed), start=int(start_frame))
     persons = [p if p.id == pid else _renamed(p, pid) for p, pid in zip(take.persons, PERSON_IDS)]
     name = take.name
     bar = _progress_bar if progress and sys.stdout.isatty() else None
