@@ -32,6 +32,7 @@ log = logging.getLogger(__name__)
 #: Built-in plugin modules, registered explicitly in this order.
 BUILTIN_PLUGINS: list[str] = [
     "stratapose.plugins.cues",
+    "stratapose.plugins.coverage",
     "stratapose.plugins.dynamics",
     "stratapose.plugins.body_models",
     "stratapose.plugins.segmenters",

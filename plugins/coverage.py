@@ -1,0 +1,260 @@
+"""The ``coverage`` cue: a limb is scored by how much of the foreground within its reach it
+explains (a built-in plugin, off unless a config names it; docs/recovery.md, "Coverage").
+
+The silhouette cues (``overlap``, ``edge``) score how much of the model lies inside the
+silhouettes. A limb folded against the body, or hidden inside the other leg, lies inside
+them too and scores about as well as the limb where it really is, while the silhouette of
+the real limb (an arm stretched out, a leg stepped far forward) is explained by nothing.
+This cue scores the other direction, for the hand and foot parts (``l_arm``, ``r_arm``,
+``l_leg``, ``r_leg``; every other part abstains):
+
+1. Points. Once per frame and person (at the first evaluation of a limb layer in the frame;
+   again for an evaluation of a different set of people), each limb's foreground is
+   sampled as the image proposals sample it (:mod:`stratapose.tracking.proposals`): points
+   on rays through ``samples`` foreground pixels per limb (over all cameras), one point per
+   ray in the ball of the limb's reach about its root joint (shoulder or hip, at the mean of
+   the person's particles), kept where they lie inside the silhouettes, not nearer the
+   root than a third of the reach and not within
+   ``head_clearance`` of the head joint (a head the body model poses stiffly, bowed in
+   the images, leaves foreground no limb should be pulled to). A point is then dropped when the rest of the body explains it: when
+   in every camera that sees it, it projects inside the outline of the person's other parts
+   and of the other people (the body model's surface points, ``RENDER_SPACING`` apart, posed
+   at the particle nearest the mean joints, projected and grown by ``margin`` metres). What is left is foreground only this limb can explain. Each point is
+   weighted by ``(distance / reach)^2`` (the far end of a protrusion counts most).
+2. Cost. A particle's cost for the part is the weighted share of those points farther than
+   ``radius`` (``arm_radius`` for arms, ``leg_radius`` for legs) from both of the limb's
+   segments (root-middle and middle-end joints) and outside the ball about its hand or foot
+   (the one of step 1) in that particle: 0 when the limb covers all of it, 1 when none. Fewer than ``min_points`` points: the cue abstains for the part
+   (nothing, or too little, to explain).
+
+Its weight is ``[weights] coverage`` (default 1, as any cue's). Random numbers: the points
+come from a generator seeded by the frame, the number of people evaluated and the person, so the same
+input gives the same output; the tracker's own generator is not touched.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import cv2
+import numpy as np
+
+from stratapose.body.silhouette import posed_points, segment_points
+from stratapose.errors import InputError
+from stratapose.plugin.context import CueContext, FrameData, ParticleBatch
+from stratapose.plugin.hookspecs import hookimpl
+from stratapose.plugin.protocols import ABSTAIN
+from stratapose.plugin.records import CueRecord
+from stratapose.body.layout import JOINT_INDEX, JOINTS, LIMBS
+from stratapose.tracking.proposals import LIMB_CHAINS, ImageProposals, ProposalSettings
+
+__all__ = ["CoverageCue", "COVERAGE_DEFAULTS", "stratapose_register_cues"]
+
+#: ``[cue.coverage]`` keys and their defaults (metres; ``samples`` pixels per limb over all cameras)
+COVERAGE_DEFAULTS: dict[str, float] = {
+    "arm_radius": 0.07, "leg_radius": 0.10, "samples": 2048, "margin": 0.02, "min_points": 8,
+    "head_clearance": 0.16,
+}
+_ARMS = ("l_arm", "r_arm")
+#: metres between the surface points of the rest-of-body outlines
+RENDER_SPACING = 0.012
+
+
+def _settings(table: Mapping[str, Any]) -> dict[str, float]:
+    bad = sorted(set(table) - set(COVERAGE_DEFAULTS))
+    if bad:
+        raise InputError(f"config [cue.coverage]: unknown keys {bad}; expected some of {sorted(COVERAGE_DEFAULTS)}")
+    out = dict(COVERAGE_DEFAULTS)
+    for k, v in table.items():
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            raise InputError(f"config [cue.coverage] {k}: expected a number >= 0, got {v!r}")
+        out[k] = float(v)
+    for k in ("samples", "min_points"):
+        if out[k] < 1 or out[k] != int(out[k]):
+            raise InputError(f"config [cue.coverage] {k}: expected a whole number >= 1, got {out[k]!r}")
+    return out
+
+
+def segment_distances(X: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distances (N, M) of points X (M, 3) to the segments a[n]-b[n] (N, 3 each)."""
+    ab = b - a  # (N, 3)
+    ax = X[None, :, :] - a[:, None, :]  # (N, M, 3)
+    t = np.einsum("nmk,nk->nm", ax, ab) / np.maximum(np.einsum("nk,nk->n", ab, ab), 1e-12)[:, None]
+    t = np.clip(t, 0.0, 1.0)
+    return np.linalg.norm(ax - t[..., None] * ab[:, None, :], axis=-1)
+
+
+def _extremity(person, limb_name: str) -> float:
+    """Radius (m) of the ball about a hand or foot (``limb_name``'s extremity) that counts as
+    the limb's own."""
+    limb = next(limb for limb in LIMBS if limb.name == limb_name)
+    return 0.6 * person.radii[limb.extremity_key][0] + 0.02 * person.height
+
+
+def _outline(cam, X: np.ndarray, margin: float) -> np.ndarray:
+    """(h, w) bool: the pixels of ``cam`` within ``margin`` metres (at the points' nearest
+    depth) of a projected point of X (M, 3) in front of it; with points ``RENDER_SPACING``
+    apart this covers the surface they sample."""
+    w, h = cam.size
+    out = np.zeros((h, w), np.uint8)
+    z = cam.depth(X)
+    X = X[z > 1e-3]
+    if not len(X):
+        return out != 0
+    uv = cam.project(X)
+    iu = np.floor(uv[:, 0] + 0.5).astype(np.int64)
+    iv = np.floor(uv[:, 1] + 0.5).astype(np.int64)
+    ok = (iu >= 0) & (iu < w) & (iv >= 0) & (iv < h)
+    out[iv[ok], iu[ok]] = 1
+    px = int(np.ceil((margin + RENDER_SPACING) * float(cam.K[0, 0]) / float(z[z > 1e-3].min())))
+    if px > 0:
+        out = cv2.dilate(out, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * px + 1, 2 * px + 1)))
+    return out != 0
+
+
+class CoverageCue:
+    """The ``coverage`` cue of one run (module docstring)."""
+
+    def __init__(self, context: CueContext, settings: Mapping[str, Any]) -> None:
+        self.s = _settings(settings)
+        self.bodies = context.bodies
+        self.rig = list(context.rig)
+        layout = context.layout
+        self.chains = {i: LIMB_CHAINS[n] for i, n in enumerate(layout.parts) if n in LIMB_CHAINS}
+        self.radius = {i: self.s["arm_radius"] if layout.parts[i] in _ARMS else self.s["leg_radius"] for i in self.chains}
+        self.names = layout.parts
+        # per person and part: the radius of the ball about the hand or foot that counts as the limb's
+        self.extremity = [{i: _extremity(b.person, self.names[i]) for i in self.chains} for b in self.bodies]
+        self.points = ImageProposals(ProposalSettings(fraction=0.0), context.rig, layout)
+        # per person, per segment: surface points (segment frame) for the rest-of-body outlines
+        self.surface = [segment_points(b.shapes(), spacing=RENDER_SPACING) for b in self.bodies]
+        self.segment_part = np.asarray(layout.segment_part)
+        self.frame = 0
+        self.sils: list[np.ndarray] = []
+        self._cache: dict[tuple[int, int], dict[int, tuple[np.ndarray, np.ndarray]]] = {}
+
+    def prepare_frame(self, data: FrameData) -> None:
+        self.frame = int(data.frame)
+        self.sils = list(data.silhouettes)
+        self._cache = {}
+
+    def part_masks(self, poses: list[np.ndarray]) -> list[list[list[np.ndarray]]]:
+        """Per person, per part, per camera: the (h, w) bool outline of that part of the body
+        at ``poses`` (params (P,) per person), grown by ``margin``."""
+        out = []
+        for o, x in enumerate(poses):
+            R, t = self.bodies[o].segment_frames(x[None])
+            per_part = []
+            for part in range(len(self.names)):
+                pts = [p if self.segment_part[s] == part else p[:0] for s, p in enumerate(self.surface[o])]
+                X = posed_points(pts, R[0], t[0])
+                masks = []
+                for cam in self.rig:
+                    masks.append(_outline(cam, X, self.s["margin"]))
+                per_part.append(masks)
+            out.append(per_part)
+        return out
+
+    def _pixels(self, X: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Per camera: (seen (M,) bool, row (M,), column (M,)) of the points X (M, 3)."""
+        out = []
+        for cam in self.rig:
+            w, h = cam.size
+            uv = cam.project(X)
+            pu, pv = uv[:, 0] + 0.5, uv[:, 1] + 0.5
+            seen = (cam.depth(X) > 0) & (pu >= 0) & (pu < w) & (pv >= 0) & (pv < h)
+            out.append((seen, np.clip(pv, 0, h - 1).astype(np.int64), np.clip(pu, 0, w - 1).astype(np.int64)))
+        return out
+
+    def foreground(self, q: int, means: list[np.ndarray], poses: list[np.ndarray], rng: np.random.Generator
+                   ) -> dict[int, tuple[np.ndarray, np.ndarray]]:
+        """Per limb part of person ``q``: the points (M, 3) only that part can explain and their
+        weights (M,) summing to 1 (module docstring, 1.), from the people's mean joints
+        ``means`` (15, 3 each) and representative parameters ``poses``."""
+        J = means[q]
+        per_camera = max(1, int(self.s["samples"]) // max(1, len(self.rig)))
+        reach, pts, label = {}, [], []
+        for part, (root, mid, end) in self.chains.items():
+            a, b, c = (JOINT_INDEX[j] for j in (root, mid, end))
+            reach[part] = (J[a], float(np.linalg.norm(J[b] - J[a]) + np.linalg.norm(J[c] - J[b])))
+            X = self.points._ray_points(reach[part][0], reach[part][1], per_camera, rng)
+            d = np.linalg.norm(X - reach[part][0], axis=1)
+            X = X[d >= reach[part][1] / 3.0]
+            pts.append(X)
+            label.append(np.full(len(X), part))
+        out: dict[int, tuple[np.ndarray, np.ndarray]] = {p: (np.zeros((0, 3)), np.zeros(0)) for p in self.chains}
+        X, label = np.concatenate(pts), np.concatenate(label)
+        if not len(X):
+            return out
+        pix = self._pixels(X)
+        # the hull's rule (as the image proposals'): inside every camera's silhouette that sees it
+        missed = np.zeros(len(X), np.int32)
+        seen_n = np.zeros(len(X), np.int32)
+        for (seen, iv, iu), sil in zip(pix, self.sils):
+            missed += seen & (sil[iv, iu] == 0)
+            seen_n += seen
+        inside = (missed <= self.points.misses) & (seen_n - missed >= self.points.need)
+        inside &= np.linalg.norm(X - J[JOINT_INDEX["head"]], axis=1) >= self.s["head_clearance"]
+        masks = self.part_masks(poses)
+        others = [np.zeros(len(X), bool) for _ in self.rig]
+        own = [[None] * len(self.rig) for _ in self.names]
+        for o in range(len(poses)):
+            for part in range(len(self.names)):
+                for c, (seen, iv, iu) in enumerate(pix):
+                    hit = masks[o][part][c][iv, iu]
+                    if o == q:
+                        own[part][c] = hit
+                    else:
+                        others[c] |= hit
+        for part, (r, rch) in reach.items():
+            explained = np.ones(len(X), bool)
+            for c, (seen, _, _) in enumerate(pix):
+                rest = others[c].copy()
+                for other_part in range(len(self.names)):
+                    if other_part != part:
+                        rest |= own[other_part][c]
+                explained &= ~seen | rest
+            keep = (label == part) & inside & ~explained
+            w = (np.linalg.norm(X[keep] - r, axis=1) / rch) ** 2
+            out[part] = (X[keep], w / w.sum() if len(w) else w)
+        return out
+
+    def evaluate(self, batch: ParticleBatch) -> tuple[np.ndarray, np.ndarray]:
+        people, n = batch.params.shape[:2]
+        L = len(batch.parts)
+        sums = np.zeros((people, n, L), np.float32)
+        counts = np.full((people, n, L), ABSTAIN, np.float32)
+        limbs = [(k, p) for k, p in enumerate(batch.parts) if p in self.chains]
+        if not limbs:
+            return sums, counts
+        joints = [np.asarray(self.bodies[q].joints(batch.params[q]), np.float64)[:, :15] for q in range(people)]
+        means = [j.mean(axis=0) for j in joints]
+        # each person's particle nearest the mean joints stands for the pose
+        poses = [batch.params[q][int(np.argmin(np.sum((joints[q] - means[q]) ** 2, axis=(1, 2))))] for q in range(people)]
+        self.points.prepare_frame(self.sils, means)
+        for q in range(people):
+            key = (people, q)  # once per frame: the first evaluation's mean pose
+            if key not in self._cache:
+                self._cache[key] = self.foreground(q, means, poses, np.random.default_rng([self.frame, people, q]))
+            for k, part in limbs:
+                X, w = self._cache[key][part]
+                if len(X) < self.s["min_points"]:
+                    continue
+                root, mid, end = (JOINT_INDEX[j] for j in self.chains[part])
+                J = joints[q]
+                d = np.minimum(segment_distances(X, J[:, root], J[:, mid]), segment_distances(X, J[:, mid], J[:, end]))
+                tip = np.linalg.norm(X[None, :, :] - J[:, end, None, :], axis=-1)  # (N, M) to the hand or foot
+                covered = (d <= self.radius[part]) | (tip <= self.extremity[q][part])
+                uncovered = (~covered).astype(np.float64) @ w  # (N,) weighted share in [0, 1]
+                sums[q, :, k] = np.clip(uncovered, 0.0, 1.0) * len(X)
+                counts[q, :, k] = len(X)
+        return sums, counts
+
+
+@hookimpl
+def stratapose_register_cues():
+    return [CueRecord(name="coverage", factory=CoverageCue, per_camera=False,
+                      description="share of the foreground within a limb's reach that the limb leaves unexplained "
+                                  "(NumPy; off unless named)")]

@@ -1,0 +1,149 @@
+"""The ``coverage`` cue (plugins/coverage.py): its cost against a brute-force count over the
+foreground points of a synth wave, the raised arm against the same arm hanging, abstentions,
+repeatability and its settings' errors."""
+
+from __future__ import annotations
+
+import json
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from stratapose.body.layout import JOINT_INDEX, PAPER22_LAYOUT
+from stratapose.errors import InputError
+from stratapose.plugin.context import FrameData, ParticleBatch
+from stratapose.tracking.proposals import LIMB_CHAINS
+
+JOINTS = ["pelvis", "thorax", "head", "l_shoulder", "l_elbow", "l_wrist", "r_shoulder", "r_elbow", "r_wrist",
+          "l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle"]
+
+
+@pytest.fixture(scope="module")
+def wave(tmp_path_factory):
+    from stratapose.synth.take import synthesise
+
+    out = tmp_path_factory.mktemp("coverage") / "scene"
+    synthesise(out, motion="wave", num_frames=8, cameras=4, size=(320, 240))
+    return out
+
+
+def _frame(folder, frame):
+    from stratapose.body.models.paper22 import Paper22
+    from stratapose.scene.load import load_scene
+    from stratapose.scene.reader import FrameReader
+    from stratapose.scene.segmentation.silhouettes import Silhouettes
+
+    scene = load_scene(folder, truth=False)
+    with FrameReader(scene) as reader:
+        images = reader.read(frame)
+        sils = Silhouettes(scene, reader).masks(frame, images)
+    truth = {o["frame"]: o for o in map(json.loads, (folder / "groundtruth.jsonl").read_text().splitlines())}
+    joints = np.array([truth[frame]["people"]["alice"]["joints"][j] for j in JOINTS])
+    body = Paper22(scene.people[0].person)
+    return scene, images, sils, joints, body
+
+
+def _make(scene, body, settings=None):
+    from stratapose.plugins.coverage import CoverageCue
+
+    ctx = SimpleNamespace(bodies=(body,), layout=body.layout, rig=scene.rig)
+    return CoverageCue(ctx, settings or {})
+
+
+def _brute(X, w, J, chain, radius):
+    """Weighted share of the points X farther than radius from the limb's two segments (a dense
+    sampling of each segment)."""
+    a, m, e = (J[JOINT_INDEX[j]] for j in chain)
+    pts = np.concatenate([a + np.linspace(0, 1, 801)[:, None] * (m - a), m + np.linspace(0, 1, 801)[:, None] * (e - m)])
+    d = np.min(np.linalg.norm(X[:, None, :] - pts[None], axis=-1), axis=1)
+    return float(np.sum(w[d > radius]))
+
+
+def test_segment_distances_match_a_dense_sampling():
+    from stratapose.plugins.coverage import segment_distances
+
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(30, 3))
+    a, b = rng.normal(size=(5, 3)), rng.normal(size=(5, 3))
+    d = segment_distances(X, a, b)
+    for n in range(5):
+        pts = a[n] + np.linspace(0, 1, 20001)[:, None] * (b[n] - a[n])
+        brute = np.min(np.linalg.norm(X[:, None, :] - pts[None], axis=-1), axis=1)
+        np.testing.assert_allclose(d[n], brute, atol=2e-4)
+
+
+def test_raised_arm_explains_the_foreground_the_hanging_arm_leaves(wave):
+    scene, images, sils, joints, body = _frame(wave, 5)
+    true = body.params_from_joints(joints[None])[0]
+    hang = joints.copy()
+    sh = joints[JOINT_INDEX["l_shoulder"]]
+    hang[JOINT_INDEX["l_elbow"]] = sh + [0.0, 0.03, -0.28]
+    hang[JOINT_INDEX["l_wrist"]] = sh + [0.0, 0.05, -0.55]
+    hanging = body.params_from_joints(hang[None])[0]
+    params = np.stack([true, hanging])[None]  # (1 person, 2 particles, P)
+    layer = next(i for i, parts in enumerate(body.layout.layers) if PAPER22_LAYOUT.parts.index("l_arm") in parts)
+    parts = body.layout.layers[layer]
+    batch = ParticleBatch(layer, parts, params, np.zeros((1, 2, len(body.layout.segments), 12), np.float32),
+                          layout=body.layout)
+    cue = _make(scene, body)
+    cue.prepare_frame(FrameData(frame=5, images=images, silhouettes=sils))
+    sums, counts = cue.evaluate(batch)
+    assert sums.dtype == np.float32 and sums.shape == (1, 2, len(parts)) == counts.shape
+    k = list(parts).index(PAPER22_LAYOUT.parts.index("l_arm"))
+    assert counts[0, 0, k] >= 20
+    cost = sums[0, :, k] / counts[0, :, k]
+    assert cost[0] < 0.35 and cost[1] > 0.8 and cost[1] - cost[0] > 0.5, cost
+    # the same cost from the same points by brute force (the points from the generator the
+    # cue documents, for the particles' mean pose)
+    mean = body.joints(params[0])[:, :15].mean(axis=0)
+    cue.points.prepare_frame(sils, [mean])
+    best = params[0, np.argmin(((body.joints(params[0])[:, :15] - mean) ** 2).sum((1, 2)))]
+    X, w = cue.foreground(0, [mean], [best], np.random.default_rng([5, 1, 0]))[PAPER22_LAYOUT.parts.index("l_arm")]
+    assert len(X) == counts[0, 0, k]
+    for i, J in enumerate((joints, hang)):
+        Jm = body.joints(params[0, i])[:15]
+        want = _brute(X, w, Jm, LIMB_CHAINS["l_arm"], cue.radius[PAPER22_LAYOUT.parts.index("l_arm")])
+        assert cost[i] == pytest.approx(want, abs=2e-3)
+    # same input, same output (a fresh cue)
+    again = _make(scene, body)
+    again.prepare_frame(FrameData(frame=5, images=images, silhouettes=sils))
+    s2, c2 = again.evaluate(batch)
+    np.testing.assert_array_equal(s2, sums)
+    np.testing.assert_array_equal(c2, counts)
+
+
+def test_the_torso_layer_abstains(wave):
+    scene, images, sils, joints, body = _frame(wave, 5)
+    params = body.params_from_joints(joints[None])[None]
+    parts = body.layout.layers[0]
+    batch = ParticleBatch(0, parts, params, np.zeros((1, 1, len(body.layout.segments), 12), np.float32),
+                          layout=body.layout)
+    cue = _make(scene, body)
+    cue.prepare_frame(FrameData(frame=5, images=images, silhouettes=sils))
+    sums, counts = cue.evaluate(batch)
+    assert np.all(counts == -1) and np.all(sums == 0)
+
+
+def test_settings_errors_name_the_key(wave):
+    scene, images, sils, joints, body = _frame(wave, 5)
+    with pytest.raises(InputError, match=r"\[cue.coverage\]: unknown keys \['radius'\]"):
+        _make(scene, body, {"radius": 0.1})
+    with pytest.raises(InputError, match=r"\[cue.coverage\] arm_radius: expected a number >= 0"):
+        _make(scene, body, {"arm_radius": -1})
+    with pytest.raises(InputError, match=r"\[cue.coverage\] samples: expected a whole number"):
+        _make(scene, body, {"samples": 2.5})
+
+
+def test_tracking_with_the_cue_runs_and_repeats(wave, tmp_path):
+    from stratapose.cli import main
+
+    cfg = tmp_path / "t.toml"
+    cfg.write_text('[tracker]\ncues = ["overlap", "edge-dt", "colour", "coverage"]\nparticles = 60\n')
+    outs = []
+    for k in range(2):
+        out = tmp_path / f"o{k}"
+        assert main(["track", str(wave), "-o", str(out), "--config", str(cfg), "--seed", "3", "--frames", "0:3",
+                     "--no-progress"]) == 0
+        outs.append((out / "poses.jsonl").read_bytes())
+    assert outs[0] == outs[1] and len(outs[0].splitlines()) == 4
