@@ -54,7 +54,7 @@ __all__ = ["CoverageCue", "COVERAGE_DEFAULTS", "stratapose_register_cues"]
 
 #: ``[cue.coverage]`` keys and their defaults (metres; ``samples`` pixels per limb over all cameras)
 COVERAGE_DEFAULTS: dict[str, float] = {
-    "arm_radius": 0.07, "leg_radius": 0.10, "samples": 2048, "margin": 0.02, "min_points": 8,
+    "arm_radius": 0.07, "leg_radius": 0.10, "samples": 2048, "margin": 0.02, "min_points": 8, "max_points": 64,
     "head_clearance": 0.16,
 }
 _ARMS = ("l_arm", "r_arm")
@@ -71,7 +71,7 @@ def _settings(table: Mapping[str, Any]) -> dict[str, float]:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
             raise InputError(f"config [cue.coverage] {k}: expected a number >= 0, got {v!r}")
         out[k] = float(v)
-    for k in ("samples", "min_points"):
+    for k in ("samples", "min_points", "max_points"):
         if out[k] < 1 or out[k] != int(out[k]):
             raise InputError(f"config [cue.coverage] {k}: expected a whole number >= 1, got {out[k]!r}")
     return out
@@ -93,25 +93,43 @@ def _extremity(person, limb_name: str) -> float:
     return 0.6 * person.radii[limb.extremity_key][0] + 0.02 * person.height
 
 
-def _outline(cam, X: np.ndarray, margin: float) -> np.ndarray:
-    """(h, w) bool: the pixels of ``cam`` within ``margin`` metres (at the points' nearest
-    depth) of a projected point of X (M, 3) in front of it; with points ``RENDER_SPACING``
-    apart this covers the surface they sample."""
-    w, h = cam.size
-    out = np.zeros((h, w), np.uint8)
-    z = cam.depth(X)
-    X = X[z > 1e-3]
-    if not len(X):
-        return out != 0
-    uv = cam.project(X)
-    iu = np.floor(uv[:, 0] + 0.5).astype(np.int64)
-    iv = np.floor(uv[:, 1] + 0.5).astype(np.int64)
-    ok = (iu >= 0) & (iu < w) & (iv >= 0) & (iv < h)
-    out[iv[ok], iu[ok]] = 1
-    px = int(np.ceil((margin + RENDER_SPACING) * float(cam.K[0, 0]) / float(z[z > 1e-3].min())))
-    if px > 0:
-        out = cv2.dilate(out, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * px + 1, 2 * px + 1)))
-    return out != 0
+class Outline:
+    """The pixels of one camera within ``margin`` metres (at the points' nearest depth) of a
+    projected point of X (M, 3) in front of it, held as a box of the image; with points
+    ``RENDER_SPACING`` apart this covers the surface they sample."""
+
+    def __init__(self, cam, X: np.ndarray, margin: float) -> None:
+        w, h = cam.size
+        z = cam.depth(X)
+        front = z > 1e-3
+        self.box = np.zeros((0, 0), bool)
+        self.u0 = self.v0 = 0
+        if not front.any():
+            return
+        uv = cam.project(X[front])
+        iu = np.floor(uv[:, 0] + 0.5).astype(np.int64)
+        iv = np.floor(uv[:, 1] + 0.5).astype(np.int64)
+        ok = (iu >= 0) & (iu < w) & (iv >= 0) & (iv < h)
+        if not ok.any():
+            return
+        iu, iv = iu[ok], iv[ok]
+        px = int(np.ceil((margin + RENDER_SPACING) * float(cam.K[0, 0]) / float(z[front].min())))
+        self.u0, self.v0 = int(max(iu.min() - px, 0)), int(max(iv.min() - px, 0))
+        u1, v1 = int(min(iu.max() + px, w - 1)), int(min(iv.max() + px, h - 1))
+        box = np.zeros((v1 - self.v0 + 1, u1 - self.u0 + 1), np.uint8)
+        box[iv - self.v0, iu - self.u0] = 1
+        if px > 0:
+            box = cv2.dilate(box, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * px + 1, 2 * px + 1)))
+        self.box = box != 0
+
+    def __call__(self, iv: np.ndarray, iu: np.ndarray) -> np.ndarray:
+        """(M,) bool: pixels (row ``iv``, column ``iu``) inside the outline."""
+        v, u = iv - self.v0, iu - self.u0
+        h, w = self.box.shape
+        ok = (v >= 0) & (v < h) & (u >= 0) & (u < w)
+        out = np.zeros(len(iv), bool)
+        out[ok] = self.box[v[ok], u[ok]]
+        return out
 
 
 class CoverageCue:
@@ -133,16 +151,20 @@ class CoverageCue:
         self.segment_part = np.asarray(layout.segment_part)
         self.frame = 0
         self.sils: list[np.ndarray] = []
-        self._cache: dict[tuple[int, int], dict[int, tuple[np.ndarray, np.ndarray]]] = {}
+        self._cache: dict[tuple, Any] = {}
 
     def prepare_frame(self, data: FrameData) -> None:
         self.frame = int(data.frame)
         self.sils = list(data.silhouettes)
         self._cache = {}
 
-    def part_masks(self, poses: list[np.ndarray]) -> list[list[list[np.ndarray]]]:
-        """Per person, per part, per camera: the (h, w) bool outline of that part of the body
-        at ``poses`` (params (P,) per person), grown by ``margin``."""
+    def part_masks(self, poses: list[np.ndarray]) -> list[list[list[Outline]]]:
+        """Per person, per part, per camera: the :class:`Outline` of that part of the body at
+        ``poses`` (params (P,) per person), grown by ``margin``; once per frame and set of
+        people (cached)."""
+        key = ("masks", len(poses))
+        if key in self._cache:
+            return self._cache[key]
         out = []
         for o, x in enumerate(poses):
             R, t = self.bodies[o].segment_frames(x[None])
@@ -150,11 +172,9 @@ class CoverageCue:
             for part in range(len(self.names)):
                 pts = [p if self.segment_part[s] == part else p[:0] for s, p in enumerate(self.surface[o])]
                 X = posed_points(pts, R[0], t[0])
-                masks = []
-                for cam in self.rig:
-                    masks.append(_outline(cam, X, self.s["margin"]))
-                per_part.append(masks)
+                per_part.append([Outline(cam, X, self.s["margin"]) for cam in self.rig])
             out.append(per_part)
+        self._cache[key] = out
         return out
 
     def _pixels(self, X: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
@@ -203,7 +223,7 @@ class CoverageCue:
         for o in range(len(poses)):
             for part in range(len(self.names)):
                 for c, (seen, iv, iu) in enumerate(pix):
-                    hit = masks[o][part][c][iv, iu]
+                    hit = masks[o][part][c](iv, iu)
                     if o == q:
                         own[part][c] = hit
                     else:
@@ -216,9 +236,11 @@ class CoverageCue:
                     if other_part != part:
                         rest |= own[other_part][c]
                 explained &= ~seen | rest
-            keep = (label == part) & inside & ~explained
-            w = (np.linalg.norm(X[keep] - r, axis=1) / rch) ** 2
-            out[part] = (X[keep], w / w.sum() if len(w) else w)
+            idx = np.flatnonzero((label == part) & inside & ~explained)
+            if len(idx) > self.s["max_points"]:
+                idx = np.sort(rng.choice(idx, int(self.s["max_points"]), replace=False))
+            w = (np.linalg.norm(X[idx] - r, axis=1) / rch) ** 2
+            out[part] = (X[idx], w / w.sum() if len(w) else w)
         return out
 
     def evaluate(self, batch: ParticleBatch) -> tuple[np.ndarray, np.ndarray]:

@@ -19,7 +19,7 @@ lost part's). State: one velocity per translation and position group
 
 Fast motion (stratapose's additions, on hands and feet, the ``position`` groups):
 
-- ``adaptive_noise`` k (per part; default 1 for the feet, 0 for the hands): the noise sd per
+- ``adaptive_noise`` k (per part; default 0, off; 1 on the feet helps a fast walk): the noise sd per
   axis of a part becomes ``max(sd, k |v_mean|)``, ``v_mean`` the mean velocity (metres per
   frame) of that person's particles of the part -- the part's recent motion as the filter
   saw it. A foot that swung 10 cm last frame spreads its hypotheses about 7 cm (damping 0.7)
@@ -32,8 +32,8 @@ Fast motion (stratapose's additions, on hands and feet, the ``position`` groups)
   constant-velocity one), for a sudden stop or reversal.
 
 Both are per frame whatever the frame rate (``v`` is per frame, ``sd`` scaled by
-``25 / fps``), and the per-part ``scale`` multiplies the adapted sd. Why the feet only, and
-what was measured: docs/motion.md, *Dynamics for fast motion*.
+``25 / fps``), and the per-part ``scale`` multiplies the adapted sd. Why it is off by default
+and what was measured: docs/motion.md, *Dynamics for fast motion*.
 
 With ``adaptive_noise = 0`` and ``still_fraction = 0`` the model and its random numbers are
 exactly those of the plain model.
@@ -59,7 +59,7 @@ __all__ = ["PaperDynamics", "make_paper_dynamics", "LIMB_DEFAULT_SD", "ADAPTIVE_
 
 LIMB_DEFAULT_SD = {"l_arm": 0.03, "r_arm": 0.03, "l_leg": 0.03, "r_leg": 0.03}
 #: ``adaptive_noise`` per part with a position group (0 for a part not listed).
-ADAPTIVE_DEFAULT = {"l_arm": 0.0, "r_arm": 0.0, "l_leg": 1.0, "r_leg": 1.0}
+ADAPTIVE_DEFAULT = {"l_arm": 0.0, "r_arm": 0.0, "l_leg": 0.0, "r_leg": 0.0}
 #: ``still_fraction`` per part with a position group (0 for a part not listed).
 STILL_DEFAULT = {"l_arm": 0.0, "r_arm": 0.0, "l_leg": 0.0, "r_leg": 0.0}
 #: Rotation noise of a part other than the root (radians per frame at 25 fps).
@@ -102,8 +102,7 @@ class PaperDynamics:
     adaptive_noise : float or dict
         Per part with a position group, the gain k of ``max(sd, k |v_mean|)`` (see the module
         docstring); a number sets every such part, a table the parts it names (the others
-        keep :data:`ADAPTIVE_DEFAULT`: 1 for the feet, 0 for the hands; ``--preset paper``
-        gives 0).
+        keep :data:`ADAPTIVE_DEFAULT`: 0).
     still_fraction : float or dict
         In [0, 1], per part with a position group: the share of particles whose hand or foot
         drops its velocity each frame; a number or a table as ``adaptive_noise`` (the others
