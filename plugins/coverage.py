@@ -27,7 +27,11 @@ This cue scores the other direction, for the hand and foot parts (``l_arm``, ``r
    (the one of step 1) in that particle: 0 when the limb covers all of it, 1 when none. Fewer than ``min_points`` points: the cue abstains for the part
    (nothing, or too little, to explain).
 
-Its weight is ``[weights] coverage`` (default 1, as any cue's). Random numbers: the points
+A supplementary cue (``CueRecord.supplementary``): its weighted cost (``[weights] coverage``,
+default 1 as any cue's) is added to the part's combined cost of the other cues where it
+speaks, with no rescaling where it abstains (the torso is weighed as without it), and it is
+left out of the part's confidence, so the lost flag, the recovery and re-acquisition read
+the silhouette and colour cues as before. Random numbers: the points
 come from a generator seeded by the frame, the number of people evaluated and the person, so the same
 input gives the same output; the tracker's own generator is not touched.
 """
@@ -277,6 +281,6 @@ class CoverageCue:
 
 @hookimpl
 def stratapose_register_cues():
-    return [CueRecord(name="coverage", factory=CoverageCue, per_camera=False,
+    return [CueRecord(name="coverage", factory=CoverageCue, per_camera=False, supplementary=True,
                       description="share of the foreground within a limb's reach that the limb leaves unexplained "
                                   "(NumPy; off unless named)")]
