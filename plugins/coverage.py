@@ -63,7 +63,7 @@ COVERAGE_DEFAULTS: dict[str, float] = {
 }
 _ARMS = ("l_arm", "r_arm")
 #: metres between the surface points of the rest-of-body outlines
-RENDER_SPACING = 0.012
+RENDER_SPACING = 0.02
 
 
 def _settings(table: Mapping[str, Any]) -> dict[str, float]:
@@ -81,13 +81,16 @@ def _settings(table: Mapping[str, Any]) -> dict[str, float]:
     return out
 
 
-def segment_distances(X: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distances (N, M) of points X (M, 3) to the segments a[n]-b[n] (N, 3 each)."""
+def segment_sq_distances(X: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Squared distances (N, M) of points X (M, 3) to the segments a[n]-b[n] (N, 3 each), by
+    matrix products (float64): ``|ax|^2 - 2 t ax.ab + t^2 |ab|^2`` with ``t`` clipped to [0, 1]."""
     ab = b - a  # (N, 3)
-    ax = X[None, :, :] - a[:, None, :]  # (N, M, 3)
-    t = np.einsum("nmk,nk->nm", ax, ab) / np.maximum(np.einsum("nk,nk->n", ab, ab), 1e-12)[:, None]
-    t = np.clip(t, 0.0, 1.0)
-    return np.linalg.norm(ax - t[..., None] * ab[:, None, :], axis=-1)
+    ab2 = np.maximum(np.einsum("nk,nk->n", ab, ab), 1e-12)  # (N,)
+    x_ab = ab @ X.T  # (N, M)
+    ax_ab = x_ab - np.einsum("nk,nk->n", a, ab)[:, None]
+    ax2 = np.einsum("mk,mk->m", X, X)[None, :] - 2.0 * (a @ X.T) + np.einsum("nk,nk->n", a, a)[:, None]
+    t = np.clip(ax_ab / ab2[:, None], 0.0, 1.0)
+    return np.maximum(ax2 - 2.0 * t * ax_ab + t * t * ab2[:, None], 0.0)
 
 
 def _extremity(person, limb_name: str) -> float:
@@ -270,9 +273,10 @@ class CoverageCue:
                     continue
                 root, mid, end = (JOINT_INDEX[j] for j in self.chains[part])
                 J = joints[q]
-                d = np.minimum(segment_distances(X, J[:, root], J[:, mid]), segment_distances(X, J[:, mid], J[:, end]))
-                tip = np.linalg.norm(X[None, :, :] - J[:, end, None, :], axis=-1)  # (N, M) to the hand or foot
-                covered = (d <= self.radius[part]) | (tip <= self.extremity[q][part])
+                r2, e2 = self.radius[part] ** 2, self.extremity[q][part] ** 2
+                covered = segment_sq_distances(X, J[:, root], J[:, mid]) <= r2
+                covered |= segment_sq_distances(X, J[:, mid], J[:, end]) <= r2
+                covered |= segment_sq_distances(X, J[:, end], J[:, end]) <= e2  # the ball about the hand or foot
                 uncovered = (~covered).astype(np.float64) @ w  # (N,) weighted share in [0, 1]
                 sums[q, :, k] = np.clip(uncovered, 0.0, 1.0) * len(X)
                 counts[q, :, k] = len(X)

@@ -51,22 +51,24 @@ def _make(scene, body, settings=None):
     return CoverageCue(ctx, settings or {})
 
 
-def _brute(X, w, J, chain, radius):
+def _brute(X, w, J, chain, radius, ball):
     """Weighted share of the points X farther than radius from the limb's two segments (a dense
-    sampling of each segment)."""
+    sampling of each segment) and farther than ball from its end joint."""
     a, m, e = (J[JOINT_INDEX[j]] for j in chain)
     pts = np.concatenate([a + np.linspace(0, 1, 801)[:, None] * (m - a), m + np.linspace(0, 1, 801)[:, None] * (e - m)])
     d = np.min(np.linalg.norm(X[:, None, :] - pts[None], axis=-1), axis=1)
-    return float(np.sum(w[d > radius]))
+    far = (d > radius) & (np.linalg.norm(X - e, axis=1) > ball)
+    return float(np.sum(w[far]))
 
 
 def test_segment_distances_match_a_dense_sampling():
-    from stratapose.plugins.coverage import segment_distances
+    from stratapose.plugins.coverage import segment_sq_distances
 
     rng = np.random.default_rng(0)
     X = rng.normal(size=(30, 3))
     a, b = rng.normal(size=(5, 3)), rng.normal(size=(5, 3))
-    d = segment_distances(X, a, b)
+    b[4] = a[4]  # a segment of length 0: the distance to its point
+    d = np.sqrt(segment_sq_distances(X, a, b))
     for n in range(5):
         pts = a[n] + np.linspace(0, 1, 20001)[:, None] * (b[n] - a[n])
         brute = np.min(np.linalg.norm(X[:, None, :] - pts[None], axis=-1), axis=1)
@@ -103,7 +105,10 @@ def test_raised_arm_explains_the_foreground_the_hanging_arm_leaves(wave):
     assert len(X) == counts[0, 0, k]
     for i, J in enumerate((joints, hang)):
         Jm = body.joints(params[0, i])[:15]
-        want = _brute(X, w, Jm, LIMB_CHAINS["l_arm"], cue.radius[PAPER22_LAYOUT.parts.index("l_arm")])
+        arm = PAPER22_LAYOUT.parts.index("l_arm")
+        person = body.person
+        ball = 0.6 * person.radii["hand"][0] + 0.02 * person.height  # the documented hand ball
+        want = _brute(X, w, Jm, LIMB_CHAINS["l_arm"], cue.radius[arm], ball)
         assert cost[i] == pytest.approx(want, abs=2e-3)
     # same input, same output (a fresh cue)
     again = _make(scene, body)
