@@ -27,13 +27,12 @@ This cue scores the other direction, for the hand and foot parts (``l_arm``, ``r
    (the one of step 1) in that particle: 0 when the limb covers all of it, 1 when none. Fewer than ``min_points`` points: the cue abstains for the part
    (nothing, or too little, to explain).
 
-A supplementary cue (``CueRecord.supplementary``): its weighted cost (``[weights] coverage``,
-default 1 as any cue's) is added to the part's combined cost of the other cues where it
-speaks, with no rescaling where it abstains (the torso is weighed as without it), and it is
-left out of the part's confidence, so the lost flag, the recovery and re-acquisition read
-the silhouette and colour cues as before. Random numbers: the points
-come from a generator seeded by the frame, the number of people evaluated and the person, so the same
-input gives the same output; the tracker's own generator is not touched.
+Its weight is ``[weights] coverage`` (default 1, as any cue's); like any cue that abstains,
+the others' combined cost is rescaled where it does (the torso), and it is part of the
+confidence, so a limb that leaves much foreground unexplained reads lower (the recovery
+widens it sooner; the lost flag raises more false alarms, docs/recovery.md). Random
+numbers: the points come from a generator seeded by the frame, the number of people
+evaluated and the person, so the same input gives the same output; the tracker's own generator is not touched.
 """
 
 from __future__ import annotations
@@ -58,7 +57,7 @@ __all__ = ["CoverageCue", "COVERAGE_DEFAULTS", "stratapose_register_cues"]
 
 #: ``[cue.coverage]`` keys and their defaults (metres; ``samples`` pixels per limb over all cameras)
 COVERAGE_DEFAULTS: dict[str, float] = {
-    "arm_radius": 0.07, "leg_radius": 0.10, "samples": 2048, "margin": 0.02, "min_points": 8, "max_points": 64,
+    "arm_radius": 0.07, "leg_radius": 0.10, "samples": 2048, "margin": 0.02, "min_points": 8, "max_points": 64, "limb_clearance": 0.12,
     "head_clearance": 0.16,
 }
 _ARMS = ("l_arm", "r_arm")
@@ -243,7 +242,15 @@ class CoverageCue:
                     if other_part != part:
                         rest |= own[other_part][c]
                 explained &= ~seen | rest
-            idx = np.flatnonzero((label == part) & inside & ~explained)
+            # not near the person's other limbs (their particles' mean): a leg is not pulled to a
+            # swinging hand whose hull the arm's model leaves partly unexplained, nor an arm to a knee
+            clear = np.ones(len(X), bool)
+            for other, chain in self.chains.items():
+                if other != part:
+                    a, b, c = (J[JOINT_INDEX[j]] for j in chain)
+                    d2 = np.minimum(segment_sq_distances(X, a[None], b[None])[0], segment_sq_distances(X, b[None], c[None])[0])
+                    clear &= d2 >= self.s["limb_clearance"] ** 2
+            idx = np.flatnonzero((label == part) & inside & ~explained & clear)
             if len(idx) > self.s["max_points"]:
                 idx = np.sort(rng.choice(idx, int(self.s["max_points"]), replace=False))
             w = (np.linalg.norm(X[idx] - r, axis=1) / rch) ** 2
@@ -285,6 +292,6 @@ class CoverageCue:
 
 @hookimpl
 def stratapose_register_cues():
-    return [CueRecord(name="coverage", factory=CoverageCue, per_camera=False, supplementary=True,
+    return [CueRecord(name="coverage", factory=CoverageCue, per_camera=False,
                       description="share of the foreground within a limb's reach that the limb leaves unexplained "
                                   "(NumPy; off unless named)")]

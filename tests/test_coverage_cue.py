@@ -154,10 +154,11 @@ def test_tracking_with_the_cue_runs_and_repeats(wave, tmp_path):
     assert outs[0] == outs[1] and len(outs[0].splitlines()) == 4
 
 
-def test_a_supplementary_cue_adds_to_the_cost_and_stays_out_of_the_confidence(wave):
-    """The tracker's layer fitness with ``coverage``: the torso exactly as without it; a limb
-    weighed by -(beta (C + lambda cost))^2 with C the other cues' combined cost, and its
-    confidence read from C alone (computed here from a tracker without the cue)."""
+def test_the_cue_enters_the_fitness_as_any_cue(wave):
+    """The tracker's layer fitness with ``coverage`` (weight 0.7) against a tracker without it
+    on the same particles: C is the other cues' plus 0.7 x the coverage cost where it speaks,
+    and theirs scaled by (sum of all weights) / (sum of theirs) where it abstains (the torso)."""
+    from stratapose.plugin.context import ParticleBatch
     from stratapose.scene.load import load_scene
     from stratapose.tracking.config import load_config
     from stratapose.tracking.tracker import Tracker
@@ -169,7 +170,8 @@ def test_a_supplementary_cue_adds_to_the_cost_and_stays_out_of_the_confidence(wa
         cfg = load_config()
         cfg["tracker"]["particles"] = 80
         cfg["tracker"]["cues"] = cues
-        cfg["weights"]["coverage" if name == "with" else "edge"] = 0.7 if name == "with" else cfg["weights"].get("edge", 1.0)
+        if name == "with":
+            cfg["weights"]["coverage"] = 0.7
         t = Tracker(scene, cfg, seed=1, backend="numpy")
         t.__enter__()
         t.setup()
@@ -177,27 +179,23 @@ def test_a_supplementary_cue_adds_to_the_cost_and_stays_out_of_the_confidence(wa
             pass
         out[name] = t
     a, b = out["with"], out["without"]
+    lam = sum(b.weights.values())
     params = [s.params for s in a.sets]
+    spoke = False
     for layer in range(len(a.layout.layers)):
         fa, fb = a._evaluate(params, layer), b._evaluate(params, layer)
-        np.testing.assert_allclose(fa.log_f if fa.confidence_log_f is None else fa.confidence_log_f, fb.log_f,
-                                   rtol=1e-12, atol=1e-12)
         parts = list(a.layout.layers[layer])
-        limbs = [k for k, p in enumerate(parts) if a.layout.parts[p] in LIMB_CHAINS]
-        if not limbs:
-            assert fa.confidence_log_f is None or np.array_equal(fa.log_f, fa.confidence_log_f)
-            continue
-        cue = a.cues[a.cue_records.index(next(r for r in a.cue_records if r.name == "coverage"))]
-        from stratapose.plugin.context import ParticleBatch
-
+        cue = a.cues[[r.name for r in a.cue_records].index("coverage")]
         batch = ParticleBatch(layer, parts, np.stack(params), np.zeros((1, params[0].shape[0], 13, 12), np.float32),
                               layout=a.layout)
         sums, counts = cue.evaluate(batch)
-        cost = np.where(counts > 0, sums / np.maximum(counts, 1), 0.0)  # (people, N, L); abstain adds nothing
-        beta = a.beta[parts]
-        C = np.sqrt(-fb.log_f) / beta[None, :, None]
-        want = -np.square(beta[None, :, None] * (C + 0.7 * np.moveaxis(cost, 1, 2)))
+        speaks = np.moveaxis(counts > 0, 1, 2)  # (people, L, N)
+        cost = np.moveaxis(np.where(counts > 0, sums / np.maximum(counts, 1), 0.0), 1, 2)
+        beta = a.beta[parts][None, :, None]
+        C = np.sqrt(-fb.log_f) / beta
+        want = -np.square(beta * np.where(speaks, C + 0.7 * cost, C * (lam + 0.7) / lam))
         np.testing.assert_allclose(fa.log_f, want, rtol=1e-6, atol=1e-9)
-        assert np.any(counts > 0)
+        spoke |= bool(speaks.any())
+    assert spoke
     for t in out.values():
         t.__exit__(None, None, None)

@@ -62,12 +62,6 @@ class CueRecord(_Checked):
     api : int
         The plugin API the record was written for (``stratapose.PLUGIN_API``); a record for a
         newer API than this stratapose's is refused.
-    supplementary : bool
-        False (the default): the cue is one of the part's cues, its weighted cost in the
-        combined cost ``C`` (rescaled where some cues abstain) and in the part's confidence.
-        True: its weighted cost is added to the other cues' ``C`` where it speaks (nothing
-        where it abstains, no rescaling) to weigh the particles, and it is left out of the
-        part's confidence, which the lost flag, the recovery and re-acquisition read.
     """
 
     name: str
@@ -75,7 +69,6 @@ class CueRecord(_Checked):
     per_camera: bool = False
     description: str = ""
     api: int = PLUGIN_API
-    supplementary: bool = False
 
     KIND = "cue"
 
@@ -83,8 +76,6 @@ class CueRecord(_Checked):
         super().__post_init__()
         if not isinstance(self.per_camera, bool):
             raise PluginError(f"cue record {self.name!r}: per_camera must be a bool")
-        if not isinstance(self.supplementary, bool):
-            raise PluginError(f"cue record {self.name!r}: supplementary must be a bool")
 
 
 @dataclass(frozen=True)

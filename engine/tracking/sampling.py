@@ -124,14 +124,10 @@ class LayerFitness:
     abstained : (people, L) bool or None
         Parts on which every cue abstained for every particle: their log fitness is 0 (the
         part follows its dynamics alone) and their confidence 0.
-    confidence_log_f : (people, L, N) float64 or None
-        The log fitness the part's confidence is read from, where it differs from ``log_f``
-        (supplementary cues weigh the particles but stay out of the confidence); None: ``log_f``.
     """
 
     log_f: np.ndarray
     abstained: np.ndarray | None = None
-    confidence_log_f: np.ndarray | None = None
 
 
 #: ``evaluate(params_per_person, layer) -> LayerFitness`` (or a bare (people, L, N) array).
@@ -174,12 +170,10 @@ class FrameOutcome:
     confidence: np.ndarray
 
 
-def _layer_fitness(out) -> tuple[np.ndarray, np.ndarray | None, np.ndarray]:
-    """``(log_f, abstained, the log fitness the confidence is read from)`` of an evaluator's answer."""
+def _layer_fitness(out) -> tuple[np.ndarray, np.ndarray | None]:
     if isinstance(out, LayerFitness):
-        return out.log_f, out.abstained, (out.log_f if out.confidence_log_f is None else out.confidence_log_f)
-    log_f = np.asarray(out)
-    return log_f, None, log_f
+        return out.log_f, out.abstained
+    return np.asarray(out), None
 
 
 def _confidence(log_f: np.ndarray, abstained: np.ndarray | None) -> np.ndarray:
@@ -257,8 +251,8 @@ def sample_frame(
         news.append(st)
         iws.append(iw)
     # 2. weight A, resample A
-    log_f, abst, log_c = _layer_fitness(evaluate(props, 0))
-    conf[:, root] = _confidence(log_c, abst)
+    log_f, abst = _layer_fitness(evaluate(props, 0))
+    conf[:, root] = _confidence(log_f, abst)
     if g != 1.0:
         log_f = g * log_f  # log weights from here on
     log_r = corrected(log_f, iws)
@@ -284,8 +278,8 @@ def sample_frame(
             news.append(st)
             iws.append(iw)
         # 4. weight every B part with its trunk
-        log_f, abst, log_c = _layer_fitness(evaluate(props, j))
-        conf[:, layer] = _confidence(log_c, abst)
+        log_f, abst = _layer_fitness(evaluate(props, j))
+        conf[:, layer] = _confidence(log_f, abst)
         if g != 1.0:
             log_f = g * log_f
         log_r = corrected(log_f, iws)

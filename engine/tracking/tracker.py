@@ -329,13 +329,6 @@ class Tracker:
             if checked.abstain is not None:
                 abstains[rec.name] = checked.abstain
             self.cue_timings[rec.name] += time.perf_counter() - c0
-        extra = None  # supplementary cues: their weighted costs where they speak, added to C
-        for rec in self.cue_records:
-            if rec.supplementary:
-                c = costs.pop(rec.name)
-                ab = abstains.pop(rec.name, None)
-                term = float(self.weights[rec.name]) * (c if ab is None else np.where(ab, 0.0, c))
-                extra = term if extra is None else extra + term
         abstained = None
         if abstains:
             total, none_left = weighted_cost_abstaining(costs, self.weights, abstains)
@@ -347,12 +340,7 @@ class Tracker:
         log_f = -np.square(beta[None, :, None] * total)
         if abstains:
             log_f = np.where(none_left, 0.0, log_f)
-        if extra is None:
-            return LayerFitness(log_f, abstained)
-        log_w = -np.square(beta[None, :, None] * (total + extra))
-        if abstains:
-            log_w = np.where(none_left, 0.0, log_w)
-        return LayerFitness(log_w, abstained, confidence_log_f=log_f)
+        return LayerFitness(log_f, abstained)
 
     def _recovery_scales(self) -> list[np.ndarray]:
         """Per person (N, parts) dynamics multipliers: a part lost for ``lost_patience`` frames
