@@ -293,5 +293,5 @@ class CoverageCue:
 @hookimpl
 def stratapose_register_cues():
     return [CueRecord(name="coverage", factory=CoverageCue, per_camera=False,
-                      description="share of the foreground within a limb's reach that the limb leaves unexplained "
+                      description="share of the foreground within a limb's reach, unexplained by the rest of the body, that the limb leaves uncovered "
                                   "(NumPy; off unless named)")]
