@@ -223,6 +223,10 @@ class CoverageCue:
             seen_n += seen
         inside = (missed <= self.points.misses) & (seen_n - missed >= self.points.need)
         inside &= np.linalg.norm(X - J[JOINT_INDEX["head"]], axis=1) >= self.s["head_clearance"]
+        X, label = X[inside], label[inside]  # the rest only for the points inside the hull
+        pix = [(seen[inside], iv[inside], iu[inside]) for seen, iv, iu in pix]
+        if not len(X):
+            return out
         masks = self.part_masks(poses)
         others = [np.zeros(len(X), bool) for _ in self.rig]
         own = [[None] * len(self.rig) for _ in self.names]
@@ -234,6 +238,13 @@ class CoverageCue:
                         own[part][c] = hit
                     else:
                         others[c] |= hit
+        seg_a, seg_b, seg_limb = [], [], []  # every limb's two segments at the mean joints
+        for limb, chain in self.chains.items():
+            a, b, c = (J[JOINT_INDEX[j]] for j in chain)
+            seg_a += [a, b]
+            seg_b += [b, c]
+            seg_limb += [limb, limb]
+        seg_d2 = segment_sq_distances(X, np.array(seg_a), np.array(seg_b))  # (segments, M)
         for part, (r, rch) in reach.items():
             explained = np.ones(len(X), bool)
             for c, (seen, _, _) in enumerate(pix):
@@ -244,13 +255,9 @@ class CoverageCue:
                 explained &= ~seen | rest
             # not near the person's other limbs (their particles' mean): a leg is not pulled to a
             # swinging hand whose hull the arm's model leaves partly unexplained, nor an arm to a knee
-            clear = np.ones(len(X), bool)
-            for other, chain in self.chains.items():
-                if other != part:
-                    a, b, c = (J[JOINT_INDEX[j]] for j in chain)
-                    d2 = np.minimum(segment_sq_distances(X, a[None], b[None])[0], segment_sq_distances(X, b[None], c[None])[0])
-                    clear &= d2 >= self.s["limb_clearance"] ** 2
-            idx = np.flatnonzero((label == part) & inside & ~explained & clear)
+            others_d2 = [seg_d2[k] for k, limb in enumerate(seg_limb) if limb != part]
+            clear = np.min(others_d2, axis=0) >= self.s["limb_clearance"] ** 2 if others_d2 else np.ones(len(X), bool)
+            idx = np.flatnonzero((label == part) & ~explained & clear)
             if len(idx) > self.s["max_points"]:
                 idx = np.sort(rng.choice(idx, int(self.s["max_points"]), replace=False))
             w = (np.linalg.norm(X[idx] - r, axis=1) / rch) ** 2
