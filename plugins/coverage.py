@@ -57,7 +57,7 @@ __all__ = ["CoverageCue", "COVERAGE_DEFAULTS", "stratapose_register_cues"]
 
 #: ``[cue.coverage]`` keys and their defaults (metres; ``samples`` pixels per limb over all cameras)
 COVERAGE_DEFAULTS: dict[str, float] = {
-    "arm_radius": 0.07, "leg_radius": 0.10, "samples": 2048, "margin": 0.02, "min_points": 8, "max_points": 64, "limb_clearance": 0.12,
+    "arm_radius": 0.07, "leg_radius": 0.10, "samples": 2048, "margin": 0.02, "min_points": 8, "max_points": 64, "near_limb": 0.3,
     "head_clearance": 0.16,
 }
 _ARMS = ("l_arm", "r_arm")
@@ -253,10 +253,12 @@ class CoverageCue:
                     if other_part != part:
                         rest |= own[other_part][c]
                 explained &= ~seen | rest
-            # not near the person's other limbs (their particles' mean): a leg is not pulled to a
-            # swinging hand whose hull the arm's model leaves partly unexplained, nor an arm to a knee
-            others_d2 = [seg_d2[k] for k, limb in enumerate(seg_limb) if limb != part]
-            clear = np.min(others_d2, axis=0) >= self.s["limb_clearance"] ** 2 if others_d2 else np.ones(len(X), bool)
+            # a point near another of the person's limbs (their particles' mean) and nearer to it is
+            # that limb's: a leg is not pulled to a swinging hand, nor to the other leg's foot
+            own_d2 = seg_d2[[k for k, limb in enumerate(seg_limb) if limb == part]].min(axis=0)
+            rest_d2 = seg_d2[[k for k, limb in enumerate(seg_limb) if limb != part]]
+            nearest_other = rest_d2.min(axis=0) if len(rest_d2) else np.full(len(X), np.inf)
+            clear = (own_d2 <= nearest_other) | (nearest_other >= self.s["near_limb"] ** 2)
             idx = np.flatnonzero((label == part) & ~explained & clear)
             if len(idx) > self.s["max_points"]:
                 idx = np.sort(rng.choice(idx, int(self.s["max_points"]), replace=False))
