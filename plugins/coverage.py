@@ -50,7 +50,7 @@ from stratapose.plugin.context import CueContext, FrameData, ParticleBatch
 from stratapose.plugin.hookspecs import hookimpl
 from stratapose.plugin.protocols import ABSTAIN
 from stratapose.plugin.records import CueRecord
-from stratapose.body.layout import JOINT_INDEX, JOINTS, LIMBS
+from stratapose.body.layout import JOINT_INDEX, LIMBS
 from stratapose.tracking.proposals import LIMB_CHAINS, ImageProposals, ProposalSettings
 
 __all__ = ["CoverageCue", "COVERAGE_DEFAULTS", "stratapose_register_cues"]

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["SOURCE_FPS", "root_path_cm", "write_tiny_bvh"]
+__all__ = ["SOURCE_FPS", "root_path_cm", "write_tiny_bvh", "synth_frame"]
 
 SOURCE_FPS = 120.0
 
@@ -82,3 +82,22 @@ def write_tiny_bvh(path: Path, frames: int = 240, root_path=None) -> Path:
         lines.append(" ".join(f"{v:.6f}" for v in r) + " 0 0 0" + " 0" * n_rot)
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def synth_frame(folder: Path, frame: int):
+    """A synth scene's frame as the tracker sees it: ``(scene, images, silhouettes, truth joints
+    (15, 3) of alice)``, the silhouettes from the scene's own segmentation."""
+    import json
+
+    from stratapose.body.layout import JOINTS
+    from stratapose.scene.load import load_scene
+    from stratapose.scene.reader import FrameReader
+    from stratapose.scene.segmentation.silhouettes import Silhouettes
+
+    scene = load_scene(folder, truth=False)
+    with FrameReader(scene) as reader:
+        images = reader.read(frame)
+        sils = Silhouettes(scene, reader).masks(frame, images)
+    truth = {o["frame"]: o for o in map(json.loads, (Path(folder) / "groundtruth.jsonl").read_text().splitlines())}
+    joints = np.array([truth[frame]["people"]["alice"]["joints"][j] for j in JOINTS])
+    return scene, images, sils, joints

@@ -4,19 +4,17 @@ repeatability and its settings' errors."""
 
 from __future__ import annotations
 
-import json
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from motion_helpers import synth_frame
 from stratapose.body.layout import JOINT_INDEX, PAPER22_LAYOUT
 from stratapose.errors import InputError
 from stratapose.plugin.context import FrameData, ParticleBatch
 from stratapose.tracking.proposals import LIMB_CHAINS
 
-JOINTS = ["pelvis", "thorax", "head", "l_shoulder", "l_elbow", "l_wrist", "r_shoulder", "r_elbow", "r_wrist",
-          "l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle"]
 
 
 @pytest.fixture(scope="module")
@@ -30,18 +28,9 @@ def wave(tmp_path_factory):
 
 def _frame(folder, frame):
     from stratapose.body.models.paper22 import Paper22
-    from stratapose.scene.load import load_scene
-    from stratapose.scene.reader import FrameReader
-    from stratapose.scene.segmentation.silhouettes import Silhouettes
 
-    scene = load_scene(folder, truth=False)
-    with FrameReader(scene) as reader:
-        images = reader.read(frame)
-        sils = Silhouettes(scene, reader).masks(frame, images)
-    truth = {o["frame"]: o for o in map(json.loads, (folder / "groundtruth.jsonl").read_text().splitlines())}
-    joints = np.array([truth[frame]["people"]["alice"]["joints"][j] for j in JOINTS])
-    body = Paper22(scene.people[0].person)
-    return scene, images, sils, joints, body
+    scene, images, sils, joints = synth_frame(folder, frame)
+    return scene, images, sils, joints, Paper22(scene.people[0].person)
 
 
 def _make(scene, body, settings=None):

@@ -10,7 +10,8 @@ import cv2
 import numpy as np
 import pytest
 
-from stratapose.body.layout import JOINT_INDEX, JOINTS, PAPER22_LAYOUT
+from motion_helpers import synth_frame
+from stratapose.body.layout import JOINT_INDEX, PAPER22_LAYOUT
 from stratapose.errors import InputError
 from stratapose.tracking.config import load_config, validate
 from stratapose.tracking.proposals import (LIMB_CHAINS, ImageProposals, ProposalSettings, log_kde, log_mixture,
@@ -72,15 +73,7 @@ def wave(tmp_path_factory):
 
 
 def _scene_frame(folder, frame):
-    from stratapose.scene.load import load_scene
-    from stratapose.scene.reader import FrameReader
-    from stratapose.scene.segmentation.silhouettes import Silhouettes
-
-    scene = load_scene(folder, truth=False)
-    with FrameReader(scene) as reader:
-        sils = Silhouettes(scene, reader).masks(frame, reader.read(frame))
-    truth = {o["frame"]: o for o in map(json.loads, (folder / "groundtruth.jsonl").read_text().splitlines())}
-    joints = np.array([truth[frame]["people"]["alice"]["joints"][j] for j in JOINTS])
+    scene, _, sils, joints = synth_frame(folder, frame)
     return scene, sils, joints
 
 
