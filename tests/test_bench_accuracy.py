@@ -123,19 +123,19 @@ def test_a_take_that_leaves_the_views_is_benchmarked_on_its_stretch_inside_them(
 
     takes = tmp_path / "takes"
     takes.mkdir()
-    # a straight run along x at 6 m/s: 30 frames at 25 fps cover 7 m, out past the 4 m camera ring
+    # a straight run along x at 10 m/s: 20 frames at 25 fps cover 7.6 m, out past the 4 m camera ring
     write_tiny_bvh(takes / "far.bvh", frames=240,
-                   root_path=lambda t: np.stack([600.0 * t, np.zeros_like(t), np.zeros_like(t)], -1))
+                   root_path=lambda t: np.stack([1000.0 * t, np.zeros_like(t), np.zeros_like(t)], -1))
     report_dir = tmp_path / "report"
-    assert main(["bench", "accuracy", str(takes), "--seeds", "1", "--frames", "30", "--particles", "30",
+    assert main(["bench", "accuracy", str(takes), "--seeds", "1", "--frames", "20", "--particles", "30",
                  "-o", str(report_dir), "--json"]) == 0
     (row,) = json.loads(capsys.readouterr().out)["cases"]
     scenes = {json.loads((s / "bench.json").read_text())["start_frame"]: s
               for s in (report_dir / "work" / "scenes").iterdir()}
     whole = _views_brute(scenes[0])
-    assert len(whole) == 30 and whole.min() < MIN_VIEWS  # the take does leave the views
+    assert len(whole) == 20 and whole.min() < MIN_VIEWS  # the take does leave the views
     inside = np.flatnonzero(whole >= MIN_VIEWS)
-    assert 2 <= len(inside) < 30
+    assert 2 <= len(inside) < 20
     np.testing.assert_array_equal(views_per_frame(scenes[0]), whole)
     # the tracked scene starts inside the first window and every frame of it is seen by enough cameras
     assert row["start_frame"] >= inside[0] and row["start_frame"] + row["frames"] <= inside[-1] + 1
