@@ -13,26 +13,32 @@ This cue scores the other direction, for the hand and foot parts (``l_arm``, ``r
    sampled as the image proposals sample it (:mod:`stratapose.tracking.proposals`): points
    on rays through ``samples`` foreground pixels per limb (over all cameras), one point per
    ray in the ball of the limb's reach about its root joint (shoulder or hip, at the mean of
-   the person's particles), kept where they lie inside the silhouettes, not nearer the
-   root than a third of the reach and not within
-   ``head_clearance`` of the head joint (a head the body model poses stiffly, bowed in
-   the images, leaves foreground no limb should be pulled to). A point is then dropped when the rest of the body explains it: when
-   in every camera that sees it, it projects inside the outline of the person's other parts
-   and of the other people (the body model's surface points, ``RENDER_SPACING`` apart, posed
-   at the particle nearest the mean joints, projected and grown by ``margin`` metres). What is left is foreground only this limb can explain. Each point is
-   weighted by ``(distance / reach)^2`` (the far end of a protrusion counts most).
+   the person's particles), kept where they lie inside the silhouettes, not nearer the root
+   than a third of the reach and not within ``head_clearance`` of the head joint (a head the
+   body model poses stiffly, bowed in the images, leaves foreground no limb should be pulled
+   to). A point is then dropped when the rest of the body explains it: when in every camera
+   that sees it, it projects inside the outline of the person's other parts and of the other
+   people (the body model's surface points, ``RENDER_SPACING`` apart, posed at the particle
+   nearest the mean joints, projected and grown by ``margin`` metres), or when it lies within
+   ``near_limb`` of another of the person's limbs and nearer to it than to this one (at the
+   mean joints: a leg is not pulled to a swinging hand whose hull the arm's model leaves
+   partly unexplained, nor to the other leg's foot when that leg is a little off). What is
+   left is foreground only this limb can explain; at most ``max_points`` of it are kept
+   (drawn at random), each weighted by ``(distance / reach)^2`` (the far end of a protrusion
+   counts most).
 2. Cost. A particle's cost for the part is the weighted share of those points farther than
    ``radius`` (``arm_radius`` for arms, ``leg_radius`` for legs) from both of the limb's
    segments (root-middle and middle-end joints) and outside the ball about its hand or foot
-   (the one of step 1) in that particle: 0 when the limb covers all of it, 1 when none. Fewer than ``min_points`` points: the cue abstains for the part
-   (nothing, or too little, to explain).
+   in that particle: 0 when the limb covers all of it, 1 when none. Fewer than
+   ``min_points`` points: the cue abstains for the part (nothing, or too little, to explain).
 
 Its weight is ``[weights] coverage`` (default 1, as any cue's); like any cue that abstains,
 the others' combined cost is rescaled where it does (the torso), and it is part of the
 confidence, so a limb that leaves much foreground unexplained reads lower (the recovery
 widens it sooner; the lost flag raises more false alarms, docs/recovery.md). Random
 numbers: the points come from a generator seeded by the frame, the number of people
-evaluated and the person, so the same input gives the same output; the tracker's own generator is not touched.
+evaluated and the person, so the same input gives the same output; the tracker's own
+generator is not touched.
 """
 
 from __future__ import annotations
@@ -44,21 +50,21 @@ from typing import Any
 import cv2
 import numpy as np
 
+from stratapose.body.layout import JOINT_INDEX, LIMBS
 from stratapose.body.silhouette import posed_points, segment_points
 from stratapose.errors import InputError
 from stratapose.plugin.context import CueContext, FrameData, ParticleBatch
 from stratapose.plugin.hookspecs import hookimpl
 from stratapose.plugin.protocols import ABSTAIN
 from stratapose.plugin.records import CueRecord
-from stratapose.body.layout import JOINT_INDEX, LIMBS
 from stratapose.tracking.proposals import LIMB_CHAINS, ImageProposals, ProposalSettings
 
 __all__ = ["CoverageCue", "COVERAGE_DEFAULTS", "stratapose_register_cues"]
 
 #: ``[cue.coverage]`` keys and their defaults (metres; ``samples`` pixels per limb over all cameras)
 COVERAGE_DEFAULTS: dict[str, float] = {
-    "arm_radius": 0.07, "leg_radius": 0.10, "samples": 2048, "margin": 0.02, "min_points": 8, "max_points": 64, "near_limb": 0.3,
-    "head_clearance": 0.16,
+    "arm_radius": 0.07, "leg_radius": 0.10, "samples": 2048, "margin": 0.02, "min_points": 8,
+    "max_points": 64, "near_limb": 0.3, "head_clearance": 0.16,
 }
 _ARMS = ("l_arm", "r_arm")
 #: metres between the surface points of the rest-of-body outlines
@@ -147,7 +153,8 @@ class CoverageCue:
         self.rig = list(context.rig)
         layout = context.layout
         self.chains = {i: LIMB_CHAINS[n] for i, n in enumerate(layout.parts) if n in LIMB_CHAINS}
-        self.radius = {i: self.s["arm_radius"] if layout.parts[i] in _ARMS else self.s["leg_radius"] for i in self.chains}
+        self.radius = {i: self.s["arm_radius"] if layout.parts[i] in _ARMS else self.s["leg_radius"]
+                       for i in self.chains}
         self.names = layout.parts
         # per person and part: the radius of the ball about the hand or foot that counts as the limb's
         self.extremity = [{i: _extremity(b.person, self.names[i]) for i in self.chains} for b in self.bodies]
@@ -156,12 +163,11 @@ class CoverageCue:
         self.surface = [segment_points(b.shapes(), spacing=RENDER_SPACING) for b in self.bodies]
         self.segment_part = np.asarray(layout.segment_part)
         self.frame = 0
-        self.sils: list[np.ndarray] = []
         self._cache: dict[tuple, Any] = {}
 
     def prepare_frame(self, data: FrameData) -> None:
         self.frame = int(data.frame)
-        self.sils = list(data.silhouettes)
+        self.points.prepare_frame(data.silhouettes, [])  # the rays and the hull test read them
         self._cache = {}
 
     def part_masks(self, poses: list[np.ndarray]) -> list[list[list[Outline]]]:
@@ -181,17 +187,6 @@ class CoverageCue:
                 per_part.append([Outline(cam, X, self.s["margin"]) for cam in self.rig])
             out.append(per_part)
         self._cache[key] = out
-        return out
-
-    def _pixels(self, X: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
-        """Per camera: (seen (M,) bool, row (M,), column (M,)) of the points X (M, 3)."""
-        out = []
-        for cam in self.rig:
-            w, h = cam.size
-            uv = cam.project(X)
-            pu, pv = uv[:, 0] + 0.5, uv[:, 1] + 0.5
-            seen = (cam.depth(X) > 0) & (pu >= 0) & (pu < w) & (pv >= 0) & (pv < h)
-            out.append((seen, np.clip(pv, 0, h - 1).astype(np.int64), np.clip(pu, 0, w - 1).astype(np.int64)))
         return out
 
     def foreground(self, q: int, means: list[np.ndarray], poses: list[np.ndarray], rng: np.random.Generator
@@ -214,14 +209,8 @@ class CoverageCue:
         X, label = np.concatenate(pts), np.concatenate(label)
         if not len(X):
             return out
-        pix = self._pixels(X)
-        # the hull's rule (as the image proposals'): inside every camera's silhouette that sees it
-        missed = np.zeros(len(X), np.int32)
-        seen_n = np.zeros(len(X), np.int32)
-        for (seen, iv, iu), sil in zip(pix, self.sils):
-            missed += seen & (sil[iv, iu] == 0)
-            seen_n += seen
-        inside = (missed <= self.points.misses) & (seen_n - missed >= self.points.need)
+        pix = self.points.pixels(X)  # projected once, for the hull's rule and the outlines
+        inside = self.points.inside_pixels(pix)
         inside &= np.linalg.norm(X - J[JOINT_INDEX["head"]], axis=1) >= self.s["head_clearance"]
         X, label = X[inside], label[inside]  # the rest only for the points inside the hull
         pix = [(seen[inside], iv[inside], iu[inside]) for seen, iv, iu in pix]
@@ -275,14 +264,17 @@ class CoverageCue:
         if not limbs:
             return sums, counts
         joints = [np.asarray(self.bodies[q].joints(batch.params[q]), np.float64)[:, :15] for q in range(people)]
-        means = [j.mean(axis=0) for j in joints]
-        # each person's particle nearest the mean joints stands for the pose
-        poses = [batch.params[q][int(np.argmin(np.sum((joints[q] - means[q]) ** 2, axis=(1, 2))))] for q in range(people)]
-        self.points.prepare_frame(self.sils, means)
+        if any((people, q) not in self._cache for q in range(people)):  # once per frame: the first evaluation's pose
+            means = [j.mean(axis=0) for j in joints]
+            # each person's particle nearest the mean joints stands for the pose
+            poses = [batch.params[q][int(np.argmin(np.sum((joints[q] - means[q]) ** 2, axis=(1, 2))))]
+                     for q in range(people)]
+            for q in range(people):
+                if (people, q) not in self._cache:
+                    self._cache[(people, q)] = self.foreground(q, means, poses,
+                                                               np.random.default_rng([self.frame, people, q]))
         for q in range(people):
-            key = (people, q)  # once per frame: the first evaluation's mean pose
-            if key not in self._cache:
-                self._cache[key] = self.foreground(q, means, poses, np.random.default_rng([self.frame, people, q]))
+            key = (people, q)
             for k, part in limbs:
                 X, w = self._cache[key][part]
                 if len(X) < self.s["min_points"]:
@@ -302,5 +294,5 @@ class CoverageCue:
 @hookimpl
 def stratapose_register_cues():
     return [CueRecord(name="coverage", factory=CoverageCue, per_camera=False,
-                      description="share of the foreground within a limb's reach, unexplained by the rest of the body, that the limb leaves uncovered "
-                                  "(NumPy; off unless named)")]
+                      description="share of the foreground within a limb's reach, unexplained by the rest "
+                                  "of the body, that the limb leaves uncovered (NumPy; off unless named)")]

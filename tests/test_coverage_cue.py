@@ -88,7 +88,6 @@ def test_raised_arm_explains_the_foreground_the_hanging_arm_leaves(wave):
     # the same cost from the same points by brute force (the points from the generator the
     # cue documents, for the particles' mean pose)
     mean = body.joints(params[0])[:, :15].mean(axis=0)
-    cue.points.prepare_frame(sils, [mean])
     best = params[0, np.argmin(((body.joints(params[0])[:, :15] - mean) ** 2).sum((1, 2)))]
     X, w = cue.foreground(0, [mean], [best], np.random.default_rng([5, 1, 0]))[PAPER22_LAYOUT.parts.index("l_arm")]
     assert len(X) == counts[0, 0, k]

@@ -217,20 +217,30 @@ class ImageProposals:
         self.sils = [np.asarray(s) != 0 for s in sils]
         self.others = [np.asarray(e, float) for e in estimates]
 
-    def inside(self, X: np.ndarray) -> np.ndarray:
-        """(M,) bool: the points X (M, 3) lie inside the silhouettes (the hull's rule)."""
-        missed = np.zeros(len(X), np.int32)
-        seen = np.zeros(len(X), np.int32)
-        for cam, sil in zip(self.rig, self.sils):
+    def pixels(self, X: np.ndarray) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+        """Per camera: (seen (M,) bool: in front and inside the image, row (M,), column (M,))
+        of the points X (M, 3), the pixel clipped into the image."""
+        out = []
+        for cam in self.rig:
             w, h = cam.size
             uv = cam.project(X)
             pu, pv = uv[:, 0] + 0.5, uv[:, 1] + 0.5
-            ok = (cam.depth(X) > 0) & (pu >= 0) & (pu < w) & (pv >= 0) & (pv < h)
-            iu = np.clip(pu, 0, w - 1).astype(np.int64)
-            iv = np.clip(pv, 0, h - 1).astype(np.int64)
-            missed += ok & ~sil[iv, iu]
-            seen += ok
-        return (missed <= self.misses) & (seen - missed >= self.need)
+            seen = (cam.depth(X) > 0) & (pu >= 0) & (pu < w) & (pv >= 0) & (pv < h)
+            out.append((seen, np.clip(pv, 0, h - 1).astype(np.int64), np.clip(pu, 0, w - 1).astype(np.int64)))
+        return out
+
+    def inside_pixels(self, pix: Sequence[tuple[np.ndarray, np.ndarray, np.ndarray]]) -> np.ndarray:
+        """(M,) bool: the hull's rule on :meth:`pixels` of some points."""
+        missed = np.zeros(len(pix[0][0]), np.int32)
+        seen_n = np.zeros(len(pix[0][0]), np.int32)
+        for (seen, iv, iu), sil in zip(pix, self.sils):
+            missed += seen & ~sil[iv, iu]
+            seen_n += seen
+        return (missed <= self.misses) & (seen_n - missed >= self.need)
+
+    def inside(self, X: np.ndarray) -> np.ndarray:
+        """(M,) bool: the points X (M, 3) lie inside the silhouettes (the hull's rule)."""
+        return self.inside_pixels(self.pixels(X))
 
     def _ray_points(self, centre: np.ndarray, radius: float, n: int, rng: np.random.Generator) -> np.ndarray:
         """(M, 3) points in the ball (``centre``, ``radius``) on rays through foreground pixels:
