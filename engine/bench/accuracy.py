@@ -55,7 +55,8 @@ import numpy as np
 from stratapose.errors import InputError
 
 __all__ = ["HELD_OUT", "QUICK_TAKES", "QUICK_FRAMES", "FRAMES", "FPS", "CAMERAS", "MIX2_COUNT", "MIX3_COUNT",
-           "MIN_VIEWS", "WINDOW_TRIES", "Case", "views_per_frame", "longest_run", "find_takes", "plan_cases", "run_accuracy_bench", "summarise"]
+           "MIN_VIEWS", "WINDOW_TRIES", "Case", "views_per_frame", "longest_run", "find_takes", "plan_cases",
+           "run_accuracy_bench", "summarise"]
 
 #: held out of every tuning (file stems): the Bandai kick, dance-short and bye, CMU 131_03
 HELD_OUT = ("dataset-1_kick_normal_001", "dataset-1_dance-short_normal_001", "dataset-1_bye_normal_001", "131_03")
@@ -177,21 +178,21 @@ def views_per_frame(scene: Path) -> np.ndarray:
     """(F,) int: per frame of ``scene``'s ``groundtruth.jsonl``, the fewest cameras (over the
     people the truth has in that frame) in whose image every joint of the person lies, in
     front of the camera. A frame with nobody in it counts every camera."""
-    from stratapose.cameras.calibration.load import load_calibration
+    from stratapose.scene.frame_objects import read_frame_objects
+    from stratapose.scene.load import load_scene
 
-    rig = load_calibration(scene / "calibration.toml")
+    loaded = load_scene(scene)
+    rig = loaded.rig
     counts = []
-    with open(scene / "groundtruth.jsonl", encoding="utf-8") as fh:
-        for line in fh:
-            people = json.loads(line)["people"]
-            least = len(rig)
-            for person in people.values():
-                if "joints" not in person:
-                    continue
-                X = np.array(list(person["joints"].values()), dtype=np.float64)
-                seen = sum(bool(np.all(cam.in_image(cam.project(X)) & (cam.depth(X) > 0))) for cam in rig)
-                least = min(least, seen)
-            counts.append(least)
+    for obj in read_frame_objects(loaded.groundtruth_path):
+        least = len(rig)
+        for person in obj["people"].values():
+            if not person.get("joints"):
+                continue
+            X = np.array(list(person["joints"].values()), dtype=np.float64)
+            seen = sum(bool(np.all(cam.in_image(cam.project(X)) & (cam.depth(X) > 0))) for cam in rig)
+            least = min(least, seen)
+        counts.append(least)
     return np.array(counts, dtype=np.int64)
 
 
