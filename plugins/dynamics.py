@@ -221,13 +221,9 @@ class PaperDynamics:
                     out[:, sl] = matrix_to_rotvec(rotvec_to_matrix(params[:, sl]) @ rotvec_to_matrix(w))
                 elif g.kind == "position":
                     sl = slice(i0, i0 + 3)
-                    v = state[f"velocity:{g.name}"]
-                    k_adapt = self.adaptive_noise[self.layout.parts[part]]
-                    still = self.still_fraction[self.layout.parts[part]]
-                    if k_adapt == 0.0 and still == 0.0:  # the plain model
-                        out[:, sl] += v + rng.standard_normal((n, 3)) * (sd * ts * sc[:, None])
-                    else:
-                        out[:, sl] += self._limb_step(v, sd * ts, sc, k_adapt, still, rng)
+                    name = self.layout.parts[part]
+                    out[:, sl] += self._limb_step(state[f"velocity:{g.name}"], sd * ts, sc,
+                                                  self.adaptive_noise[name], self.still_fraction[name], rng)
                 else:
                     out[:, i0] += rng.standard_normal(n) * (sd * ts * sc)
         return out
@@ -252,7 +248,7 @@ class PaperDynamics:
         if still > 0.0:
             keep = rng.random(n) >= still
             step = v * keep[:, None]
-        sd_part = max(sd, k_adapt * float(np.linalg.norm(v.mean(axis=0)))) if n else sd
+        sd_part = max(sd, k_adapt * float(np.linalg.norm(v.mean(axis=0)))) if n and k_adapt > 0.0 else sd
         return step + rng.standard_normal((n, 3)) * (sd_part * sc[:, None])
 
     def update_state(self, layer: int, before: np.ndarray, after: np.ndarray,
