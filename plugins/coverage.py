@@ -106,19 +106,26 @@ def _extremity(person, limb_name: str) -> float:
 
 
 class Outline:
-    """The pixels of one camera within ``margin`` metres (at the points' nearest depth) of a
-    projected point of X (M, 3) in front of it, held as a box of the image; with points
-    ``RENDER_SPACING`` apart this covers the surface they sample."""
+    """The pixels of one camera within ``margin`` metres (at the points' nearest depth) of some
+    projected points in front of it, held as a box of the image; with points ``RENDER_SPACING``
+    apart this covers the surface they sample.
 
-    def __init__(self, cam, X: np.ndarray, margin: float) -> None:
+    Parameters
+    ----------
+    cam : the camera (``size``, ``K``).
+    uv : (M, 2) the points' pixels (``cam.project``).
+    z : (M,) their depths (``cam.depth``).
+    margin : metres.
+    """
+
+    def __init__(self, cam, uv: np.ndarray, z: np.ndarray, margin: float) -> None:
         w, h = cam.size
-        z = cam.depth(X)
         front = z > 1e-3
         self.box = np.zeros((0, 0), bool)
         self.u0 = self.v0 = 0
         if not front.any():
             return
-        uv = cam.project(X[front])
+        uv = uv[front]
         iu = np.floor(uv[:, 0] + 0.5).astype(np.int64)
         iv = np.floor(uv[:, 1] + 0.5).astype(np.int64)
         ok = (iu >= 0) & (iu < w) & (iv >= 0) & (iv < h)
@@ -180,11 +187,14 @@ class CoverageCue:
         out = []
         for o, x in enumerate(poses):
             R, t = self.bodies[o].segment_frames(x[None])
-            per_part = []
-            for part in range(len(self.names)):
-                pts = [p if self.segment_part[s] == part else p[:0] for s, p in enumerate(self.surface[o])]
-                X = posed_points(pts, R[0], t[0])
-                per_part.append([Outline(cam, X, self.s["margin"]) for cam in self.rig])
+            X = posed_points(self.surface[o], R[0], t[0])  # every part's, projected once per camera
+            part = np.repeat(self.segment_part, [len(p) for p in self.surface[o]])
+            per_part = [[None] * len(self.rig) for _ in self.names]
+            for c, cam in enumerate(self.rig):
+                uv, z = cam.project(X), cam.depth(X)
+                for k in range(len(self.names)):
+                    sel = part == k
+                    per_part[k][c] = Outline(cam, uv[sel], z[sel], self.s["margin"])
             out.append(per_part)
         self._cache[key] = out
         return out
@@ -200,7 +210,8 @@ class CoverageCue:
         for part, (root, mid, end) in self.chains.items():
             a, b, c = (JOINT_INDEX[j] for j in (root, mid, end))
             reach[part] = (J[a], float(np.linalg.norm(J[b] - J[a]) + np.linalg.norm(J[c] - J[b])))
-            X = self.points._ray_points(reach[part][0], reach[part][1], per_camera, rng)
+        drawn = self.points.ray_points(list(reach.values()), per_camera, rng)
+        for part, X in zip(reach, drawn):
             d = np.linalg.norm(X - reach[part][0], axis=1)
             X = X[d >= reach[part][1] / 3.0]
             pts.append(X)
@@ -284,7 +295,8 @@ class CoverageCue:
                 r2, e2 = self.radius[part] ** 2, self.extremity[q][part] ** 2
                 covered = segment_sq_distances(X, J[:, root], J[:, mid]) <= r2
                 covered |= segment_sq_distances(X, J[:, mid], J[:, end]) <= r2
-                covered |= segment_sq_distances(X, J[:, end], J[:, end]) <= e2  # the ball about the hand or foot
+                d_end = J[:, end, None, :] - X[None]  # (N, M, 3): to the hand or foot
+                covered |= np.einsum("nmk,nmk->nm", d_end, d_end) <= e2  # the ball about it
                 uncovered = (~covered).astype(np.float64) @ w  # (N,) weighted share in [0, 1]
                 sums[q, :, k] = np.clip(uncovered, 0.0, 1.0) * len(X)
                 counts[q, :, k] = len(X)

@@ -201,16 +201,6 @@ class ImageProposals:
         self.misses = 1 if len(self.rig) >= 6 else 0
         self.need = max(min(2, len(self.rig)), (len(self.rig) + 1) // 2)
         self.others: list[np.ndarray] = []
-        self._rays: dict[int, np.ndarray] = {}
-
-    def _ray_table(self, c: int) -> np.ndarray:
-        """(h, w, 3) float32 unit world ray of every pixel centre of camera ``c`` (made once)."""
-        if c not in self._rays:
-            cam = self.rig[c]
-            w, h = cam.size
-            u, v = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
-            self._rays[c] = np.ascontiguousarray(cam.rays(np.stack([u, v], axis=-1)), np.float32)
-        return self._rays[c]
 
     def prepare_frame(self, sils: Sequence[np.ndarray], estimates: Sequence[np.ndarray]) -> None:
         """The frame's silhouettes (per camera (h, w)) and every person's last joints (J, 3)."""
@@ -242,38 +232,51 @@ class ImageProposals:
         """(M,) bool: the points X (M, 3) lie inside the silhouettes (the hull's rule)."""
         return self.inside_pixels(self.pixels(X))
 
-    def _ray_points(self, centre: np.ndarray, radius: float, n: int, rng: np.random.Generator) -> np.ndarray:
-        """(M, 3) points in the ball (``centre``, ``radius``) on rays through foreground pixels:
-        ``n`` pixels drawn from each camera's silhouette inside the ball's image, one point per
-        ray uniform along its chord through the ball (the rest of the hull test is
-        :meth:`inside`)."""
-        out = []
-        for ci, (cam, sil) in enumerate(zip(self.rig, self.sils)):
-            if cam.depth(centre[None])[0] <= radius:
-                continue  # the camera inside or too near the ball
-            u, v = cam.project(centre[None])[0]
-            r_px = radius * float(cam.K[0, 0]) / float(cam.depth(centre[None])[0]) * 1.2
+    def ray_points(self, balls: Sequence[tuple[np.ndarray, float]], n: int, rng: np.random.Generator
+                   ) -> list[np.ndarray]:
+        """Per ball (``centre`` (3,), ``radius``): points (M, 3) in it on rays through foreground
+        pixels: ``n`` pixels drawn from each camera's silhouette inside the ball's image, one
+        point per ray uniform along its chord through the ball (the rest of the hull test is
+        :meth:`inside`). The rays of a camera's draws for every ball are made in one call (the
+        undistortion is the costly part); the random numbers are drawn per camera, the pixels
+        of every ball first, then the places along the chords, ball by ball."""
+        out: list[list[np.ndarray]] = [[] for _ in balls]
+        for cam, sil in zip(self.rig, self.sils):
             w, h = cam.size
-            x0, x1 = int(max(0, np.floor(u - r_px))), int(min(w, np.ceil(u + r_px) + 1))
-            y0, y1 = int(max(0, np.floor(v - r_px))), int(min(h, np.ceil(v + r_px) + 1))
-            if x1 <= x0 or y1 <= y0:
+            picks = []  # (ball, pixel columns, pixel rows)
+            for k, (centre, radius) in enumerate(balls):
+                depth = float(cam.depth(centre[None])[0])
+                if depth <= radius:
+                    continue  # the camera inside or too near the ball
+                u, v = cam.project(centre[None])[0]
+                r_px = radius * float(cam.K[0, 0]) / depth * 1.2
+                x0, x1 = int(max(0, np.floor(u - r_px))), int(min(w, np.ceil(u + r_px) + 1))
+                y0, y1 = int(max(0, np.floor(v - r_px))), int(min(h, np.ceil(v + r_px) + 1))
+                if x1 <= x0 or y1 <= y0:
+                    continue
+                ys, xs = np.nonzero(sil[y0:y1, x0:x1])
+                if len(xs) == 0:
+                    continue
+                pick = rng.integers(0, len(xs), n)
+                picks.append((k, xs[pick] + x0, ys[pick] + y0))
+            if not picks:
                 continue
-            ys, xs = np.nonzero(sil[y0:y1, x0:x1])
-            if len(xs) == 0:
-                continue
-            pick = rng.integers(0, len(xs), n)
-            d = self._ray_table(ci)[ys[pick] + y0, xs[pick] + x0].astype(np.float64)
+            uv = np.concatenate([np.stack([xs, ys], axis=-1) for _, xs, ys in picks]).astype(np.float64)
+            rays = cam.rays(uv)
             o = cam.centre
-            b = d @ (o - centre)
-            c = float((o - centre) @ (o - centre)) - radius ** 2
-            disc = b * b - c
-            ok = np.isfinite(disc) & (disc > 0)
-            if not ok.any():
-                continue
-            sq = np.sqrt(disc[ok])
-            t = (-b[ok] - sq) + rng.random(int(ok.sum())) * (2 * sq)
-            out.append(o + t[:, None] * d[ok])
-        return np.concatenate(out) if out else np.zeros((0, 3))
+            for j, (k, _, _) in enumerate(picks):
+                centre, radius = balls[k]
+                d = rays[j * n:(j + 1) * n]
+                b = d @ (o - centre)
+                c = float((o - centre) @ (o - centre)) - radius ** 2
+                disc = b * b - c
+                ok = np.isfinite(disc) & (disc > 0)
+                if not ok.any():
+                    continue
+                sq = np.sqrt(disc[ok])
+                t = (-b[ok] - sq) + rng.random(int(ok.sum())) * (2 * sq)
+                out[k].append(o + t[:, None] * d[ok])
+        return [np.concatenate(x) if x else np.zeros((0, 3)) for x in out]
 
     def candidates(self, person: int, mean_joints: np.ndarray, part: int,
                    rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
@@ -282,7 +285,7 @@ class ImageProposals:
         root, mid, end = (JOINT_INDEX[j] for j in self.parts[part])
         r = mean_joints[root]
         reach = float(np.linalg.norm(mean_joints[mid] - r) + np.linalg.norm(mean_joints[end] - mean_joints[mid]))
-        X = self._ray_points(r, reach, max(1, s.samples // max(1, len(self.rig))), rng)
+        X = self.ray_points([(r, reach)], max(1, s.samples // max(1, len(self.rig))), rng)[0]
         d = np.linalg.norm(X - r, axis=1)
         keep = d >= reach / 3.0
         core = [mean_joints[JOINT_INDEX[j]] for j in _CORE]
