@@ -13,19 +13,34 @@ This cue scores the other direction, for the hand and foot parts (``l_arm``, ``r
    sampled as the image proposals sample it (:mod:`stratapose.tracking.proposals`): points
    on rays through ``samples`` foreground pixels per limb (over all cameras), one point per
    ray in the ball of the limb's reach about its root joint (shoulder or hip, at the mean of
-   the person's particles), kept where they lie inside the silhouettes, not nearer the root
-   than a third of the reach and not within ``head_clearance`` of the head joint (a head the
-   body model poses stiffly, bowed in the images, leaves foreground no limb should be pulled
-   to). A point is then dropped when the rest of the body explains it: when in every camera
-   that sees it, it projects inside the outline of the person's other parts and of the other
-   people (the body model's surface points, ``RENDER_SPACING`` apart, posed at the particle
-   nearest the mean joints, projected and grown by ``margin`` metres), or when it lies within
-   ``near_limb`` of another of the person's limbs and nearer to it than to this one (at the
-   mean joints: a leg is not pulled to a swinging hand whose hull the arm's model leaves
-   partly unexplained, nor to the other leg's foot when that leg is a little off). What is
-   left is foreground only this limb can explain; at most ``max_points`` of it are kept
-   (drawn at random), each weighted by ``(distance / reach)^2`` (the far end of a protrusion
-   counts most).
+   the person's particles), kept where they lie inside the silhouettes. A point is then
+   dropped when
+
+   - it is nearer the root than a third of the reach, or within ``head_clearance`` of the
+     head joint (a head the body model poses stiffly, bowed in the images, leaves
+     foreground no limb should be pulled to);
+   - the rest of the body explains it: fewer than ``min_views`` cameras (at most all of
+     them) see it outside the outline of the person's other parts and of the other people
+     (the body model's surface points, ``RENDER_SPACING`` apart, posed at the particle
+     nearest the mean joints, projected and grown by ``margin`` metres). A point only one
+     camera leaves unexplained is most often the visual hull's phantom volume beside a hand
+     or foot (inside every silhouette, beside the limb in 3D: the bye-bye wave's hand by the
+     face drew the arm there and folded it), while a limb where the model is not shows in
+     several cameras;
+   - another of the person's limbs claims it (at the mean joints): it lies within
+     ``near_limb`` of that limb and nearer to it than to this one (a leg is not pulled to a
+     swinging hand whose hull the arm's model leaves partly unexplained). Between the two
+     legs the body's midline decides instead (the plane through the hips' midpoint normal to
+     the hip axis): a leg takes no point more than ``leg_side`` across it on the other leg's
+     side, and every point more than ``leg_side`` on its own side, however near the other
+     leg; only within that band does the nearer leg take it. Where the feet pass each other
+     in a stride, a foot a few centimetres behind its truth leaves foreground nearer the
+     other leg, which was pulled onto it until the legs swapped (a walk, seed 0: 19 mm
+     without the cue, 80 with it and the nearer-limb rule alone, 19 with the midline).
+
+   What is left is foreground only this limb can explain; at most ``max_points`` of it are
+   kept (drawn at random), each weighted by ``(distance / reach)^2`` (the far end of a
+   protrusion counts most).
 2. Cost. A particle's cost for the part is the weighted share of those points farther than
    ``radius`` (``arm_radius`` for arms, ``leg_radius`` for legs) from both of the limb's
    segments (root-middle and middle-end joints) and outside the ball about its hand or foot
@@ -64,9 +79,11 @@ __all__ = ["CoverageCue", "COVERAGE_DEFAULTS", "stratapose_register_cues"]
 #: ``[cue.coverage]`` keys and their defaults (metres; ``samples`` pixels per limb over all cameras)
 COVERAGE_DEFAULTS: dict[str, float] = {
     "arm_radius": 0.07, "leg_radius": 0.10, "samples": 2048, "margin": 0.02, "min_points": 8,
-    "max_points": 64, "near_limb": 0.3, "head_clearance": 0.16,
+    "max_points": 64, "near_limb": 0.3, "head_clearance": 0.16, "leg_side": 0.05,
+    "min_views": 2,
 }
 _ARMS = ("l_arm", "r_arm")
+_LEGS = ("l_leg", "r_leg")
 #: metres between the surface points of the rest-of-body outlines
 RENDER_SPACING = 0.02
 
@@ -80,7 +97,7 @@ def _settings(table: Mapping[str, Any]) -> dict[str, float]:
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
             raise InputError(f"config [cue.coverage] {k}: expected a number >= 0, got {v!r}")
         out[k] = float(v)
-    for k in ("samples", "min_points", "max_points"):
+    for k in ("samples", "min_points", "max_points", "min_views"):
         if out[k] < 1 or out[k] != int(out[k]):
             raise InputError(f"config [cue.coverage] {k}: expected a whole number >= 1, got {out[k]!r}")
     return out
@@ -246,25 +263,46 @@ class CoverageCue:
             seg_limb += [limb, limb]
         seg_d2 = segment_sq_distances(X, np.array(seg_a), np.array(seg_b))  # (segments, M)
         for part, (r, rch) in reach.items():
-            explained = np.ones(len(X), bool)
+            views = np.zeros(len(X), np.int32)  # cameras that see the point unexplained
             for c, (seen, _, _) in enumerate(pix):
                 rest = others[c].copy()
                 for other_part in range(len(self.names)):
                     if other_part != part:
                         rest |= own[other_part][c]
-                explained &= ~seen | rest
+                views += seen & ~rest
+            explained = views < min(int(self.s["min_views"]), len(self.rig))
             # a point near another of the person's limbs (their particles' mean) and nearer to it is
             # that limb's: a leg is not pulled to a swinging hand, nor to the other leg's foot
             own_d2 = seg_d2[[k for k, limb in enumerate(seg_limb) if limb == part]].min(axis=0)
-            rest_d2 = seg_d2[[k for k, limb in enumerate(seg_limb) if limb != part]]
-            nearest_other = rest_d2.min(axis=0) if len(rest_d2) else np.full(len(X), np.inf)
-            clear = (own_d2 <= nearest_other) | (nearest_other >= self.s["near_limb"] ** 2)
+
+            def clear_of(limbs: list[int]) -> np.ndarray:
+                d2 = seg_d2[[k for k, limb in enumerate(seg_limb) if limb in limbs]]
+                nearest = d2.min(axis=0) if len(d2) else np.full(len(X), np.inf)
+                return (own_d2 <= nearest) | (nearest >= self.s["near_limb"] ** 2)
+
+            others_ = [limb for limb in self.chains if limb != part]
+            clear = clear_of(others_)
+            if self.names[part] in _LEGS:  # the midline, not the nearer leg, parts the legs' points
+                side = self._side(X, J, self.names[part])
+                legs = {self.names.index(n) for n in _LEGS if n in self.names}
+                mine = side >= self.s["leg_side"]
+                clear = np.where(mine, clear_of([limb for limb in others_ if limb not in legs]), clear)
+                clear &= side > -self.s["leg_side"]
             idx = np.flatnonzero((label == part) & ~explained & clear)
             if len(idx) > self.s["max_points"]:
                 idx = np.sort(rng.choice(idx, int(self.s["max_points"]), replace=False))
             w = (np.linalg.norm(X[idx] - r, axis=1) / rch) ** 2
             out[part] = (X[idx], w / w.sum() if len(w) else w)
         return out
+
+    @staticmethod
+    def _side(X: np.ndarray, J: np.ndarray, leg: str) -> np.ndarray:
+        """(M,) metres of the points X (M, 3) towards ``leg``'s side of the body's midline: the
+        plane through the hips' midpoint normal to the hip axis, at the joints J (15, 3)."""
+        lh, rh = J[JOINT_INDEX["l_hip"]], J[JOINT_INDEX["r_hip"]]
+        axis = (lh - rh) / max(float(np.linalg.norm(lh - rh)), 1e-9)
+        lateral = (X - 0.5 * (lh + rh)) @ axis  # + towards the left hip
+        return lateral if leg == "l_leg" else -lateral
 
     def evaluate(self, batch: ParticleBatch) -> tuple[np.ndarray, np.ndarray]:
         people, n = batch.params.shape[:2]

@@ -187,3 +187,84 @@ def test_the_cue_enters_the_fitness_as_any_cue(wave):
     assert spoke
     for t in out.values():
         t.__exit__(None, None, None)
+
+
+def test_a_leg_takes_no_foreground_across_the_midline(wave):
+    """The right leg's estimate swung 0.45 m forward leaves the true right leg's foreground
+    unexplained, nearer the left leg: with the side rule off the left leg's points include
+    some of it (the pull that swapped a walk's legs); with it (``leg_side`` 0.05 m) none of
+    the left leg's points lie more than 5 cm right of the midline (measured here from the
+    estimate's hips), and the right leg keeps its foreground."""
+    scene, images, sils, joints, body = _frame(wave, 5)
+    est = joints.copy()
+    hip, knee, ankle = (JOINT_INDEX[j] for j in ("r_hip", "r_knee", "r_ankle"))
+    lh = joints[JOINT_INDEX["l_hip"]]
+    axis = (lh - joints[hip]) / np.linalg.norm(lh - joints[hip])  # towards the left hip
+    forward = np.cross([0.0, 0.0, 1.0], axis)
+    forward /= np.linalg.norm(forward)
+    thigh, shin = np.linalg.norm(joints[knee] - joints[hip]), np.linalg.norm(joints[ankle] - joints[knee])
+    down = np.array([0.0, 0.0, -1.0])
+    d = np.cos(np.radians(70)) * down + np.sin(np.radians(70)) * forward  # the thigh 70 degrees forward
+    est[knee] = joints[hip] + thigh * d
+    est[ankle] = est[knee] + shin * down
+    pose = body.params_from_joints(est[None])[0]
+    J = body.joints(pose[None])[0, :15]
+    mid = 0.5 * (J[JOINT_INDEX["l_hip"]] + J[hip])
+    ax = J[JOINT_INDEX["l_hip"]] - J[hip]
+    ax /= np.linalg.norm(ax)
+    l_leg, r_leg = PAPER22_LAYOUT.parts.index("l_leg"), PAPER22_LAYOUT.parts.index("r_leg")
+    got = {}
+    for side in (10.0, 0.05):
+        cue = _make(scene, body, {"leg_side": side, "max_points": 10000})
+        cue.prepare_frame(FrameData(frame=5, images=images, silhouettes=sils))
+        got[side] = cue.foreground(0, [J], [pose], np.random.default_rng(0))
+    across = lambda X: (X - mid) @ ax < -0.05  # noqa: E731 - more than 5 cm right of the midline
+    assert across(got[10.0][l_leg][0]).sum() >= 10
+    assert across(got[0.05][l_leg][0]).sum() == 0
+    X = got[0.05][r_leg][0]
+    near_truth = np.linalg.norm(X - joints[ankle], axis=1) < 0.25
+    assert len(X) >= 20 and near_truth.sum() >= 10
+    # without the rule the nearer leg (the left) takes that foreground: the right leg is left without it
+    off = np.linalg.norm(got[10.0][r_leg][0] - joints[ankle], axis=1) < 0.25
+    assert off.sum() < near_truth.sum() / 2
+
+
+def test_min_views_keeps_the_points_unexplained_in_that_many_cameras(wave):
+    """With the same random numbers, ``min_views = 2`` keeps exactly the points of
+    ``min_views = 1`` that at least two cameras see outside the rest of the body's outlines
+    (counted here from the outlines, camera by camera), for every limb of a pose with the
+    left arm wrongly hanging (a hull's phantom volume beside a hand is unexplained in one
+    camera only, a limb where the model is not in several)."""
+    scene, images, sils, joints, body = _frame(wave, 5)
+    hang = joints.copy()
+    sh = joints[JOINT_INDEX["l_shoulder"]]
+    hang[JOINT_INDEX["l_elbow"]] = sh + [0.0, 0.03, -0.28]
+    hang[JOINT_INDEX["l_wrist"]] = sh + [0.0, 0.05, -0.55]
+    pose = body.params_from_joints(hang[None])[0]
+    J = body.joints(pose[None])[0, :15]
+    got = {}
+    for k in (1, 2):
+        cue = _make(scene, body, {"min_views": k, "max_points": 10000, "samples": 8192, "leg_side": 10.0})
+        cue.prepare_frame(FrameData(frame=5, images=images, silhouettes=sils))
+        got[k] = cue.foreground(0, [J], [pose], np.random.default_rng(7))
+    masks = cue.part_masks([pose])[0]
+    counts = np.zeros(6, int)
+    for limb in LIMB_CHAINS:
+        part = PAPER22_LAYOUT.parts.index(limb)
+        X1 = got[1][part][0]
+        views = np.zeros(len(X1), int)
+        for c, cam in enumerate(scene.rig):
+            uv = cam.project(X1)
+            pu, pv = uv[:, 0] + 0.5, uv[:, 1] + 0.5
+            w, h = cam.size
+            seen = (cam.depth(X1) > 0) & (pu >= 0) & (pu < w) & (pv >= 0) & (pv < h)
+            iv, iu = np.clip(pv, 0, h - 1).astype(int), np.clip(pu, 0, w - 1).astype(int)
+            rest = np.zeros(len(X1), bool)
+            for other in range(len(PAPER22_LAYOUT.parts)):
+                if other != part:
+                    rest |= masks[other][c](iv, iu)
+            views += seen & ~rest
+        assert len(X1) == 0 or views.min() >= 1, limb
+        counts += np.bincount(views, minlength=6)[:6]
+        np.testing.assert_array_equal(got[2][part][0], X1[views >= 2], err_msg=limb)
+    assert counts[1] >= 1 and counts[2:].sum() >= 20, counts  # both kinds occur (few one-camera points: a clean render)
