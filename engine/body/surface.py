@@ -12,11 +12,14 @@ is the body model's to say (paper-22's: :func:`stratapose.body.shapes.rigid_neig
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
 
-from stratapose.body.primitives import Primitive, _sample_primitive, _total_area
+from stratapose.body.primitives import (Ellipsoid, EllipticCylinder, Frustum, Primitive, _sample_primitive,
+                                        _total_area)
 
 __all__ = [
     "PartSurface",
@@ -27,6 +30,12 @@ __all__ = [
 ]
 
 DEFAULT_POINTS_PER_PART = 256
+#: Grids of the last few distinct inputs of :func:`part_surfaces` (each run's body models are
+#: new objects of the same dimensions; the area integrals behind a grid take a large share of a
+#: short run's set-up). Keyed by the primitives' exact ``repr`` (frozen dataclasses of floats).
+_CACHE_SIZE = 32
+_cache: OrderedDict[str, tuple[tuple[np.ndarray, np.ndarray, np.ndarray], ...]] = OrderedDict()
+_cache_lock = threading.Lock()
 
 
 @dataclass(frozen=True)
@@ -85,6 +94,36 @@ def part_surfaces(shapes: list[list[Primitive]], neighbours: list[list[tuple[int
     n = int(points_per_part)
     if n < 1:
         raise ValueError(f"points_per_part must be >= 1, got {points_per_part!r}")
+    if not _cacheable(shapes, neighbours):
+        return _part_surfaces(shapes, neighbours, part_segments, n)
+    key = repr((shapes, neighbours, part_segments, n))
+    with _cache_lock:
+        hit = _cache.get(key)
+        if hit is not None:
+            _cache.move_to_end(key)
+    if hit is None:
+        hit = tuple((s.points, s.normals, s.segment) for s in _part_surfaces(shapes, neighbours, part_segments, n))
+        for arrays in hit:
+            for a in arrays:
+                a.flags.writeable = False
+        with _cache_lock:
+            _cache[key] = hit
+            while len(_cache) > _CACHE_SIZE:
+                _cache.popitem(last=False)
+    # copies: a caller may change its grid in place without touching the cached one
+    return [PartSurface(points=p.copy(), normals=nn.copy(), segment=g.copy()) for p, nn, g in hit]
+
+
+def _cacheable(shapes, neighbours) -> bool:
+    """Only the built-in primitives, whose ``repr`` gives every field exactly, key the cache
+    (a plugin's primitive class may leave something out of its ``repr``)."""
+    builtin = (Ellipsoid, Frustum, EllipticCylinder)
+    return (all(type(p) in builtin for prims in shapes for p in prims)
+            and all(type(p) in builtin for near in neighbours for _, p in near))
+
+
+def _part_surfaces(shapes, neighbours, part_segments, n: int) -> list[PartSurface]:
+    """:func:`part_surfaces` without the cache."""
     out = []
     for segs in part_segments:
         area = _total_area([p for s in segs for p in shapes[s]])
