@@ -216,11 +216,26 @@ def _mean_colour(S: np.ndarray, W: np.ndarray, max_variance: float) -> np.ndarra
 
 
 def grid_spacing(points: np.ndarray) -> float:
-    """Median nearest-neighbour distance of a point set (N, 3), from every 16th point."""
+    """Median nearest-neighbour distance of a point set (N, 3), from every 16th point.
+
+    The squared distances are summed per coordinate, ``dx^2 + dy^2 + dz^2`` in that order
+    (the same floats as summing the last axis of the (probe, N, 3) differences), 64 probe
+    points at a time so that the work stays in the cache.
+    """
+    points = np.asarray(points)
     probe = points[::16]
-    d2 = ((probe[:, None, :] - points[None, :, :]) ** 2).sum(-1)
-    d2[d2 == 0] = np.inf
-    return float(np.sqrt(np.median(d2.min(1))))
+    cols = [np.ascontiguousarray(points[:, k]) for k in range(3)]
+    near = np.empty(len(probe), dtype=np.result_type(points, np.float16))
+    for i in range(0, len(probe), 64):
+        p = probe[i:i + 64]
+        d = p[:, 0, None] - cols[0]
+        d2 = d * d
+        for k in (1, 2):
+            d = p[:, k, None] - cols[k]
+            d2 += d * d
+        d2[d2 == 0] = np.inf
+        near[i:i + 64] = d2.min(1)
+    return float(np.sqrt(np.median(near)))
 
 
 def build_colour_models(rig, images: Sequence[np.ndarray], bodies: Sequence[object],
