@@ -15,6 +15,8 @@ the kernels as arguments, so the programs do not depend on it.
 from __future__ import annotations
 
 import logging
+import threading
+import weakref
 from importlib import resources
 
 import numpy as np
@@ -41,6 +43,10 @@ PROGRAMS: dict[str, tuple[str, tuple[str, ...], tuple[str, ...]]] = {
 HEADERS = ("common.h", "vec16.h", "points16.h", "contour.h")
 
 i32, f32 = np.int32, np.float32
+#: Built programs per context (several backends on one context, e.g. the runs of one process
+#: sharing a Compute, build each program once); an entry goes when its context does.
+_programs: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+_programs_lock = threading.Lock()
 # buffers, then n_people, n_layer, n_particles, n_parts, n_segments, n_cameras, n_grid, n_pix,
 # use_occ, use_body (int), margin, kc2, k_black, k_colour, k_hue, k_sat (float), printed (int)
 _POINT_SCALARS = [None] * 17 + [i32] * 10 + [f32] * 6 + [i32]
@@ -116,15 +122,23 @@ class OpenCLBackend(CueBackend):
 
     def _program(self, source: str, options: tuple[str, ...] = ()):
         """``kernels/<source>.cl`` built for this context with ``options`` (after the common
-        ``BUILD_OPTIONS``); built once per context and option set, then taken from the cache."""
-        key = (source, tuple(options))
+        ``BUILD_OPTIONS``); built once per context and option set (shared by every backend on the
+        context), then taken from the cache."""
+        opts = [*BUILD_OPTIONS, *bodymap.build_options(), *options]
+        key = (source, tuple(opts))
         prog = self._programs.get(key)
         if prog is None:
-            opts = [*BUILD_OPTIONS, *bodymap.build_options(), *options]
-            try:
-                prog = self.cl.Program(self.ctx, kernel_source(source)).build(options=opts)
-            except self.cl.Error as exc:
-                raise BackendError(f"building kernels/{source}.cl ({' '.join(opts)}) failed:\n{exc}") from exc
+            text = kernel_source(source)
+            with _programs_lock:
+                per_ctx = _programs.setdefault(self.ctx, {})
+                prog = per_ctx.get((text, key[1]))
+                if prog is None:
+                    try:
+                        prog = self.cl.Program(self.ctx, text).build(options=opts)
+                    except self.cl.Error as exc:
+                        raise BackendError(f"building kernels/{source}.cl ({' '.join(opts)}) failed:\n{exc}") \
+                            from exc
+                    per_ctx[(text, key[1])] = prog
             self._programs[key] = prog
         return prog
 
