@@ -30,6 +30,29 @@ def shared_path(*parts: str) -> Path:
     return path
 
 
+@pytest.fixture(scope="session", autouse=True)
+def one_opencl_context_per_device():
+    """Every in-process run of the session gets the OpenCL context (and queue) first made for
+    its ``(device, threads)``, so the kernels are built once per device for the session, not
+    once per run (about 0.2 s each; the programs are cached per context,
+    :mod:`stratapose.backends.opencl`). Subprocesses make their own, as a user's runs do."""
+    import stratapose.backends.compute as compute
+
+    made: dict[tuple, object] = {}
+    fresh = compute.opencl_compute
+
+    def opencl_compute(device: str | None = None, threads: int | None = None):
+        key = (device, threads)
+        if key not in made:
+            made[key] = fresh(device, threads)
+        return made[key]
+
+    patch = pytest.MonkeyPatch()
+    patch.setattr(compute, "opencl_compute", opencl_compute)
+    yield
+    patch.undo()
+
+
 @pytest.fixture
 def shared():
     """Fixture: ``shared("real", "surrey-bluescreen", "cam0.png") -> Path`` (see :func:`shared_path`)."""
