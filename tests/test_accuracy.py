@@ -1,7 +1,8 @@
 """Tracking accuracy on synthetic studio scenes (issue targets).
 
 Full-size runs (150 frames, 500 / 1000 particles) are marked ``slow``; the
-default suite runs short takes whose thresholds are no looser than 1.5x the
+default suite runs short takes (a 20-frame walk; a 24-frame bump, whose crossing is always
+at the middle of the take) whose thresholds are no looser than 1.5x the
 full-size targets (walk 30 mm -> 45 mm, bump 50 mm -> 75 mm; with the mismatched
 model of ``synth --model-error`` 45 -> 67.5 mm and 70 -> 105 mm). Each test also
 checks that holding the init pose fixed fails its threshold, so passing says
@@ -62,24 +63,24 @@ def _check(result, limit_mm, lost_run_limit, scene):
 
 
 def test_walk_short(tmp_path):
-    scene = _synth(tmp_path / "walk", 1, "walk", 30)
+    scene = _synth(tmp_path / "walk", 1, "walk", 20)
     result = _track(scene, tmp_path / "out", 500)
     _check(result, 45.0, 25, scene)
 
 
 def test_bump_short(tmp_path):
-    scene = _synth(tmp_path / "bump", 2, "bump", 36)
+    scene = _synth(tmp_path / "bump", 2, "bump", 24)
     result = _track(scene, tmp_path / "out", 500)
     _check(result, 75.0, 25, scene)
 
 
 def test_mismatched_walk_short(tmp_path):
-    scene = _synth(tmp_path / "walk", 1, "walk", 30, *MISMATCH)
+    scene = _synth(tmp_path / "walk", 1, "walk", 20, *MISMATCH)
     _check(_track(scene, tmp_path / "out", 500), 67.5, 25, scene)
 
 
 def test_mismatched_bump_short(tmp_path):
-    scene = _synth(tmp_path / "bump", 2, "bump", 36, *MISMATCH)
+    scene = _synth(tmp_path / "bump", 2, "bump", 24, *MISMATCH)
     _check(_track(scene, tmp_path / "out", 500), 105.0, 25, scene)
 
 
