@@ -53,6 +53,22 @@ def one_opencl_context_per_device():
     patch.undo()
 
 
+@pytest.fixture(scope="session")
+def numpy_take(tmp_path_factory) -> tuple[Path, Path]:
+    """``(scene, ref)``: a 12-frame, 3-camera 160x120 synth take and its uninterrupted
+    in-process ``track`` with ``take_helpers.NUMPY_TAKE_ARGS`` (``ref/poses.jsonl``), made once
+    for the session. Tests that change the scene work on a copy."""
+    from stratapose.cli import main
+    from take_helpers import NUMPY_TAKE_ARGS, NUMPY_TAKE_FRAMES
+
+    root = tmp_path_factory.mktemp("numpy_take")
+    scene, ref = root / "s", root / "ref"
+    assert main(["synth", str(scene), "--num-frames", str(NUMPY_TAKE_FRAMES), "--cameras", "3", "--size",
+                 "160x120", "--no-progress"]) == 0
+    assert main(["track", str(scene), "-o", str(ref), *NUMPY_TAKE_ARGS]) == 0
+    return scene, ref
+
+
 @pytest.fixture
 def shared():
     """Fixture: ``shared("real", "surrey-bluescreen", "cam0.png") -> Path`` (see :func:`shared_path`)."""

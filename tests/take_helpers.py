@@ -1,5 +1,6 @@
 """Small takes for the picture tests (render, sheets, plots): a synth scene and poses.jsonl
-lines made from its truth, and an independent projection of joints.
+lines made from its truth, and an independent projection of joints; and the size and track
+options of the kill-and-resume take (the ``numpy_take`` fixture of conftest.py).
 
 Imported by the test modules (tests/conftest.py puts this folder on ``sys.path``). The
 projection reads the scene's anipose calibration with ``tomllib`` and projects with
@@ -15,12 +16,16 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-__all__ = ["JOINTS", "PARTS", "COLOURS", "synth_scene", "read_truth", "read_cameras", "project_cv",
+__all__ = ["NUMPY_TAKE_FRAMES", "NUMPY_TAKE_ARGS", "JOINTS", "PARTS", "COLOURS", "synth_scene", "read_truth", "read_cameras", "project_cv",
            "poses_line", "write_poses", "near_colour", "read_video"]
 
 JOINTS = ["pelvis", "thorax", "head", "l_shoulder", "l_elbow", "l_wrist", "r_shoulder", "r_elbow", "r_wrist",
           "l_hip", "l_knee", "l_ankle", "r_hip", "r_knee", "r_ankle"]
 PARTS = ["torso", "l_arm", "r_arm", "l_leg", "r_leg"]
+#: The kill-and-resume take (tests/test_resume.py, tests/test_batch.py): its frames, and the
+#: track options it is run with (the NumPy backend: a frame takes long enough to be interrupted).
+NUMPY_TAKE_FRAMES = 12
+NUMPY_TAKE_ARGS = ("--particles", "40", "--backend", "numpy", "--no-progress")
 #: The person colours the docs give (BGR), in [[people]] order: green, yellow.
 COLOURS = [(0, 255, 0), (0, 255, 255)]
 

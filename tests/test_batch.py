@@ -147,16 +147,16 @@ def _lines(path: Path) -> int:
         return 0
 
 
-def test_worker_killed_mid_take_loses_nothing(tmp_path):
+def test_worker_killed_mid_take_loses_nothing(numpy_take, tmp_path):
     """SIGKILL of the take's worker process after a few frames: the batch retries the take,
     which resumes from its checkpoint; poses.jsonl is byte-identical to an uninterrupted run."""
+    from take_helpers import NUMPY_TAKE_ARGS, NUMPY_TAKE_FRAMES
+
+    source, ref = numpy_take  # the 12-frame take and its uninterrupted run, shared with test_resume.py
     scene = tmp_path / "long"
-    n = 12
-    assert main(["synth", str(scene), "--num-frames", str(n), "--cameras", "3", "--size", "160x120",
-                 "--no-progress"]) == 0
-    args = ["--particles", "40", "--backend", "numpy", "--no-progress"]
-    ref = tmp_path / "ref"
-    assert main(["track", str(scene), "-o", str(ref), *args]) == 0
+    shutil.copytree(source, scene)
+    n = NUMPY_TAKE_FRAMES
+    args = list(NUMPY_TAKE_ARGS)
     out = tmp_path / "o"
     proc = subprocess.Popen([sys.executable, "-m", "stratapose", "batch", str(scene), "-o", str(out), *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)

@@ -4,8 +4,9 @@ records what each run tracked; a trailing incomplete line is dropped; a changed 
 config, scene or backend is refused, naming the keys.
 
 One 12-frame scene (3 cameras, 160x120, 40 particles, NumPy backend so that a frame takes
-long enough to be interrupted) is tracked once without interruption (the reference) and
-once in a subprocess killed after a few lines; every test works on a copy of the killed
+long enough to be interrupted) is tracked once without interruption (the reference; the
+session's ``numpy_take`` of conftest.py, which tests/test_batch.py uses too) and once in a
+subprocess killed after a few lines; every test works on a copy of the killed
 output.
 """
 
@@ -24,9 +25,11 @@ import pytest
 
 from stratapose.cli import main
 
-N_FRAMES = 12
+from take_helpers import NUMPY_TAKE_ARGS, NUMPY_TAKE_FRAMES
+
+N_FRAMES = NUMPY_TAKE_FRAMES  # 12
 K_MIN = 6  # kill once at least this many lines are complete (6 frames left at most)
-ARGS = ["--particles", "40", "--backend", "numpy", "--no-progress"]
+ARGS = list(NUMPY_TAKE_ARGS)  # 40 particles, NumPy backend
 
 
 def count_lines(out: Path) -> int:
@@ -73,18 +76,14 @@ def kill_after_lines(scene: Path, out: Path, timeout: float = 180.0) -> int:
 
 
 @pytest.fixture(scope="module")
-def scene(tmp_path_factory) -> Path:
-    s = tmp_path_factory.mktemp("resume") / "s"
-    assert main(["synth", str(s), "--num-frames", str(N_FRAMES), "--cameras", "3", "--size", "160x120",
-                 "--no-progress"]) == 0
-    return s
+def scene(numpy_take) -> Path:
+    """The session's 12-frame take (conftest.py), tracked uninterrupted in ``scene.parent / "ref"``."""
+    return numpy_take[0]
 
 
 @pytest.fixture(scope="module")
-def reference(scene) -> bytes:
-    out = scene.parent / "ref"
-    assert main(["track", str(scene), "-o", str(out), *ARGS]) == 0
-    data = (out / "poses.jsonl").read_bytes()
+def reference(numpy_take) -> bytes:
+    data = (numpy_take[1] / "poses.jsonl").read_bytes()
     assert data.count(b"\n") == N_FRAMES
     return data
 
