@@ -16,6 +16,8 @@ primitives only.
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -233,6 +235,52 @@ def _box_samples(lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     return lo + g * (hi - lo)
 
 
+#: Pixel arrays of the last few cameras rendered (a take's renderers, the same studio in the
+#: next take), up to this many pixels in all (the default studio: 5 cameras of 640x480, about 45 MB).
+_PIXEL_CACHE_PIXELS = 5 * 640 * 480
+_pixel_cache: OrderedDict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = OrderedDict()
+_pixel_cache_lock = threading.Lock()
+
+
+def _pixel_arrays(camera) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Read-only per-pixel arrays of a camera: unit world rays (h, w, 3) float32, the pixels
+    whose undistortion converged (h, w) bool, camera z per metre of ray (h, w) float32 and the
+    vignetted blue screen (h, w, 3) float32 (0..255). They depend on the image size, ``K``,
+    ``dist`` and ``R`` only, so cameras equal in those share them (kept for the last few; only
+    for :class:`~stratapose.cameras.camera.Camera` itself, whose ``rays`` is known)."""
+    from stratapose.cameras.camera import Camera
+
+    w, h = int(camera.size[0]), int(camera.size[1])
+    R = np.asarray(camera.R, float)
+    key = None
+    if type(camera) is Camera:
+        key = (w, h, np.asarray(camera.K, float).tobytes(), np.asarray(camera.dist, float).tobytes(), R.tobytes())
+        with _pixel_cache_lock:
+            hit = _pixel_cache.get(key)
+            if hit is not None:
+                _pixel_cache.move_to_end(key)
+                return hit
+    u, v = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
+    rays = np.asarray(camera.rays(np.stack([u, v], axis=-1)), float)  # (h, w, 3)
+    # Pixels where undistortion does not converge (none with mild distortion) see nothing.
+    valid = np.isfinite(rays).all(axis=-1)
+    rays[~valid] = R[2]
+    cos_z = (rays @ R[2]).astype(np.float32)  # camera z per metre of ray
+    # float32 halves the memory of large rigs; direction errors ~1e-7 rad (< 1 um at 5 m).
+    rays32 = rays.astype(np.float32)
+    r2 = ((u - (w - 1) / 2) ** 2 + (v - (h - 1) / 2) ** 2) / (((w - 1) / 2) ** 2 + ((h - 1) / 2) ** 2)
+    background = ((255.0 * (1.0 - VIGNETTE * r2))[..., None] * SCREEN_BGR).astype(np.float32)
+    out = (rays32, valid, cos_z, background)
+    for a in out:
+        a.flags.writeable = False
+    if key is not None and w * h <= _PIXEL_CACHE_PIXELS:
+        with _pixel_cache_lock:
+            _pixel_cache[key] = out
+            while sum(k[0] * k[1] for k in _pixel_cache) > _PIXEL_CACHE_PIXELS:
+                _pixel_cache.popitem(last=False)
+    return out
+
+
 class Renderer:
     """Renders bodies as seen by one camera.
 
@@ -254,19 +302,9 @@ class Renderer:
         self.camera = camera
         self.wall_radius = None if wall_radius is None else float(wall_radius)
         self.width, self.height = int(camera.size[0]), int(camera.size[1])
-        w, h = self.width, self.height
-        u, v = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
-        rays = np.asarray(camera.rays(np.stack([u, v], axis=-1)), float)  # (h, w, 3)
-        # Pixels where undistortion does not converge (none with mild distortion) see nothing.
-        self.valid = np.isfinite(rays).all(axis=-1)
-        rays[~self.valid] = np.asarray(camera.R, float)[2]
-        self.cos_z = (rays @ np.asarray(camera.R, float)[2]).astype(np.float32)  # camera z per metre of ray
-        # float32 halves the memory of large rigs; direction errors ~1e-7 rad (< 1 um at 5 m).
-        self.rays = rays.astype(np.float32)
+        self.rays, self.valid, self.cos_z, self.background = _pixel_arrays(camera)
         self.origin = np.asarray(camera.centre, float)
         self.margin = int(margin)
-        r2 = ((u - (w - 1) / 2) ** 2 + (v - (h - 1) / 2) ** 2) / (((w - 1) / 2) ** 2 + ((h - 1) / 2) ** 2)
-        self.background = ((255.0 * (1.0 - VIGNETTE * r2))[..., None] * SCREEN_BGR).astype(np.float32)
         self.light = LIGHT_DIR / np.linalg.norm(LIGHT_DIR)
 
     def rectangle(self, lo: np.ndarray, hi: np.ndarray, R: np.ndarray, t: np.ndarray):
