@@ -30,6 +30,45 @@ def shared_path(*parts: str) -> Path:
     return path
 
 
+@pytest.fixture(scope="session", autouse=True)
+def one_opencl_context_per_device():
+    """Every in-process run of the session gets the OpenCL context (and queue) first made for
+    its ``(device, threads)``, so the kernels are built once per device for the session, not
+    once per run (about 0.2 s each; the programs are cached per context,
+    :mod:`stratapose.backends.opencl`). Subprocesses make their own, as a user's runs do."""
+    import stratapose.backends.compute as compute
+
+    made: dict[tuple, object] = {}
+    fresh = compute.opencl_compute
+
+    def opencl_compute(device: str | None = None, threads: int | None = None):
+        key = (device, threads)
+        if key not in made:
+            made[key] = fresh(device, threads)
+        return made[key]
+
+    patch = pytest.MonkeyPatch()
+    patch.setattr(compute, "opencl_compute", opencl_compute)
+    yield
+    patch.undo()
+
+
+@pytest.fixture(scope="session")
+def numpy_take(tmp_path_factory) -> tuple[Path, Path]:
+    """``(scene, ref)``: a 12-frame, 3-camera 160x120 synth take and its uninterrupted
+    in-process ``track`` with ``take_helpers.NUMPY_TAKE_ARGS`` (``ref/poses.jsonl``), made once
+    for the session. Tests that change the scene work on a copy."""
+    from stratapose.cli import main
+    from take_helpers import NUMPY_TAKE_ARGS, NUMPY_TAKE_FRAMES
+
+    root = tmp_path_factory.mktemp("numpy_take")
+    scene, ref = root / "s", root / "ref"
+    assert main(["synth", str(scene), "--num-frames", str(NUMPY_TAKE_FRAMES), "--cameras", "3", "--size",
+                 "160x120", "--no-progress"]) == 0
+    assert main(["track", str(scene), "-o", str(ref), *NUMPY_TAKE_ARGS]) == 0
+    return scene, ref
+
+
 @pytest.fixture
 def shared():
     """Fixture: ``shared("real", "surrey-bluescreen", "cam0.png") -> Path`` (see :func:`shared_path`)."""
