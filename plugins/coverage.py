@@ -180,6 +180,7 @@ class CoverageCue:
         self.radius = {i: self.s["arm_radius"] if layout.parts[i] in _ARMS else self.s["leg_radius"]
                        for i in self.chains}
         self.names = layout.parts
+        self.legs = {i for i in self.chains if self.names[i] in _LEGS}
         # per person and part: the radius of the ball about the hand or foot that counts as the limb's
         self.extremity = [{i: _extremity(b.person, self.names[i]) for i in self.chains} for b in self.bodies]
         self.points = ImageProposals(ProposalSettings(fraction=0.0), context.rig, layout)
@@ -255,13 +256,14 @@ class CoverageCue:
                         own[part][c] = hit
                     else:
                         others[c] |= hit
-        seg_a, seg_b, seg_limb = [], [], []  # every limb's two segments at the mean joints
-        for limb, chain in self.chains.items():
+        limbs = list(self.chains)
+        seg_a, seg_b = [], []  # every limb's two segments at the mean joints, limb by limb
+        for chain in self.chains.values():
             a, b, c = (J[JOINT_INDEX[j]] for j in chain)
             seg_a += [a, b]
             seg_b += [b, c]
-            seg_limb += [limb, limb]
-        seg_d2 = segment_sq_distances(X, np.array(seg_a), np.array(seg_b))  # (segments, M)
+        limb_d2 = segment_sq_distances(X, np.array(seg_a), np.array(seg_b)).reshape(len(limbs), 2, -1).min(axis=1)
+        near2 = self.s["near_limb"] ** 2
         for part, (r, rch) in reach.items():
             views = np.zeros(len(X), np.int32)  # cameras that see the point unexplained
             for c, (seen, _, _) in enumerate(pix):
@@ -271,22 +273,22 @@ class CoverageCue:
                         rest |= own[other_part][c]
                 views += seen & ~rest
             explained = views < min(int(self.s["min_views"]), len(self.rig))
-            # a point near another of the person's limbs (their particles' mean) and nearer to it is
-            # that limb's: a leg is not pulled to a swinging hand, nor to the other leg's foot
-            own_d2 = seg_d2[[k for k, limb in enumerate(seg_limb) if limb == part]].min(axis=0)
+            own_d2 = limb_d2[limbs.index(part)]
 
-            def clear_of(limbs: list[int]) -> np.ndarray:
-                d2 = seg_d2[[k for k, limb in enumerate(seg_limb) if limb in limbs]]
-                nearest = d2.min(axis=0) if len(d2) else np.full(len(X), np.inf)
-                return (own_d2 <= nearest) | (nearest >= self.s["near_limb"] ** 2)
+            def claimed(rivals: list[int]) -> np.ndarray:
+                """A point within ``near_limb`` of one of the limbs ``rivals`` (rows of ``limb_d2``)
+                and nearer to it than to this one is that limb's (a leg is not pulled to a swinging hand)."""
+                if not rivals:
+                    return np.zeros(len(X), bool)
+                nearest = limb_d2[rivals].min(axis=0)
+                return (nearest < own_d2) & (nearest < near2)
 
-            others_ = [limb for limb in self.chains if limb != part]
-            clear = clear_of(others_)
-            if self.names[part] in _LEGS:  # the midline, not the nearer leg, parts the legs' points
+            rivals = [k for k, limb in enumerate(limbs) if limb != part]
+            clear = ~claimed(rivals)
+            if part in self.legs:  # the midline, not the nearer leg, parts the legs' points
                 side = self._side(X, J, self.names[part])
-                legs = {self.names.index(n) for n in _LEGS if n in self.names}
-                mine = side >= self.s["leg_side"]
-                clear = np.where(mine, clear_of([limb for limb in others_ if limb not in legs]), clear)
+                not_legs = [k for k in rivals if limbs[k] not in self.legs]
+                clear = np.where(side >= self.s["leg_side"], ~claimed(not_legs), clear)
                 clear &= side > -self.s["leg_side"]
             idx = np.flatnonzero((label == part) & ~explained & clear)
             if len(idx) > self.s["max_points"]:
