@@ -200,6 +200,11 @@ class PaperDynamics:
         state : ``velocity:<group>`` -> (N, 3).
         scale : (N, L) multiplies each part's standard deviations, per particle.
         """
+        return self._move(layer, params, state, rng, scale)
+
+    def _move(self, layer: int, params: np.ndarray, state: Mapping[str, np.ndarray] | None,
+              rng: np.random.Generator, scale: np.ndarray) -> np.ndarray:
+        """:meth:`propagate` (``state`` given) or :meth:`perturb` (``state`` None: noise only)."""
         n = params.shape[0]
         out = params.copy()
         ts = self._time_scale
@@ -212,7 +217,8 @@ class PaperDynamics:
                 if g.kind == "translation":
                     sl = slice(i0, i0 + 3)
                     s = (sc * ts)[:, None]
-                    out[:, sl] += state[f"velocity:{g.name}"]
+                    if state is not None:
+                        out[:, sl] += state[f"velocity:{g.name}"]
                     out[:, sl] += rng.standard_normal((n, 3)) * (sd * s)
                 elif g.kind == "rotation":
                     sl = slice(i0, i0 + 3)
@@ -221,12 +227,21 @@ class PaperDynamics:
                     out[:, sl] = matrix_to_rotvec(rotvec_to_matrix(params[:, sl]) @ rotvec_to_matrix(w))
                 elif g.kind == "position":
                     sl = slice(i0, i0 + 3)
+                    if state is None:
+                        out[:, sl] += rng.standard_normal((n, 3)) * (sd * ts * sc[:, None])
+                        continue
                     name = self.layout.parts[part]
                     out[:, sl] += self._limb_step(state[f"velocity:{g.name}"], sd * ts, sc,
                                                   self.adaptive_noise[name], self.still_fraction[name], rng)
                 else:
                     out[:, i0] += rng.standard_normal(n) * (sd * ts * sc)
         return out
+
+    def perturb(self, layer: int, params: np.ndarray, rng: np.random.Generator, scale: np.ndarray) -> np.ndarray:
+        """The layer's parts moved by the noise of one frame alone, times ``scale`` (N, L): no
+        velocity, no still share, no adaptive noise (the adaptive budget's move,
+        ``stratapose.tracking.budget``)."""
+        return self._move(layer, params, None, rng, scale)
 
     @staticmethod
     def _limb_step(v: np.ndarray, sd: float, sc: np.ndarray, k_adapt: float, still: float,

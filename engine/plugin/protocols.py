@@ -122,6 +122,11 @@ class Dynamics(Protocol):
         new_state = dynamics.update_state(layer, params, proposal, state)
 
     and checks every output's shape and finiteness (a wrong one is a ``PluginError``).
+
+    Optional: ``perturb(layer, params, rng, scale) -> (N, P)``, the layer's parts moved by
+    the noise of one frame alone (no drift, no state read or written), for the adaptive
+    budget's passes (``[budget] passes``, :mod:`stratapose.tracking.budget`). A model without
+    it runs as before; a config that turns the budget on with it is refused.
     """
 
     name: str

@@ -64,6 +64,14 @@ README)::
     limb_clearance = 0.08         # metres: ... and this near the person's other limbs not lost
     min_candidates = 4            # fewer: the draws are all uniform in the reach ball
 
+    [budget]                      # the adaptive particle budget (stratapose.tracking.budget)
+    passes = 0                    # at most this many extra passes per frame for the parts that
+                                  # fell (0: off)
+    scale = 0.5                   # the noise of a pass, times the dynamics'
+    drop = 1.0                    # a part falls when its confidence is below lost_fitness or its
+                                  # log confidence this far below its smoothed level
+    smoothing = 0.2               # weight of a new frame in that level
+
     [body_model.<name>]           # settings passed to that body model's factory
 
     [cue.<name>]                  # settings passed to that cue's factory
@@ -113,6 +121,7 @@ DEFAULTS: dict[str, Any] = {
     "proposals": {"fraction": 0.0, "trigger": "always", "jump": 0.02, "jump_lost": 0.3, "uniform": 0.2,
                   "samples": 1024, "spread": 0.04, "torso_clearance": 0.12, "other_clearance": 0.25,
                   "limb_clearance": 0.08, "min_candidates": 4},
+    "budget": {"passes": 0, "scale": 0.5, "drop": 1.0, "smoothing": 0.2},
     "cue": {},
     "dynamics": {},
     "body_model": {},
@@ -239,6 +248,12 @@ def validate(cfg: dict[str, Any], source: str = "config") -> dict[str, Any]:
 
         try:
             settings_from_config(merged["proposals"], source)
+        except InputError as exc:
+            problems.append(str(exc))
+        from stratapose.tracking.budget import settings_from_config as budget_settings
+
+        try:
+            budget_settings(merged["budget"], source)
         except InputError as exc:
             problems.append(str(exc))
     if problems:

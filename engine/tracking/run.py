@@ -312,6 +312,11 @@ def _track(tracker, out: Path, frames: range, ident: dict, old: dict, previous_r
         if tracker.reacquire is not None:  # this run's searches (a resumed run counts its own)
             record["reacquire"] = {k: round(v, 4) if isinstance(v, float) else v
                                    for k, v in tracker.reacquire.stats.items()}
+        if tracker.limb_search is not None:
+            record["limb_search"] = {k: round(v, 4) if isinstance(v, float) else v
+                                     for k, v in tracker.limb_search.stats.items()}
+        if tracker.budget is not None:  # passes spent, part-passes, frames that spent any
+            record["budget"] = dict(tracker.budget.stats)
         record["runs"][-1]["seconds"] = round(elapsed, 3)
         record["runs"][-1]["fps"] = round(n / elapsed, 3) if elapsed > 0 else None
         record["complete"] = n == len(todo)

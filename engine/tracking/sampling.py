@@ -17,6 +17,10 @@ and each later layer B:
 7. :func:`recombine` -- B particles back to their parent slot where it survived step 5,
    otherwise to a random free slot.
 
+With an adaptive budget (:mod:`stratapose.tracking.budget`), a layer whose parts fell gets
+extra passes after its resampling (step 2 for the root, 7 for the others): a Metropolis move
+of the parts in need, particle by particle, within the frame's fixed number of passes.
+
 With more than two layers, steps 3-7 repeat per later layer, the trunk growing by each.
 Fitness is kept in the log domain: ``log f = -(beta C)^2``. When the proposal drew some
 particles from another distribution than the dynamics (the image proposals of
@@ -145,6 +149,12 @@ class Proposal(Protocol):
         :mod:`stratapose.tracking.proposals`)."""
         ...
 
+    def perturb(self, person: int, layer: int, params: np.ndarray, rng: np.random.Generator,
+                scale: np.ndarray) -> np.ndarray:
+        """The layer's parts moved by the dynamics' noise alone (no drift, no state change),
+        through the body model's constraint: (N, P). Only asked for with a budget."""
+        ...
+
 
 def _proposed(out: tuple) -> tuple[np.ndarray, dict[str, np.ndarray], np.ndarray | None]:
     """``(params, state, log_w or None)`` of a proposal's answer (two or three items)."""
@@ -193,6 +203,7 @@ def sample_frame(
     scales: Sequence[np.ndarray] | None = None,
     state_parts: dict[str, int] | None = None,
     weight_exponent: float = 1.0,
+    budget=None,
 ) -> FrameOutcome:
     """Run steps 1-7 for every person.
 
@@ -218,6 +229,9 @@ def sample_frame(
         Particles are weighted by fitness to this power (in every resampling, the compromise
         and the fitness carried to the estimate); 1 is the paper. The confidence is the
         fitness itself (``tracker.weight_exponent``).
+    budget
+        The adaptive budget (:class:`stratapose.tracking.budget.Budget`: ``wanted``,
+        ``spend``, ``scale``), or None: one pass per layer.
     """
     g = float(weight_exponent)
     people = len(sets)
@@ -268,6 +282,8 @@ def sample_frame(
         for key, v in news[p].items():
             state[key] = v[idx]
         trunk.append((params, logfit, state))
+    if budget is not None:
+        _extra_passes(0, root, trunk, conf, evaluate, proposal, part_params, budget, rng, g)
     for j in range(1, len(layers)):
         layer = list(layers[j])
         # 3. propagate B driven by slot i's A transition
@@ -302,5 +318,50 @@ def sample_frame(
                         state[key] = v[src]
                 logfit[:, part] = log_f[p, k, src]
             trunk[p] = (params, logfit, state)
+        if budget is not None:
+            _extra_passes(j, layer, trunk, conf, evaluate, proposal, part_params, budget, rng, g)
     new_sets = [ParticleSet(params, np.exp(logfit), state) for params, logfit, state in trunk]
     return FrameOutcome(new_sets, conf)
+
+
+def _extra_passes(j: int, layer: Sequence[int], trunk: list, conf: np.ndarray, evaluate: Evaluator,
+                  proposal: Proposal, part_params: Sequence[Sequence[int]], budget, rng: np.random.Generator,
+                  g: float) -> None:
+    """The budget's passes of layer ``j`` (:mod:`stratapose.tracking.budget`), in place.
+
+    Parameters
+    ----------
+    trunk : per person ``(params (N, P), weighted log fitness (N, parts), state)``; the moves
+        taken replace rows of the parts' columns and log fitness.
+    conf : (people, parts) confidence; a part's rises to its best new evaluation.
+    """
+    layer = list(layer)
+    while True:
+        need = budget.wanted(layer, conf[:, layer])
+        if not need.any():
+            return
+        budget.spend(need)
+        props = []
+        for p, (params, _, _) in enumerate(trunk):
+            if not need[p].any():
+                props.append(params)  # evaluated with the others, never used
+                continue
+            n = params.shape[0]
+            scale = np.repeat(np.where(need[p], float(budget.scale), 0.0)[None], n, axis=0)
+            x = np.array(proposal.perturb(p, j, params, rng, scale), float, copy=True)
+            for k, part in enumerate(layer):
+                if not need[p, k]:  # the parts not in need keep their particles exactly
+                    cols = list(part_params[part])
+                    x[:, cols] = params[:, cols]
+            props.append(x)
+        log_f, abst = _layer_fitness(evaluate(props, j))
+        for p, (params, logfit, _) in enumerate(trunk):
+            for k, part in enumerate(layer):
+                if not need[p, k] or (abst is not None and abst[p, k]):
+                    continue
+                new = g * log_f[p, k]
+                take = new - logfit[:, part] > np.log1p(-rng.random(new.size))
+                cols = list(part_params[part])
+                params[np.ix_(take, cols)] = props[p][np.ix_(take, cols)]
+                logfit[take, part] = new[take]
+                conf[p, part] = max(conf[p, part], float(np.exp(log_f[p, k].max())))

@@ -33,6 +33,10 @@ class SubsetProposal:
                   rng: np.random.Generator, scale: np.ndarray) -> tuple[np.ndarray, dict[str, np.ndarray]]:
         return self.proposal.propagate(self.active[person], layer, params, state, rng, scale)
 
+    def perturb(self, person: int, layer: int, params: np.ndarray, rng: np.random.Generator,
+                scale: np.ndarray) -> np.ndarray:
+        return self.proposal.perturb(self.active[person], layer, params, rng, scale)
+
 
 def subset_evaluator(evaluate: Callable, active: Sequence[int], held: Sequence[np.ndarray]) -> Callable:
     """``evaluate(params list, layer)`` for the people ``active``, from the evaluator of every

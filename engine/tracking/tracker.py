@@ -23,6 +23,7 @@ from stratapose.backends.costs import CueSums, part_costs, total_cost, weighted_
 from stratapose.tracking.occlusion import OcclusionMaps
 from stratapose.plugin.context import CueContext, DynamicsContext, FrameData, ParticleBatch, check_cue_output
 from stratapose.errors import InputError, PluginError
+from stratapose.tracking.budget import Budget, settings_from_config as budget_settings
 from stratapose.tracking.estimate import mean_pose
 from stratapose.tracking.lost import LostFlag, spreads
 from stratapose.scene.reader import FrameReader
@@ -147,6 +148,14 @@ class Tracker:
             from stratapose.tracking.limb_search import LimbSearch
 
             self.limb_search = LimbSearch(self)
+        bsettings = budget_settings(cfg["budget"])
+        #: The adaptive particle budget (None when ``[budget] passes`` is 0).
+        self.budget = Budget(bsettings, (len(self.persons), n_parts), float(t["lost_fitness"])) \
+            if bsettings.active else None
+        if self.budget is not None and not callable(getattr(self.dynamics, "perturb", None)):
+            raise InputError(f"config [budget] passes = {bsettings.passes}: the dynamics {self.dynamics_name!r} "
+                             f"({self.calls.origin('dynamics', self.dynamics_name)}) has no perturb method, which "
+                             f"the budget's passes need; set passes = 0")
         self.cues: list[Any] = []
         self.occlusion_maps = OcclusionMaps(scene.rig, self.bodies, self.occlusion, self.self_occlusion)
         psettings = settings_from_config(cfg["proposals"])
@@ -252,6 +261,8 @@ class Tracker:
             out.update(absent=self.absent.copy(), **self.reacquire.state())
         if self.limb_search is not None:
             out.update(self.limb_search.state())
+        if self.budget is not None:
+            out.update(self.budget.state())
         for pid, s, e in zip(self.ids, self.sets, self.estimates):
             for k, v in s.checkpoint().items():
                 out[f"{pid}/{k}"] = v
@@ -275,6 +286,8 @@ class Tracker:
             self.reacquire.restore(state)
         if self.limb_search is not None:
             self.limb_search.restore(state)
+        if self.budget is not None:
+            self.budget.restore(state)
         self.rng.bit_generator.state = rng_state
 
     # -- per frame ------------------------------------------------------------------------
@@ -411,6 +424,24 @@ class Tracker:
                                             (shape[0],) + self.state_shapes[k])
         return x, new, log_w
 
+    def perturb(self, person: int, layer: int, params: np.ndarray, rng: np.random.Generator,
+                scale: np.ndarray) -> np.ndarray:
+        """The budget's move (:mod:`stratapose.tracking.budget`): the dynamics' noise alone on
+        the layer's parts, then the body model's constraint, each checked. Returns (N, P)."""
+        name, body = self.dynamics_name, self.bodies[person]
+        shape = params.shape
+        frozen = params.copy()
+        frozen.setflags(write=False)
+        x = self.calls.call("dynamics", name, f"perturb (layer {layer})", self.dynamics.perturb, layer, frozen, rng,
+                            scale)
+        x = self.calls.check_array("dynamics", name, f"perturb (layer {layer})", x, shape)
+        other = self._other_columns[layer]
+        if other and not np.array_equal(x[:, other], params[:, other]):
+            raise PluginError(f"{self.calls.origin('dynamics', name)}: perturb (layer {layer}) changed parameters "
+                              f"outside the layer")
+        x = self.calls.call("body_models", body.name, f"constrain (layer {layer})", body.constrain, x, layer)
+        return self.calls.check_array("body_models", body.name, f"constrain (layer {layer})", x, shape)
+
     def track_frame(self, frame: int, images, sils, packed: dict[str, Any]) -> dict[str, dict[str, Any]]:
         """Track one frame (``packed``: what each cue's ``pack`` gave); returns the estimates
         per person id."""
@@ -432,13 +463,22 @@ class Tracker:
         k0 = self.timings["kernels"]
         t1 = time.perf_counter()
         layout = self.layout
+        budget = self.budget
         if self.absent.any():  # the absent are not sampled (stratapose.tracking.subset)
             from stratapose.tracking.subset import sample_subset
 
-            outcome = sample_subset(self._sample, self.sets, self._evaluate, self, np.flatnonzero(~self.absent),
-                                    self.estimates, scales)
+            active = np.flatnonzero(~self.absent)
+            if budget is not None:
+                budget.begin_frame(active)
+
+            def sample(sets, evaluate, proposal, scales):
+                return self._sample(sets, evaluate, proposal, scales, budget=budget)
+
+            outcome = sample_subset(sample, self.sets, self._evaluate, self, active, self.estimates, scales)
         else:
-            outcome = self._sample(self.sets, self._evaluate, self, scales)
+            if budget is not None:
+                budget.begin_frame(range(len(self.sets)))
+            outcome = self._sample(self.sets, self._evaluate, self, scales, budget=budget)
         self.timings["sampling"] += (time.perf_counter() - t1) - (self.timings["kernels"] - k0)
         self.sets = outcome.sets
         lost_f = float(self.cfg["tracker"]["lost_fitness"])
@@ -453,6 +493,8 @@ class Tracker:
             k0, t1 = self.timings["kernels"], time.perf_counter()
             confidence = self.limb_search.step(frame, confidence)
             self.timings["reacquire"] += (time.perf_counter() - t1) - (self.timings["kernels"] - k0)
+        if budget is not None:
+            budget.update(confidence, ~self.absent)
         flagged = self.flag.update(confidence, self._spreads() if self.flag.needs_spread else None)
         result = {}
         self.estimates = []
@@ -478,15 +520,17 @@ class Tracker:
         self.calls.observe("stratapose_frame_end", frame=frame, estimates=result)
         return result
 
-    def _sample(self, sets, evaluate, proposal, scales, rng: np.random.Generator | None = None):
+    def _sample(self, sets, evaluate, proposal, scales, rng: np.random.Generator | None = None, budget=None):
         """The fixed driver on ``sets`` with this run's layers, resampler and settings
-        (:func:`stratapose.tracking.sampling.sample_frame`); ``rng`` defaults to the run's."""
+        (:func:`stratapose.tracking.sampling.sample_frame`); ``rng`` defaults to the run's.
+        ``budget``: the adaptive budget's passes (only the frame's own sampling has them)."""
         layout = self.layout
         return sample_frame(
             sets, evaluate, proposal, layout.layers, [layout.part_params(p) for p in range(layout.n_parts)],
             self.resampler, self.rng if rng is None else rng, compromise_mode=self.cfg["tracker"]["compromise"],
             scales=scales,
             state_parts=self.state_parts, weight_exponent=float(self.cfg["tracker"]["weight_exponent"]),
+            budget=budget,
         )
 
     def _spreads(self) -> np.ndarray:
