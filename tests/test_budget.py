@@ -34,14 +34,14 @@ class NoisyProposal(Proposal):
         return x
 
 
-def budget(passes, people=1, lost_fitness=0.1, **kw):
-    return Budget(BudgetSettings(passes=passes, **kw), (people, 5), lost_fitness)
+def budget(passes, people=1, floor=0.1, **kw):
+    return Budget(BudgetSettings(passes=passes, floor=floor, **kw), (people, 5))
 
 
 # ----------------------------------------------------------------------------------------
 # the need rule and the per-frame count
 # ----------------------------------------------------------------------------------------
-def test_wanted_follows_lost_fitness_and_the_level():
+def test_wanted_follows_the_floor_and_the_level():
     b = budget(2, people=2, drop=1.0, smoothing=0.5)
     b.begin_frame([0, 1])
     conf = np.array([[0.5, 0.05, 0.9, 0.0], [0.5, 0.5, 0.5, 0.5]])
@@ -77,7 +77,7 @@ def test_a_frame_spends_at_most_its_passes_one_evaluation_each(passes):
     sets = [random_set(rng, 50, 0.05), random_set(rng, 50, 0.05)]
     target = sets[0].params.mean(axis=0)
     far = target.copy()
-    far[LIMB_COLS[1]] += 1.0  # r_arm a metre away: its fitness underflows below lost_fitness
+    far[LIMB_COLS[1]] += 1.0  # r_arm a metre away: its fitness underflows below the floor
     ev = TargetEvaluator([far, target], 0.1)
     b = budget(passes, people=2)
     b.begin_frame([0, 1])
@@ -127,7 +127,7 @@ def test_the_pass_is_a_metropolis_step_on_the_weighted_fitness():
     t[LIMB_COLS[2]] += 0.2  # l_leg 40 cm off: its best particle far below 0.9
     ev = RecordingEvaluator([t], s)
     prop = NoisyProposal(PaperDynamics())
-    b = budget(1, lost_fitness=0.9)  # every limb with confidence below 0.9 needs the pass
+    b = budget(1, floor=0.9)  # every limb with confidence below 0.9 needs the pass
     b.begin_frame([0])
     from stratapose.tracking.sampling import sample_frame as driver
 
@@ -195,7 +195,7 @@ def test_passes_bring_a_part_that_fell_nearer_its_target():
     err = {0: [], 3: []}
     for passes in (0, 3):
         for seed in range(8):
-            b = budget(passes, lost_fitness=0.5, scale=1.0)
+            b = budget(passes, floor=0.5, scale=1.0)
             b.begin_frame([0])
             out = _run(sets, TargetEvaluator([t], 0.05), NoisyProposal(PaperDynamics()), b, seed, 3.0625)
             mean = mean_pose(PAPER22_LAYOUT, out.sets[0])
@@ -225,9 +225,11 @@ def test_perturb_is_the_noise_alone():
 
 
 def test_budget_config_is_checked():
-    assert load_config()["budget"] == {"passes": 0, "scale": 0.5, "drop": 1.0, "smoothing": 0.2}
+    assert load_config()["budget"] == {"passes": 0, "scale": 0.5, "floor": 0.1, "drop": 1.0,
+                                          "smoothing": 0.2}
     for table, key in (({"passes": -1}, "budget.passes"), ({"passes": 1.5}, "budget.passes"),
-                       ({"scale": 0}, "budget.scale"), ({"drop": 0}, "budget.drop"),
+                       ({"scale": 0}, "budget.scale"), ({"floor": 1.5}, "budget.floor"),
+                       ({"drop": 0}, "budget.drop"),
                        ({"smoothing": 1.5}, "budget.smoothing"), ({"pases": 2}, "budget.pases")):
         with pytest.raises(InputError, match=key.replace(".", r"\.")):
             validate({"budget": table}, "t.toml")

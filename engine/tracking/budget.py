@@ -6,8 +6,8 @@ layer's resampling, the parts of that layer that fell get an extra *pass*, as lo
 frame has passes left (``[budget] passes``, 0: off, the paper's one pass per layer).
 
 Need (per person and part, at the part's weighting step of this frame)
-    Its confidence (best fitness) is below ``tracker.lost_fitness``, or its log confidence
-    is more than ``drop`` below its *level*: the smoothed log confidence of the earlier
+    Its confidence (best fitness) is below ``floor``, or its log confidence is more than
+    ``drop`` below its *level*: the smoothed log confidence of the earlier
     frames (a new frame weighs ``smoothing``; the first frame after the start sets it).
     A part on which every cue abstained (confidence 0) never needs one: no pass can help.
 
@@ -52,12 +52,14 @@ class BudgetSettings:
     ----------
     passes : at most this many extra passes per frame, over every layer and person (0: off).
     scale : the noise of a pass, times the dynamics' noise of a frame.
-    drop : a part needs a pass when its log confidence is this far below its level.
+    floor : a part needs a pass when its confidence is below this (0: never by this rule) ...
+    drop : ... or when its log confidence is this far below its level.
     smoothing : weight of a new frame in a part's level, in (0, 1].
     """
 
     passes: int = 0
     scale: float = 0.5
+    floor: float = 0.1
     drop: float = 1.0
     smoothing: float = 0.2
 
@@ -91,6 +93,8 @@ def settings_from_config(table: dict, source: str = "config") -> BudgetSettings:
 
     if not (number(s.scale) and 0.0 < s.scale <= 10.0):
         problems.append(f"{source}: budget.scale must be a number in (0, 10], got {s.scale!r}")
+    if not (number(s.floor) and 0.0 <= s.floor <= 1.0):
+        problems.append(f"{source}: budget.floor must be a number in [0, 1] (a confidence), got {s.floor!r}")
     if not (number(s.drop) and s.drop > 0.0):
         problems.append(f"{source}: budget.drop must be a number > 0 (log confidence), got {s.drop!r}")
     if not (number(s.smoothing) and 0.0 < s.smoothing <= 1.0):
@@ -108,13 +112,11 @@ class Budget:
     ----------
     settings : the ``[budget]`` settings.
     shape : (people, parts) of the scene.
-    lost_fitness : ``tracker.lost_fitness``.
     """
 
-    def __init__(self, settings: BudgetSettings, shape: tuple[int, int], lost_fitness: float) -> None:
+    def __init__(self, settings: BudgetSettings, shape: tuple[int, int]) -> None:
         self.settings = settings
         self.scale = float(settings.scale)
-        self.lost_fitness = float(lost_fitness)
         self.level = np.full(shape, np.nan)  # smoothed log confidence; NaN before the first frame
         self.left = 0
         self.active: list[int] = list(range(shape[0]))
@@ -145,7 +147,7 @@ class Budget:
         with np.errstate(divide="ignore"):
             log_c = np.log(conf)
         fell = np.isfinite(level) & (log_c < level - float(self.settings.drop))
-        return (conf > 0.0) & ((conf < self.lost_fitness) | fell)
+        return (conf > 0.0) & ((conf < float(self.settings.floor)) | fell)
 
     def spend(self, need: np.ndarray) -> None:
         """Book one pass for the parts ``need`` (people sampled, L)."""

@@ -150,7 +150,7 @@ class Tracker:
             self.limb_search = LimbSearch(self)
         bsettings = budget_settings(cfg["budget"])
         #: The adaptive particle budget (None when ``[budget] passes`` is 0).
-        self.budget = Budget(bsettings, (len(self.persons), n_parts), float(t["lost_fitness"])) \
+        self.budget = Budget(bsettings, (len(self.persons), n_parts)) \
             if bsettings.active else None
         if self.budget is not None and not callable(getattr(self.dynamics, "perturb", None)):
             raise InputError(f"config [budget] passes = {bsettings.passes}: the dynamics {self.dynamics_name!r} "
