@@ -119,7 +119,7 @@ def test_the_pass_is_a_metropolis_step_on_the_weighted_fitness():
     """One pass: every particle of the part in need ends either where it was or at its
     proposal; every improvement is taken; a worse move is taken with probability
     exp(g (log f' - log f)) (checked against the binomial spread); the other parts, the
-    torso and the state stay as the regular pass left them."""
+    torso, the state and the frame's confidence stay as the regular pass left them."""
     rng = np.random.default_rng(11)
     n, s, g = 4000, 0.1, 2.0
     sets = [random_set(rng, n, 0.05)]
@@ -149,7 +149,7 @@ def test_the_pass_is_a_metropolis_step_on_the_weighted_fitness():
     np.testing.assert_array_equal(x_old, before.sets[0].params)
     got = after.sets[0].params
     worse = taken_worse = 0
-    expected = 0.0
+    expected = var = 0.0
     for k in range(4):
         cols = LIMB_COLS[k]
         if k not in need:
@@ -168,12 +168,12 @@ def test_the_pass_is_a_metropolis_step_on_the_weighted_fitness():
         taken_worse += int(at_new[w].sum())
         p = np.exp(g * (lf_new[w] - lf_old[w]))
         expected += float(p.sum())
-        var = float(np.sum(p * (1 - p)))
+        var += float(np.sum(p * (1 - p)))
         # the fitness carried is the new one where the move was taken
         np.testing.assert_allclose(np.log(after.sets[0].fitness[:, 1 + k]), g * np.where(at_new, lf_new, lf_old),
                                    rtol=1e-9, atol=1e-9)
-        # the confidence: the best of before and the new evaluations
-        assert after.confidence[0, 1 + k] == pytest.approx(max(before.confidence[0, 1 + k], np.exp(lf_new.max())))
+    # the frame's confidence is the weighting step's, as without the pass
+    np.testing.assert_array_equal(after.confidence, before.confidence)
     assert worse > 1000
     assert abs(taken_worse - expected) < 5 * np.sqrt(max(var, 1.0)) + 5, (taken_worse, expected)
     np.testing.assert_array_equal(got[:, 0:6], x_old[:, 0:6])
@@ -193,6 +193,7 @@ def test_passes_bring_a_part_that_fell_nearer_its_target():
     t = sets[0].params.mean(axis=0)
     t[LIMB_COLS[1]] += 0.06
     err = {0: [], 3: []}
+    spent = 0
     for passes in (0, 3):
         for seed in range(8):
             b = budget(passes, floor=0.5, scale=1.0)
@@ -200,7 +201,8 @@ def test_passes_bring_a_part_that_fell_nearer_its_target():
             out = _run(sets, TargetEvaluator([t], 0.05), NoisyProposal(PaperDynamics()), b, seed, 3.0625)
             mean = mean_pose(PAPER22_LAYOUT, out.sets[0])
             err[passes].append(np.linalg.norm(mean[LIMB_COLS[1][:3]] - t[LIMB_COLS[1][:3]]))
-            assert passes == 0 or out.confidence[0, 2] >= 0.5 or b.stats["passes"] == passes
+            spent += b.stats["passes"]
+    assert spent >= 7, "the arm fell below the floor for most seeds"
     # measured: 53 mm without, 32 mm with (median)
     assert np.median(err[3]) < 0.75 * np.median(err[0]), (np.round(err[0], 3), np.round(err[3], 3))
 

@@ -23,10 +23,13 @@ Pass (one batched evaluation of the layer, for every person sampled)
     fitness, not the posterior: a local search of the parts that fell, as in annealed
     particle filtering, not a change of the filter.
 
-    The part's confidence after a pass is the best of its confidence before and its new
-    evaluations; a part still in need gets the next pass while passes are left. Passes go
-    first come, first served: the root layer (which the later layers ride on) before the
-    limbs.
+    A part still in need after a pass (judged by the best fitness so far, its new
+    evaluations included) gets the next pass while passes are left. Passes go first come,
+    first served: the root layer (which the later layers ride on) before the limbs. The
+    frame's confidence stays the weighting step's: the recovery (``lost_widen``, the
+    searches) and the lost flag see the frame as without the passes. (A first version raised
+    the confidence to the passes' best: a leg caught in the wrong place then read as found,
+    its recovery stopped, and it stayed 50-70 cm off for 140 frames of CMU 131_01.)
 
 With ``passes = 0`` nothing is evaluated and no random number drawn: a run is the same to
 the bit as without the budget.

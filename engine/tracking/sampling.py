@@ -333,11 +333,14 @@ def _extra_passes(j: int, layer: Sequence[int], trunk: list, conf: np.ndarray, e
     ----------
     trunk : per person ``(params (N, P), weighted log fitness (N, parts), state)``; the moves
         taken replace rows of the parts' columns and log fitness.
-    conf : (people, parts) confidence; a part's rises to its best new evaluation.
+    conf : (people, parts) the frame's confidence, read only: the passes leave it as the
+        weighting step gave it (the recovery and the lost flag judge the frame by it); the
+        need of a further pass is judged by the best fitness so far, the passes' included.
     """
     layer = list(layer)
+    best = conf[:, layer].copy()
     while True:
-        need = budget.wanted(layer, conf[:, layer])
+        need = budget.wanted(layer, best)
         if not need.any():
             return
         budget.spend(need)
@@ -364,4 +367,4 @@ def _extra_passes(j: int, layer: Sequence[int], trunk: list, conf: np.ndarray, e
                 cols = list(part_params[part])
                 params[np.ix_(take, cols)] = props[p][np.ix_(take, cols)]
                 logfit[take, part] = new[take]
-                conf[p, part] = max(conf[p, part], float(np.exp(log_f[p, k].max())))
+                best[p, k] = max(best[p, k], float(np.exp(log_f[p, k].max())))
