@@ -18,7 +18,7 @@ import pytest
 
 import stratapose
 from stratapose.cli import main
-from stratapose.errors import PluginError
+from stratapose.errors import InputError, PluginError
 from stratapose.plugin.hookspecs import hookimpl
 from stratapose.plugin.protocols import ABSTAIN, StateSpec
 from stratapose.plugin.records import BodyModelRecord, CueRecord, DynamicsRecord
@@ -199,6 +199,29 @@ def test_dynamics_faults_are_plugin_errors_naming_it(scene, fault, message):
 
     with pytest.raises(PluginError, match=r"dynamics model 'bad' \(distribution \(embedded\) embedded\): " + message):
         _track(scene, _dynamics_registry(Bad), dynamics="bad")
+
+
+def test_the_budget_needs_the_dynamics_perturb_and_checks_it(scene):
+    """A dynamics model without ``perturb`` runs as before, but ``[budget] passes`` with it is
+    an input error naming the model; a perturb that moves another layer is a plugin error."""
+    budget = {"passes": 1, "floor": 1.0}  # every part below the floor: a pass every frame
+
+    def cfg():
+        return stratapose.load_config(overrides={"tracker": {"particles": 12, "dynamics": "bad"}, "budget": budget})
+
+    with pytest.raises(InputError, match=r"\[budget\] passes = 1: the dynamics 'bad' .* has no perturb method"):
+        stratapose.Tracker(scene, cfg(), backend="numpy", registry=_dynamics_registry(GoodDynamics))
+
+    class Perturbing(GoodDynamics):
+        def perturb(self, layer, params, rng, scale):
+            out = params.copy()
+            out[:, 6] += 0.5 if layer == 0 else 0.0  # a limb moved in the torso's pass
+            return out
+
+    with pytest.raises(PluginError, match=r"dynamics model 'bad' .*: perturb \(layer 0\) changed parameters "
+                                          r"outside the layer"):
+        with stratapose.Tracker(scene, cfg(), backend="numpy", registry=_dynamics_registry(Perturbing)) as t:
+            list(t.track(range(0, 2)))
 
 
 def test_good_dynamics_state_is_carried(scene):

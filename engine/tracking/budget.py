@@ -27,9 +27,7 @@ Pass (one batched evaluation of the layer, for every person sampled)
     evaluations included) gets the next pass while passes are left. Passes go first come,
     first served: the root layer (which the later layers ride on) before the limbs. The
     frame's confidence stays the weighting step's: the recovery (``lost_widen``, the
-    searches) and the lost flag see the frame as without the passes. (A first version raised
-    the confidence to the passes' best: a leg caught in the wrong place then read as found,
-    its recovery stopped, and it stayed 50-70 cm off for 140 frames of CMU 131_01.)
+    searches) and the lost flag see the frame as without the passes.
 
 With ``passes = 0`` nothing is evaluated and no random number drawn: a run is the same to
 the bit as without the budget.
