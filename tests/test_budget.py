@@ -88,7 +88,7 @@ def test_a_frame_spends_at_most_its_passes_one_evaluation_each(passes):
     assert len(prop.perturbed) == passes, "only person 0 has a part in need"
     for person, layer, _, _, scale in prop.perturbed:
         assert person == 0 and layer == 1
-        np.testing.assert_array_equal(scale[0], [0.0, 0.5, 0.0, 0.0])
+        np.testing.assert_array_equal(scale[0], [0.0, b.scale, 0.0, 0.0])
 
 
 def _run(sets, ev, prop, b, seed, weight_exponent=1.0):
@@ -227,7 +227,7 @@ def test_perturb_is_the_noise_alone():
 
 
 def test_budget_config_is_checked():
-    assert load_config()["budget"] == {"passes": 0, "scale": 0.5, "floor": 0.1, "drop": 1.0,
+    assert load_config()["budget"] == {"passes": 0, "scale": 3.0, "floor": 0.0, "drop": 0.7,
                                           "smoothing": 0.2}
     for table, key in (({"passes": -1}, "budget.passes"), ({"passes": 1.5}, "budget.passes"),
                        ({"scale": 0}, "budget.scale"), ({"floor": 1.5}, "budget.floor"),

@@ -59,9 +59,9 @@ class BudgetSettings:
     """
 
     passes: int = 0
-    scale: float = 0.5
-    floor: float = 0.1
-    drop: float = 1.0
+    scale: float = 3.0
+    floor: float = 0.0
+    drop: float = 0.7
     smoothing: float = 0.2
 
     @property

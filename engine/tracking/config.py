@@ -67,9 +67,9 @@ README)::
     [budget]                      # the adaptive particle budget (stratapose.tracking.budget)
     passes = 0                    # at most this many extra passes per frame for the parts that
                                   # fell (0: off)
-    scale = 0.5                   # the noise of a pass, times the dynamics'
-    floor = 0.1                   # a part falls when its confidence is below this (0: never) or
-    drop = 1.0                    # its log confidence this far below its smoothed level
+    scale = 3.0                   # the noise of a pass, times the dynamics'
+    floor = 0.0                   # a part falls when its confidence is below this (0: never) or
+    drop = 0.7                    # its log confidence this far below its smoothed level
     smoothing = 0.2               # weight of a new frame in that level
 
     [body_model.<name>]           # settings passed to that body model's factory
@@ -121,7 +121,7 @@ DEFAULTS: dict[str, Any] = {
     "proposals": {"fraction": 0.0, "trigger": "always", "jump": 0.02, "jump_lost": 0.3, "uniform": 0.2,
                   "samples": 1024, "spread": 0.04, "torso_clearance": 0.12, "other_clearance": 0.25,
                   "limb_clearance": 0.08, "min_candidates": 4},
-    "budget": {"passes": 0, "scale": 0.5, "floor": 0.1, "drop": 1.0, "smoothing": 0.2},
+    "budget": {"passes": 0, "scale": 3.0, "floor": 0.0, "drop": 0.7, "smoothing": 0.2},
     "cue": {},
     "dynamics": {},
     "body_model": {},
