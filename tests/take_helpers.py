@@ -16,7 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-__all__ = ["NUMPY_TAKE_FRAMES", "NUMPY_TAKE_ARGS", "JOINTS", "PARTS", "COLOURS", "synth_scene", "read_truth", "read_cameras", "project_cv",
+__all__ = ["wave_with_hanging_arm", "NUMPY_TAKE_FRAMES", "NUMPY_TAKE_ARGS", "JOINTS", "PARTS", "COLOURS", "synth_scene", "read_truth", "read_cameras", "project_cv",
            "poses_line", "write_poses", "near_colour", "read_video"]
 
 JOINTS = ["pelvis", "thorax", "head", "l_shoulder", "l_elbow", "l_wrist", "r_shoulder", "r_elbow", "r_wrist",
@@ -117,3 +117,20 @@ def read_video(path: Path) -> list[np.ndarray]:
         frames.append(img)
     cap.release()
     return frames
+
+
+def wave_with_hanging_arm(out: Path, num_frames: int, cameras: int, size: tuple[int, int]) -> Path:
+    """A synth wave (the left arm raised) written to ``out`` whose init.json has the left arm
+    hanging: the arm is lost from the first frame (the recovery tests)."""
+    import json
+
+    from stratapose.synth.take import synthesise
+
+    synthesise(out, motion="wave", num_frames=num_frames, cameras=cameras, size=size)
+    init = json.loads((out / "init.json").read_text())
+    j = init["people"]["alice"]["joints"]
+    sh = j["l_shoulder"]
+    j["l_elbow"] = [sh[0] - 0.02, sh[1] - 0.04, sh[2] - 0.28]
+    j["l_wrist"] = [sh[0] - 0.02, sh[1] - 0.05, sh[2] - 0.55]
+    (out / "init.json").write_text(json.dumps(init))
+    return out

@@ -5,8 +5,6 @@ on a toy problem with a known answer, and on a synth take (deterministic, resuma
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
@@ -17,6 +15,7 @@ from stratapose.tracking.budget import Budget, BudgetSettings, settings_from_con
 from stratapose.tracking.config import load_config, validate
 from stratapose.tracking.resampling import systematic
 
+from take_helpers import wave_with_hanging_arm
 from test_sampling import LIMB_COLS, STATE_PARTS, Proposal, TargetEvaluator, random_set
 
 
@@ -245,17 +244,7 @@ def test_budget_config_is_checked():
 @pytest.fixture(scope="module")
 def wave_scene(tmp_path_factory):
     """A synth wave whose init.json has the raised left arm hanging (it falls at once)."""
-    from stratapose.synth.take import synthesise
-
-    out = tmp_path_factory.mktemp("budget") / "scene"
-    synthesise(out, motion="wave", num_frames=8, cameras=3, size=(240, 180))
-    init = json.loads((out / "init.json").read_text())
-    j = init["people"]["alice"]["joints"]
-    sh = j["l_shoulder"]
-    j["l_elbow"] = [sh[0] - 0.02, sh[1] - 0.04, sh[2] - 0.28]
-    j["l_wrist"] = [sh[0] - 0.02, sh[1] - 0.05, sh[2] - 0.55]
-    (out / "init.json").write_text(json.dumps(init))
-    return out
+    return wave_with_hanging_arm(tmp_path_factory.mktemp("budget") / "scene", num_frames=8, cameras=3, size=(240, 180))
 
 
 def _track(folder, passes, seed=0, stop=None, resume_from=None):

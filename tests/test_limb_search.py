@@ -11,21 +11,13 @@ import pytest
 from stratapose.errors import InputError
 from stratapose.tracking.config import load_config, validate
 
+from take_helpers import wave_with_hanging_arm
+
 
 @pytest.fixture(scope="module")
 def wave_wrong_arm(tmp_path_factory):
     """A synth wave (the left arm raised) whose init.json has the left arm hanging."""
-    from stratapose.synth.take import synthesise
-
-    out = tmp_path_factory.mktemp("limb") / "scene"
-    synthesise(out, motion="wave", num_frames=9, cameras=4, size=(320, 240))
-    init = json.loads((out / "init.json").read_text())
-    j = init["people"]["alice"]["joints"]
-    sh = j["l_shoulder"]
-    j["l_elbow"] = [sh[0] - 0.02, sh[1] - 0.04, sh[2] - 0.28]
-    j["l_wrist"] = [sh[0] - 0.02, sh[1] - 0.05, sh[2] - 0.55]
-    (out / "init.json").write_text(json.dumps(init))
-    return out
+    return wave_with_hanging_arm(tmp_path_factory.mktemp("limb") / "scene", num_frames=9, cameras=4, size=(320, 240))
 
 
 def _wrist_errors(folder, patience, seed=0):

@@ -80,11 +80,9 @@ def settings_from_config(table: dict, source: str = "config") -> BudgetSettings:
     InputError
         An unknown key or a value out of range, named with ``source``.
     """
-    unknown = set(table) - set(DEFAULTS)
-    if unknown:
-        raise InputError(f"{source}: unknown key(s) {sorted('budget.' + k for k in unknown)} (expected one of "
-                         f"{sorted(DEFAULTS)})")
-    s = BudgetSettings(**table)
+    from stratapose.tracking.config import settings_table
+
+    s = settings_table(BudgetSettings, table, "budget", source)
     problems = []
     if not (isinstance(s.passes, int) and not isinstance(s.passes, bool) and 0 <= s.passes <= 64):
         problems.append(f"{source}: budget.passes must be an integer in [0, 64] (0: off), got {s.passes!r}")

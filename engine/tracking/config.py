@@ -261,6 +261,24 @@ def validate(cfg: dict[str, Any], source: str = "config") -> dict[str, Any]:
     return merged
 
 
+def settings_table(cls, table: dict, section: str, source: str = "config"):
+    """A settings dataclass ``cls`` from the config table ``[section]``.
+
+    Raises
+    ------
+    InputError
+        A key that is not a field of ``cls``, named with ``source`` and the section.
+    """
+    from dataclasses import fields
+
+    known = sorted(f.name for f in fields(cls))
+    unknown = set(table) - set(known)
+    if unknown:
+        raise InputError(f"{source}: unknown key(s) {sorted(section + '.' + k for k in unknown)} (expected one of "
+                         f"{known})")
+    return cls(**table)
+
+
 def load_config(path: str | Path | None = None, preset: str = "default") -> dict[str, Any]:
     """The effective config: defaults, then the preset, then the file.
 

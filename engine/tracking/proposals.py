@@ -113,11 +113,9 @@ def settings_from_config(table: dict, source: str = "config") -> ProposalSetting
     InputError
         An unknown key or a value out of range, named with ``source``.
     """
-    unknown = set(table) - set(DEFAULTS)
-    if unknown:
-        raise InputError(f"{source}: unknown key(s) {sorted('proposals.' + k for k in unknown)} (expected one of "
-                         f"{sorted(DEFAULTS)})")
-    s = ProposalSettings(**table)
+    from stratapose.tracking.config import settings_table
+
+    s = settings_table(ProposalSettings, table, "proposals", source)
     problems = []
     for key in ("fraction", "jump", "jump_lost", "uniform"):
         v = getattr(s, key)
