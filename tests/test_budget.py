@@ -282,3 +282,20 @@ def test_on_a_take_the_budget_is_spent_within_its_cap_same_seed_same_output_and_
     assert not np.array_equal(a, c)
     d, _, _ = _track(wave_scene, 2, resume_from=saved)
     np.testing.assert_array_equal(d, a[3:])
+
+
+def test_bench_track_reports_the_budgets_passes(tmp_path):
+    """`bench track` with the budget on: the median run's passes in the record and the text
+    (at most ``passes`` a frame); without it, no budget line."""
+    from stratapose.bench.track import TrackCase, format_records, run_track_bench
+
+    cfg = tmp_path / "b.toml"
+    cfg.write_text("[budget]\npasses = 2\nfloor = 1.0\n")  # every part below the floor: passes every frame
+    case = TrackCase("tiny", 1, 2, 30, size=(160, 120))
+    rec = run_track_bench([case], frames=3, repeats=1, backend="numpy", reference_frames=0, config=str(cfg),
+                          log=lambda s: None)[0]
+    assert rec["budget"]["passes"] == 2 * rec["frames"] and rec["budget"]["frames"] == rec["frames"]
+    assert f"adaptive budget (median run): {2 * rec['frames']} extra passes on {rec['frames']} of" in \
+        format_records([rec])
+    plain = run_track_bench([case], frames=2, repeats=1, backend="numpy", reference_frames=0, log=lambda s: None)[0]
+    assert plain["budget"] is None and "adaptive budget" not in format_records([plain])

@@ -6,7 +6,7 @@ particles; heavy = two people bumping, 5 cameras, 1000 particles per person;
 back (``synth --motion exit``), 5 cameras, 500 particles, 230 frames at 25 fps
 tracked whole (``--frames`` does not apply): the person is lost, reported absent
 for about 70 frames and re-acquired (the searches' count and seconds are in the
-record's ``reacquire``). Each repeat builds a fresh tracker on the same scene, tracks the same
+record's ``reacquire``; with ``[budget] passes`` on, the passes spent are in ``budget``). Each repeat builds a fresh tracker on the same scene, tracks the same
 frames and times them (set-up — colour model, kernel build, first frame keying
 — is reported separately); the record gives the median and spread of frames
 per second and the per-stage seconds per frame of the median run (the stages
@@ -73,9 +73,11 @@ def time_tracking(scene_path: Path, cfg: dict, frames: int, backend: str, device
     t2 = time.perf_counter()
     n = len(todo)
     reacquire = dict(tracker.reacquire.stats) if tracker.reacquire is not None else None
+    budget = dict(tracker.budget.stats) if tracker.budget is not None else None
     return {"fps": n / (t2 - t1), "setup_s": t1 - t0, "frames": n, "backend": tracker.backend.name,
             "device": getattr(tracker.backend, "device", "cpu (numpy)"),
-            "stages_ms_per_frame": {k: 1000.0 * tracker.timings[k] / n for k in STAGES}, "reacquire": reacquire}
+            "stages_ms_per_frame": {k: 1000.0 * tracker.timings[k] / n for k in STAGES}, "reacquire": reacquire,
+            "budget": budget}
 
 
 def run_track_bench(cases: list[TrackCase], frames: int = 30, repeats: int = 3, backend: str = "auto",
@@ -116,7 +118,7 @@ def run_track_bench(cases: list[TrackCase], frames: int = 30, repeats: int = 3, 
                 "median_ms_per_frame": 1000.0 / median, "setup_s": mid["setup_s"],
                 "stages_ms_per_frame": mid["stages_ms_per_frame"],
                 "numpy_fps": ref, "speedup_vs_numpy": (median / ref) if ref else None,
-                "reacquire": mid["reacquire"],
+                "reacquire": mid["reacquire"], "budget": mid["budget"],
             })
     return records
 
@@ -138,6 +140,10 @@ def format_records(records: list[dict[str, Any]]) -> str:
             lines.append(f"  re-acquisition (median run): {rq['carves']} hulls carved in {rq['carve_s']:.1f} s, "
                          f"{rq['searches']} searches in {rq['search_s']:.1f} s, {rq['found']} kept, reported absent "
                          f"{rq['absent']} time(s)")
+        bu = r.get("budget")
+        if bu is not None:
+            lines.append(f"  adaptive budget (median run): {bu['passes']} extra passes on {bu['frames']} of "
+                         f"{r['frames']} frames")
         if r["numpy_fps"]:
             lines.append(f"  NumPy backend: {r['numpy_fps']:.3f} frames/s; speed-up {r['speedup_vs_numpy']:.1f}x")
     return "\n".join(lines)
