@@ -115,13 +115,17 @@ class Budget:
 
     def __init__(self, settings: BudgetSettings, shape: tuple[int, int]) -> None:
         self.settings = settings
-        self.scale = float(settings.scale)
         self.level = np.full(shape, np.nan)  # smoothed log confidence; NaN before the first frame
         self.left = 0
         self.active: list[int] = list(range(shape[0]))
         #: Passes spent and part-passes (a part of a person in one pass) over the run.
         self.stats = {"passes": 0, "part_passes": 0, "frames": 0}
         self._frame_used = False
+
+    @property
+    def scale(self) -> float:
+        """The noise of a pass, times the dynamics'."""
+        return float(self.settings.scale)
 
     def begin_frame(self, active) -> None:
         """A new frame: ``passes`` passes left; ``active`` are the scene's person numbers of

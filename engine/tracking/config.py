@@ -83,6 +83,7 @@ from __future__ import annotations
 
 import copy
 import tomllib
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -269,8 +270,6 @@ def settings_table(cls, table: dict, section: str, source: str = "config"):
     InputError
         A key that is not a field of ``cls``, named with ``source`` and the section.
     """
-    from dataclasses import fields
-
     known = sorted(f.name for f in fields(cls))
     unknown = set(table) - set(known)
     if unknown:

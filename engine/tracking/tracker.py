@@ -9,6 +9,7 @@ frame's estimate, are added once it exists.
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from pathlib import Path
@@ -382,20 +383,8 @@ class Tracker:
         weights (N, L) or None)``."""
         name, body = self.dynamics_name, self.bodies[person]
         shape = params.shape
-        frozen = params.copy()
-        frozen.setflags(write=False)
         view = {k: _frozen(v) for k, v in state.items()}
-        x = self.calls.call("dynamics", name, f"propagate (layer {layer})", self.dynamics.propagate, layer, frozen, view,
-                            rng, scale)
-        x = self.calls.check_array("dynamics", name, f"propagate (layer {layer})", x, shape)
-        other = self._other_columns[layer]
-        if other and not np.array_equal(x[:, other], params[:, other]):
-            changed = np.nonzero((x[:, other] != params[:, other]).any(axis=0))[0]
-            moved = [self.layout.param_names[other[i]] for i in changed]
-            raise PluginError(f"{self.calls.origin('dynamics', name)}: propagate (layer {layer}) changed parameters "
-                              f"outside the layer: {moved}")
-        x = self.calls.call("body_models", body.name, f"constrain (layer {layer})", body.constrain, x, layer)
-        x = self.calls.check_array("body_models", body.name, f"constrain (layer {layer})", x, shape)
+        x, frozen = self._layer_move(person, layer, params, "propagate", view, rng, scale)
         log_w = None
         before = frozen
         if self.proposals is not None and layer > 0:
@@ -428,19 +417,28 @@ class Tracker:
                 scale: np.ndarray) -> np.ndarray:
         """The budget's move (:mod:`stratapose.tracking.budget`): the dynamics' noise alone on
         the layer's parts, then the body model's constraint, each checked. Returns (N, P)."""
+        return self._layer_move(person, layer, params, "perturb", rng, scale)[0]
+
+    def _layer_move(self, person: int, layer: int, params: np.ndarray, method: str, *args) -> tuple[np.ndarray,
+                                                                                                 np.ndarray]:
+        """The dynamics' ``method`` (``propagate`` or ``perturb``) on a read-only copy of
+        ``params``, checked (shape, finite, nothing outside the layer moved), then the body
+        model's constraint, checked. Returns ``(params (N, P), the read-only copy)``."""
         name, body = self.dynamics_name, self.bodies[person]
         shape = params.shape
         frozen = params.copy()
         frozen.setflags(write=False)
-        x = self.calls.call("dynamics", name, f"perturb (layer {layer})", self.dynamics.perturb, layer, frozen, rng,
-                            scale)
-        x = self.calls.check_array("dynamics", name, f"perturb (layer {layer})", x, shape)
+        what = f"{method} (layer {layer})"
+        x = self.calls.call("dynamics", name, what, getattr(self.dynamics, method), layer, frozen, *args)
+        x = self.calls.check_array("dynamics", name, what, x, shape)
         other = self._other_columns[layer]
         if other and not np.array_equal(x[:, other], params[:, other]):
-            raise PluginError(f"{self.calls.origin('dynamics', name)}: perturb (layer {layer}) changed parameters "
-                              f"outside the layer")
+            changed = np.nonzero((x[:, other] != params[:, other]).any(axis=0))[0]
+            moved = [self.layout.param_names[other[i]] for i in changed]
+            raise PluginError(f"{self.calls.origin('dynamics', name)}: {what} changed parameters outside the layer: "
+                              f"{moved}")
         x = self.calls.call("body_models", body.name, f"constrain (layer {layer})", body.constrain, x, layer)
-        return self.calls.check_array("body_models", body.name, f"constrain (layer {layer})", x, shape)
+        return self.calls.check_array("body_models", body.name, f"constrain (layer {layer})", x, shape), frozen
 
     def track_frame(self, frame: int, images, sils, packed: dict[str, Any]) -> dict[str, dict[str, Any]]:
         """Track one frame (``packed``: what each cue's ``pack`` gave); returns the estimates
@@ -464,20 +462,15 @@ class Tracker:
         t1 = time.perf_counter()
         layout = self.layout
         budget = self.budget
+        active = np.flatnonzero(~self.absent)
+        if budget is not None:
+            budget.begin_frame(active)
         if self.absent.any():  # the absent are not sampled (stratapose.tracking.subset)
             from stratapose.tracking.subset import sample_subset
 
-            active = np.flatnonzero(~self.absent)
-            if budget is not None:
-                budget.begin_frame(active)
-
-            def sample(sets, evaluate, proposal, scales):
-                return self._sample(sets, evaluate, proposal, scales, budget=budget)
-
-            outcome = sample_subset(sample, self.sets, self._evaluate, self, active, self.estimates, scales)
+            outcome = sample_subset(functools.partial(self._sample, budget=budget), self.sets, self._evaluate, self,
+                                    active, self.estimates, scales)
         else:
-            if budget is not None:
-                budget.begin_frame(range(len(self.sets)))
             outcome = self._sample(self.sets, self._evaluate, self, scales, budget=budget)
         self.timings["sampling"] += (time.perf_counter() - t1) - (self.timings["kernels"] - k0)
         self.sets = outcome.sets
