@@ -128,19 +128,12 @@ def test_the_pass_is_a_metropolis_step_on_the_weighted_fitness():
     prop = NoisyProposal(PaperDynamics())
     b = budget(1, floor=0.9)  # every limb with confidence below 0.9 needs the pass
     b.begin_frame([0])
-    from stratapose.tracking.sampling import sample_frame as driver
-
     # the regular frame without the pass, same seed: the state before the pass
     b0 = budget(0)
     b0.begin_frame([0])
-    kw = dict(state_parts=STATE_PARTS, weight_exponent=g)
-    layers, parts = PAPER22_LAYOUT.layers, [PAPER22_LAYOUT.part_params(p) for p in range(5)]
-    evaluate = lambda params, layer: ev(params, "AB"[layer])  # noqa: E731
-    before = driver([sets[0].copy()], evaluate, prop, layers, parts, systematic, np.random.default_rng(3),
-                    budget=b0, **kw)
+    before = _run(sets, ev, prop, b0, 3, g)
     ev.inputs.clear()
-    after = driver([sets[0].copy()], evaluate, prop, layers, parts, systematic, np.random.default_rng(3),
-                   budget=b, **kw)
+    after = _run(sets, ev, prop, b, 3, g)
     assert len(ev.inputs) == 3 and len(prop.perturbed) == 1
     need = [k for k in range(4) if before.confidence[0, 1 + k] < 0.9]
     assert 2 in need
