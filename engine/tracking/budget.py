@@ -120,7 +120,6 @@ class Budget:
         self.active: list[int] = list(range(shape[0]))
         #: Passes spent and part-passes (a part of a person in one pass) over the run.
         self.stats = {"passes": 0, "part_passes": 0, "frames": 0}
-        self._frame_used = False
 
     @property
     def scale(self) -> float:
@@ -132,7 +131,6 @@ class Budget:
         the driver's persons 0, 1, ... (the people sampled)."""
         self.left = int(self.settings.passes)
         self.active = [int(p) for p in active]
-        self._frame_used = False
 
     def wanted(self, parts, confidence: np.ndarray) -> np.ndarray:
         """(people sampled, L) bool: the parts of the layer ``parts`` that need a pass now
@@ -154,12 +152,11 @@ class Budget:
 
     def spend(self, need: np.ndarray) -> None:
         """Book one pass for the parts ``need`` (people sampled, L)."""
+        if self.left == int(self.settings.passes):  # the frame's first
+            self.stats["frames"] += 1
         self.left -= 1
         self.stats["passes"] += 1
         self.stats["part_passes"] += int(np.count_nonzero(need))
-        if not self._frame_used:
-            self.stats["frames"] += 1
-            self._frame_used = True
 
     def update(self, confidence: np.ndarray, present: np.ndarray) -> None:
         """After the frame: each present person's parts' levels follow their confidence
@@ -169,10 +166,8 @@ class Budget:
         with np.errstate(divide="ignore"):
             log_c = np.log(conf)
         ok = np.asarray(present, bool)[:, None] & (conf > 0.0)
-        first = ok & ~np.isfinite(self.level)
-        later = ok & np.isfinite(self.level)
-        self.level = np.where(first, log_c, self.level)
-        self.level = np.where(later, (1.0 - a) * self.level + a * log_c, self.level)
+        smoothed = np.where(np.isfinite(self.level), (1.0 - a) * self.level + a * log_c, log_c)
+        self.level = np.where(ok, smoothed, self.level)
 
     def state(self) -> dict[str, np.ndarray]:
         return {"budget_level": self.level.copy()}
